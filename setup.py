@@ -12,6 +12,8 @@ NODES = {
     "bag_recorder": "vib_twin.nodes.bag_recorder:main",
     "isolation_table_sim": "vib_twin.nodes.isolation_table_sim:main",
     "stage_trajectory": "vib_twin.nodes.stage_trajectory:main",
+    "joint_rig_sim": "vib_twin.nodes.joint_rig_sim:main",
+    "yaw_controller": "vib_twin.nodes.yaw_controller:main",
 }
 
 setup(

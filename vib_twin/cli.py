@@ -150,7 +150,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             f"bag {args.bag} has no /vib_twin/config topic; cannot tell which twin made it"
         )
     system = get_system(str(name))
-    result = system.analyze(args.bag)
+    options = {} if args.basquin_exponent is None else {"basquin_exponent": args.basquin_exponent}
+    result = system.analyze(args.bag, **options)
     if args.json:
         print(as_json(result))
     else:
@@ -242,6 +243,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="spectra, total power and ISO 2631-1 of a bag")
     p.add_argument("bag", type=Path)
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--basquin-exponent",
+        type=float,
+        help="reflexion_joint: S-N exponent m of the damage-equivalent loads (default 4)",
+    )
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("sweep", help="total power against a design parameter")

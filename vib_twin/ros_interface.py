@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import importlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -108,12 +109,15 @@ def imu_message(
     return msg
 
 
+Values = Sequence[float] | FloatArray
+
+
 def joint_state_message(
     ns: int,
     names: tuple[str, ...],
-    position: FloatArray,
-    velocity: FloatArray,
-    effort: FloatArray | None = None,
+    position: Values,
+    velocity: Values,
+    effort: Values | None = None,
     frame_id: str = "",
 ) -> JointState:
     msg = JointState()

@@ -14,6 +14,9 @@ coordinates (N for ball_y, ball_z; N m for pitch, roll): what the rig must be bu
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from vib_twin.models.errors import ModelError
@@ -67,3 +70,250 @@ class JointRig:
         acc: FloatArray = np.asarray(np.linalg.solve(mass[np.ix_(f, f)], r[f]), dtype=np.float64)
         constraint: FloatArray = mass[np.ix_(h, f)] @ acc - r[h]
         return acc, constraint
+
+
+class RigDynamics:
+    """The rig's free dynamics in closed form, for the live control loop.
+
+    With Y = Z = theta = psi = 0 and their rates zero, eq. 1 reduces (derivation in the
+    module docstring of ``vib_twin.models.joint_rig`` and checked against the general
+    7-DOF route of :class:`JointRig` in the tests) to, with c, s = cos, sin of phi:
+
+        M_ff = [[m1 + m2, m1 c, -m1 x_G s], [m1 c, m1, 0], [-m1 x_G s, 0, m1 x_G^2 + I_Ty]]
+        V_f  = m1 [-2 x_G' phi' s - x_G phi'^2 c, -x_G phi'^2, 2 x_G x_G' phi']
+
+    the seal acts on X only, the pressure on X and phi only (A51 = pi R^2 (1 - c)/2 at
+    theta = 0, no 0/0 left), and the held coordinates need
+    lambda_Y = (m1 + m2) g, lambda_theta = m1 g x_G, lambda_psi = 0 and a dynamic lambda_Z.
+    Pure float arithmetic: ~20x cheaper than the general route, which the loop cannot afford.
+    """
+
+    def __init__(self, model: ReflexionJointModel) -> None:
+        p = model.parameters
+        self.model = model
+        self.m1, self.m2 = p.slider_mass, p.ball_mass
+        self.i_ty = p.slider_inertia_y + p.ball_inertia_y
+        self.k_ax = float(model.stiffness[0, 0])
+        self.c_ax = float(model.damping[0, 0])
+        self.e = p.e
+        self.weight = (p.slider_mass + p.ball_mass) * p.gravity
+        self.slider_weight = p.slider_mass * p.gravity
+        r2 = math.pi * p.ball_radius**2
+        self.r2 = r2
+        s2t2 = math.sin(p.seal_pitch_angle) ** 2
+        self.s2t2 = s2t2
+        self.s2t1 = math.sin(p.flat_face_angle) ** 2
+        self.c2t1 = math.cos(p.flat_face_angle) ** 2
+        self.p1, self.p2, self.p3 = p.back_pressure_1, p.back_pressure_2, p.internal_pressure
+        self.pbz_per_sin = (
+            (p.back_pressure_2 - p.back_pressure_1) * math.cos(p.seal_yaw_angle) ** 2
+            + p.internal_pressure * math.sin(p.seal_yaw_angle) ** 2
+        ) * r2
+        r3 = p.ball_radius**3
+        kt = s2t2 * math.cos(p.seal_pitch_angle)
+        kf = math.sin(p.seal_yaw_angle) ** 2 * math.cos(p.seal_yaw_angle)
+        # n_zpx - n_xpz = (moment numerators at theta = 0) / (s c)
+        self.moment_per_sc = (p.internal_pressure + p.back_pressure_1 - p.back_pressure_2) * (
+            8.0 / 3.0
+        ) * r3 * kt + (p.internal_pressure - p.back_pressure_1 - p.back_pressure_2) * (
+            math.pi * r3 * kf
+        )
+        self.step_force = p.internal_pressure * p.slider_step_area  # p3 A_S
+        self.lo, self.hi = p.d + p.stroke_min, p.d + p.stroke_max
+        self.k_w, self.c_w = p.contact_stiffness, p.contact_damping
+
+    def pressure_x_z(self, phi: float) -> tuple[float, float, float]:
+        """(P_Bx, P_Bz, pressure moment numerators about yaw) at theta = 0."""
+        c, s = math.cos(phi), math.sin(phi)
+        r2 = self.r2
+        a51 = r2 * (1.0 - c) / 2.0
+        a53 = r2 * (self.s2t2 * c - self.s2t1)
+        a52 = r2 * self.c2t1 - a51 - a53
+        a61 = r2 * (1.0 - self.s2t2 * c) - a51
+        pbx = self.p1 * (a51 - a61) + self.p2 * (a52 - a51) + self.p3 * a53
+        return pbx, self.pbz_per_sin * s, self.moment_per_sc * s * c
+
+    def contact_force(self, xg: float, xgd: float) -> float:
+        """The push-only end-stop law of ``ReflexionJointModel.contact_force``."""
+        if xg > self.hi:
+            return max(self.k_w * (xg - self.hi) + self.c_w * xgd, 0.0)
+        if xg < self.lo:
+            return min(self.k_w * (xg - self.lo) + self.c_w * xgd, 0.0)
+        return 0.0
+
+    def accelerations(
+        self,
+        x: float,
+        xg: float,
+        phi: float,
+        xd: float,
+        xgd: float,
+        phid: float,
+        fx: float,
+        fz: float,
+    ) -> tuple[float, float, float]:
+        """X'', x_G'', phi'' under the actuator forces F_X, F_Z at E (N)."""
+        m1 = self.m1
+        c, s = math.cos(phi), math.sin(phi)
+        pbx, pbz, moment = self.pressure_x_z(phi)
+        r0 = (
+            m1 * (2.0 * xgd * phid * s + xg * phid * phid * c)
+            - self.c_ax * xd
+            - self.k_ax * x
+            + pbx * c
+            + pbz * s
+            + self.step_force * c
+            + fx
+        )
+        r1 = m1 * xg * phid * phid - self.contact_force(xg, xgd) + self.step_force + c * fx - s * fz
+        r2 = (
+            -2.0 * m1 * xg * xgd * phid
+            + (pbz * c - pbx * s) * x
+            + moment
+            - (xg + self.e) * (s * fx + c * fz)
+        )
+        # M_ff = [[a, b, f], [b, m1, 0], [f, 0, j]]: eliminate rows 2 and 3 into row 1
+        a, b, f, j = m1 + self.m2, m1 * c, -m1 * xg * s, m1 * xg * xg + self.i_ty
+        acc_x = (r0 - b * r1 / m1 - f * r2 / j) / (a - b * b / m1 - f * f / j)
+        return acc_x, (r1 - b * acc_x) / m1, (r2 - f * acc_x) / j
+
+    def constraint_forces(
+        self,
+        xg: float,
+        phi: float,
+        xgd: float,
+        phid: float,
+        acc_xg: float,
+        acc_phi: float,
+        fz: float,
+    ) -> tuple[float, float, float, float]:
+        """lambda for ball_y (N), ball_z (N), pitch (N m), roll (N m) given the free motion."""
+        m1 = self.m1
+        c, s = math.cos(phi), math.sin(phi)
+        pbx, pbz, _ = self.pressure_x_z(phi)
+        v_z = m1 * (-2.0 * xgd * phid * c + xg * phid * phid * s)
+        p_z = -pbx * s + pbz * c - self.step_force * s
+        lam_z = -m1 * s * acc_xg - m1 * xg * c * acc_phi + v_z - p_z - fz
+        return self.weight, lam_z, self.slider_weight * xg, 0.0
+
+
+RigState = tuple[float, float, float, float, float, float]  # X, x_G, phi and their rates
+
+
+class RigIntegrator:
+    """Classical RK4 over one control period in ``substeps`` equal steps, force held (ZOH).
+
+    Why explicit with substeps (the convergence and cost study in the module docstring):
+    the resting end-stop contact has real eigenvalues down to ~ -2.4e5 1/s on the rig, so
+    RK4 needs steps below 2.78 / 2.4e5 = 1.2e-5 s; at 1e-4 s control periods that is 10
+    substeps of a 2.7 us right-hand side, ~0.1 ms per period, deterministic (a fixed
+    sequence of float operations: a live run repeats an offline run bit for bit).
+    """
+
+    def __init__(self, dynamics: RigDynamics, period: float, substeps: int) -> None:
+        if not (math.isfinite(period) and period > 0):
+            raise ModelError(f"control period = {period!r} s; it must be > 0")
+        if substeps < 1:
+            raise ModelError(f"substeps = {substeps!r}; need at least 1")
+        self.dynamics = dynamics
+        self.period = period
+        self.substeps = substeps
+
+    def advance(self, state: RigState, fx: float, fz: float) -> RigState:
+        """The state one control period later under the forces F_X, F_Z (N) at E."""
+        acc = self.dynamics.accelerations
+        h = self.period / self.substeps
+        x, xg, ph, xd, xgd, phd = state
+        for _ in range(self.substeps):
+            a1 = acc(x, xg, ph, xd, xgd, phd, fx, fz)
+            h2 = 0.5 * h
+            b = (x + h2 * xd, xg + h2 * xgd, ph + h2 * phd)
+            bd = (xd + h2 * a1[0], xgd + h2 * a1[1], phd + h2 * a1[2])
+            a2 = acc(*b, *bd, fx, fz)
+            c = (x + h2 * bd[0], xg + h2 * bd[1], ph + h2 * bd[2])
+            cd = (xd + h2 * a2[0], xgd + h2 * a2[1], phd + h2 * a2[2])
+            a3 = acc(*c, *cd, fx, fz)
+            e = (x + h * cd[0], xg + h * cd[1], ph + h * cd[2])
+            ed = (xd + h * a3[0], xgd + h * a3[1], phd + h * a3[2])
+            a4 = acc(*e, *ed, fx, fz)
+            h6 = h / 6.0
+            x += h6 * (xd + 2.0 * bd[0] + 2.0 * cd[0] + ed[0])
+            xg += h6 * (xgd + 2.0 * bd[1] + 2.0 * cd[1] + ed[1])
+            ph += h6 * (phd + 2.0 * bd[2] + 2.0 * cd[2] + ed[2])
+            xd += h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
+            xgd += h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+            phd += h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
+        return (x, xg, ph, xd, xgd, phd)
+
+
+@dataclass(frozen=True)
+class RigOutputs:
+    """What the rig reports at one instant: the 7 coordinates and rates (held ones exactly
+    zero), the constraint forces/moments of the held DOFs and the free accelerations."""
+
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    constraint: tuple[float, float, float, float]  # ball_y (N), ball_z (N), pitch, roll (N m)
+
+
+class RigSimulation:
+    """The joint on the rig, stepped one control period at a time under a held command.
+
+    The live ``joint_rig_sim`` node and ``vib-twin simulate`` both drive this object, so the
+    same commands give the same numbers bit for bit.
+    """
+
+    def __init__(
+        self, model: ReflexionJointModel, period: float, substeps: int, initial: RigState
+    ) -> None:
+        self.dynamics = RigDynamics(model)
+        self.integrator = RigIntegrator(self.dynamics, period, substeps)
+        if len(initial) != 6 or not all(math.isfinite(v) for v in initial):
+            raise ModelError(f"initial rig state {initial!r}: need 6 finite values")
+        self.state: RigState = tuple(float(v) for v in initial)  # type: ignore[assignment]
+        self.step_index = 0
+
+    def actuator_state(self) -> tuple[float, float, float, float]:
+        """X_E, Z_E, X_E', Z_E' (eq. 3 with theta = 0): what the actuator sensors measure."""
+        x, xg, ph, xd, xgd, phd = self.state
+        reach = xg + self.dynamics.e
+        c, s = math.cos(ph), math.sin(ph)
+        return (
+            x + reach * c,
+            -reach * s,
+            xd + xgd * c - reach * s * phd,
+            -xgd * s - reach * c * phd,
+        )
+
+    def outputs(self, fx: float, fz: float) -> RigOutputs:
+        """Coordinates now and the constraint forces while the command (F_X, F_Z) acts."""
+        x, xg, ph, xd, xgd, phd = self.state
+        dyn = self.dynamics
+        _, acc_xg, acc_ph = dyn.accelerations(x, xg, ph, xd, xgd, phd, fx, fz)
+        return RigOutputs(
+            position=(x, 0.0, 0.0, xg, ph, 0.0, 0.0),
+            velocity=(xd, 0.0, 0.0, xgd, phd, 0.0, 0.0),
+            constraint=dyn.constraint_forces(xg, ph, xgd, phd, acc_xg, acc_ph, fz),
+        )
+
+    def advance(self, fx: float, fz: float) -> None:
+        """Integrate one control period holding (F_X, F_Z); refuses non-finite commands."""
+        if not (math.isfinite(fx) and math.isfinite(fz)):
+            raise ModelError(f"non-finite command F_X = {fx!r} N, F_Z = {fz!r} N refused")
+        self.state = self.integrator.advance(self.state, fx, fz)
+        self.step_index += 1
+
+    def diverged(self, max_yaw: float, max_ball_x: float) -> str:
+        """Why the state is no longer a test ('' while it is): non-finite or out of range."""
+        x, xg, ph = self.state[:3]
+        if not all(math.isfinite(v) for v in self.state):
+            return f"non-finite state {self.state!r}"
+        if abs(ph) > max_yaw:
+            return f"yaw {ph:.4g} rad beyond max_yaw = {max_yaw:g} rad"
+        if abs(x) > max_ball_x:
+            return f"ball_x {x:.4g} m beyond max_ball_x = {max_ball_x:g} m"
+        lo, hi = self.dynamics.lo, self.dynamics.hi
+        margin = 0.01 * (hi - lo)
+        if not lo - margin <= xg <= hi + margin:
+            return f"slider_x {xg:.4g} m through an end stop ({lo:g}..{hi:g} m)"
+        return ""

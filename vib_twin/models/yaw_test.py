@@ -148,3 +148,15 @@ def sampled_pd_spectral_radius(
             closed[i, i + 1] = 1.0
         closed[n - 1, :2] = -gain[0]
     return float(np.max(np.abs(np.linalg.eigvals(closed))))
+
+
+@dataclass(frozen=True)
+class YawTestController:
+    """Eq. 7 on the path of eqs. 2-5: the yaw-test controller, as the node and the offline
+    run both use it. Time is the command's stamp (s), so live and offline agree exactly."""
+
+    reference: YawReference
+    law: PdPositionLaw
+
+    def command(self, t: float, measured: tuple[float, float, float, float]) -> tuple[float, float]:
+        return self.law.command(self.reference.point_e(t), measured)

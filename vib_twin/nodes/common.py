@@ -14,6 +14,7 @@ import rclpy.utilities
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -57,6 +58,35 @@ def make_executor(node: Node) -> SingleThreadedExecutor:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     return executor
+
+
+class DirectSubscription:
+    """One subscription read without executor turns, for lockstep loops.
+
+    An executor turn rebuilds a wait set over every entity of the node (parameter services,
+    QoS events: ~0.35 ms measured), which would bound a lockstep loop at ~1 kHz. Waiting on
+    a wait set of this one subscription and taking from its handle (what the executor does
+    inside) costs a few microseconds. Spin the executor now and then for the services.
+    """
+
+    def __init__(self, node: Node, subscription: Any) -> None:
+        self.subscription = subscription
+        self.wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+
+    def take(self) -> Any:
+        """The next queued message, or None."""
+        sub = self.subscription
+        with sub.handle:
+            item = sub.handle.take_message(sub.msg_type, False)
+        return None if item is None else item[0]
+
+    def wait(self, timeout_s: float) -> None:
+        """Block until a message is queued or ``timeout_s`` passed."""
+        sub = self.subscription
+        with sub.handle:
+            self.wait_set.clear_entities()
+            self.wait_set.add_subscription(sub.handle)
+            self.wait_set.wait(max(0, int(timeout_s * 1e9)))
 
 
 def declare_schema(node: Node, schema: Schema) -> dict[str, ParameterValue]:

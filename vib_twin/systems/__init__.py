@@ -6,10 +6,12 @@ from vib_twin.errors import ConfigError
 from vib_twin.systems.base import SystemName, TwinSystem, load_values
 from vib_twin.systems.cab_seat import CabSeatSystem
 from vib_twin.systems.isolation_table import IsolationTableSystem
+from vib_twin.systems.reflexion_joint import ReflexionJointSystem
 
 SYSTEMS: dict[SystemName, type[TwinSystem]] = {
     SystemName.CAB_SEAT: CabSeatSystem,
     SystemName.ISOLATION_TABLE: IsolationTableSystem,
+    SystemName.REFLEXION_JOINT: ReflexionJointSystem,
 }
 
 

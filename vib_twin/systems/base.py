@@ -8,7 +8,8 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol
 
-from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file
+from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
+from vib_twin.errors import ConfigError
 from vib_twin.models.linear import Mode
 from vib_twin.ros_interface import TopicSpec
 
@@ -16,6 +17,7 @@ from vib_twin.ros_interface import TopicSpec
 class SystemName(StrEnum):
     CAB_SEAT = "cab_seat"
     ISOLATION_TABLE = "isolation_table"
+    REFLEXION_JOINT = "reflexion_joint"
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,8 @@ class TwinSystem(Protocol):
     name: SystemName
     node_name: str
     params_file: str  # file name in config/
+    # nodes whose params-file sections also configure an offline run (keys "<node>.<key>")
+    companion_nodes: tuple[str, ...]
     schema: Schema
     sweep_parameters: tuple[str, ...]
 
@@ -66,9 +70,15 @@ class TwinSystem(Protocol):
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]: ...
 
-    def analyze(self, bag: Path) -> dict[str, Any]: ...
+    def analyze(self, bag: Path, **options: float) -> dict[str, Any]: ...
 
     def summary(self, result: dict[str, Any]) -> str: ...
+
+
+def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:
+    """Analysis options are per twin; a twin without them says so instead of ignoring."""
+    if options:
+        raise ConfigError(f"analysis options {sorted(options)} do not apply to {system.value} bags")
 
 
 def load_values(
@@ -76,10 +86,17 @@ def load_values(
 ) -> dict[str, ParameterValue]:
     """Validated parameters: schema defaults < packaged params file < ``config`` < ``overrides``."""
     default_file = config_dir() / system.params_file
-    values = system.schema.validate(
-        load_params_file(default_file, system.node_name), str(default_file)
-    )
+    values = system.schema.validate(_sections(system, default_file), str(default_file))
     if config is not None:
-        values |= system.schema.check(load_params_file(config, system.node_name), str(config))
+        values |= system.schema.check(_sections(system, config), str(config))
     values |= system.schema.check(overrides, "--set")
     return values
+
+
+def _sections(system: TwinSystem, path: Path) -> dict[str, Any]:
+    """The system node's parameters plus its companions' (optional), prefixed by node."""
+    raw = load_params_file(path, system.node_name)
+    for node in system.companion_nodes:
+        if node in read_yaml(path):
+            raw |= {f"{node}.{k}": v for k, v in load_params_file(path, node).items()}
+    return raw

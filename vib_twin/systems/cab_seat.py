@@ -47,7 +47,13 @@ from vib_twin.ros_interface import (
     imu_message,
     joint_state_message,
 )
-from vib_twin.systems.base import ReferenceMode, SweepPoint, SystemName, TopicMessage
+from vib_twin.systems.base import (
+    ReferenceMode,
+    SweepPoint,
+    SystemName,
+    TopicMessage,
+    refuse_options,
+)
 
 F = ParameterKind.FLOAT
 A = ParameterKind.FLOAT_ARRAY
@@ -426,6 +432,7 @@ class CabSeatSystem:
     name = SystemName.CAB_SEAT
     node_name = "cab_seat_sim"
     params_file = "cab_seat.yaml"
+    companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
     sweep_parameters: tuple[str, ...] = ("mount_stiffness", "mount_damping")
 
@@ -483,9 +490,10 @@ class CabSeatSystem:
             result.append(SweepPoint(float(value), response_total_power(response, 1.0 / twin.dt)))
         return result
 
-    def analyze(self, bag: Path) -> dict[str, Any]:
+    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.cab_seat import analyze_bag
 
+        refuse_options(self.name, options)
         return analyze_bag(bag)
 
     def summary(self, result: dict[str, Any]) -> str:

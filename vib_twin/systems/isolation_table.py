@@ -54,7 +54,13 @@ from vib_twin.ros_interface import (
     joint_state_message,
     stamp,
 )
-from vib_twin.systems.base import ReferenceMode, SweepPoint, SystemName, TopicMessage
+from vib_twin.systems.base import (
+    ReferenceMode,
+    SweepPoint,
+    SystemName,
+    TopicMessage,
+    refuse_options,
+)
 
 F = ParameterKind.FLOAT
 A = ParameterKind.FLOAT_ARRAY
@@ -429,6 +435,7 @@ class IsolationTableSystem:
     name = SystemName.ISOLATION_TABLE
     node_name = "isolation_table_sim"
     params_file = "isolation_table.yaml"
+    companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
     sweep_parameters: tuple[str, ...] = SWEEP_PARAMETERS
 
@@ -498,9 +505,10 @@ class IsolationTableSystem:
             )
         return result
 
-    def analyze(self, bag: Path) -> dict[str, Any]:
+    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.isolation_table import analyze_bag
 
+        refuse_options(self.name, options)
         return analyze_bag(bag)
 
     def summary(self, result: dict[str, Any]) -> str:

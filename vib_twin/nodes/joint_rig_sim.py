@@ -1,0 +1,259 @@
+"""``joint_rig_sim``: the pipe joint on its durability rig (seed 002 §5), live; the clock.
+
+Lockstep (default): at each control period t_k it publishes ``/clock`` and the measured
+``/rig/actuator_state`` stamped t_k, waits for the ``/rig/actuator_wrench`` command stamped
+t_k, publishes ``/rig/joint_states`` and ``/rig/constraint_efforts`` (at
+``joint_state_rate``), and integrates to t_k+1 holding the command. No command within
+``command_timeout``: it stops with an error naming the step (exit status 2), the data sent
+so far complete. Free-running (``-p lockstep:=false``): steps on the wall clock with the
+latest command and stops with an error once the state leaves ``max_yaw``/``max_ball_x``
+(a sampled PD with delay is unstable at these gains), never publishing a non-finite value.
+
+Bad commands (non-finite, with F_Y or moments, for another step) are ignored with a
+throttled warning; the rig never integrates them.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+
+from vib_twin.config import as_float
+from vib_twin.errors import VibTwinError
+from vib_twin.nodes.common import (
+    DirectSubscription,
+    StopFlag,
+    all_acked,
+    declare_schema,
+    log,
+    make_executor,
+    run_main,
+)
+from vib_twin.ros_interface import (
+    CONFIG_TOPIC,
+    SENSOR_QOS,
+    clock_message,
+    config_message,
+    message_class,
+    stamp_ns,
+)
+from vib_twin.systems import SystemName, get_system
+from vib_twin.systems.reflexion_joint import (
+    ACTUATOR_STATE_TOPIC,
+    ACTUATOR_WRENCH_TOPIC,
+    CLOCK_TOPIC,
+    CONSTRAINT_TOPIC,
+    JOINT_TOPIC,
+    REFERENCE_TOPIC,
+    RIG_SCHEMA,
+    ReflexionJointTwin,
+    actuator_state_message,
+    command_from_message,
+    rig_messages,
+)
+
+OWN_TOPICS = (CLOCK_TOPIC, ACTUATOR_STATE_TOPIC, JOINT_TOPIC, CONSTRAINT_TOPIC, CONFIG_TOPIC)
+START_SETTLE = 0.2  # s after discovery before the first step: endpoints finish matching
+SERVICE_EVERY = 1000  # steps between executor turns (the loop reads commands directly)
+
+
+class JointRigNode(Node):
+    def __init__(self) -> None:
+        super().__init__("joint_rig_sim")
+        self.values = declare_schema(self, RIG_SCHEMA)
+        self.twin = ReflexionJointTwin(self.values)
+        if self.twin.scenario.kind != "yaw_test":
+            raise VibTwinError(
+                f"scenario = {self.twin.scenario.name!r} is a {self.twin.scenario.kind} run of "
+                "the unconstrained joint; the rig runs kind yaw_test scenarios (run the others "
+                "with `vib-twin simulate reflexion_joint`)"
+            )
+        self.rig = self.twin.rig()
+        system = get_system(SystemName.REFLEXION_JOINT)
+        self.publishers_by_topic: dict[str, Any] = {
+            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
+            for spec in system.topics()
+            if spec.name in OWN_TOPICS
+        }
+        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+        self.command: tuple[int, float, float] | None = None  # (stamp ns, F_X, F_Z)
+        self.rejected = 0
+        self.commands = DirectSubscription(
+            self,
+            self.create_subscription(
+                WrenchStamped, ACTUATOR_WRENCH_TOPIC, self.on_command, SENSOR_QOS
+            ),
+        )
+
+    def on_command(self, msg: Any) -> None:
+        try:
+            fx, fz = command_from_message(msg)
+        except ValueError as exc:
+            self.rejected += 1
+            log(self).warning(
+                f"{ACTUATOR_WRENCH_TOPIC}: command ignored: {exc}", throttle_duration_sec=1.0
+            )
+            return
+        self.command = (stamp_ns(msg.header.stamp), fx, fz)
+
+    def publish(self, topic: str, msg: Any) -> None:
+        self.publishers_by_topic[topic].publish(msg)
+
+    def publish_state(self, k: int) -> None:
+        ns = self.twin.stamp_ns(k)
+        self.publish(CLOCK_TOPIC, clock_message(ns))
+        self.publish(ACTUATOR_STATE_TOPIC, actuator_state_message(ns, self.rig.actuator_state()))
+
+    def publish_outputs(self, k: int, fx: float, fz: float) -> None:
+        if k % self.twin.joint_decimation == 0:
+            for topic, msg in rig_messages(self.twin.stamp_ns(k), self.rig.outputs(fx, fz)):
+                self.publish(topic, msg)
+
+    def data_publishers(self) -> list[Any]:
+        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+
+
+def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
+    """The controller (a publisher of commands, a subscriber of the state) and, with
+    ``wait_for_subscribers`` = n, n recorders on every data topic of the run."""
+    n = int(as_float(node.values, "wait_for_subscribers"))
+    timeout = as_float(node.values, "wait_timeout")
+    wanted = {
+        ACTUATOR_STATE_TOPIC: 1 + n,  # controller + recorders
+        JOINT_TOPIC: n,
+        CONSTRAINT_TOPIC: n,
+        ACTUATOR_WRENCH_TOPIC: 1 + n,  # this node + recorders
+        REFERENCE_TOPIC: n,
+    }
+    deadline = time.monotonic() + timeout
+    while not stop.requested:
+        counts = {t: node.count_subscribers(t) for t in wanted}
+        controller = node.count_publishers(ACTUATOR_WRENCH_TOPIC)
+        if controller >= 1 and all(counts[t] >= c for t, c in wanted.items()):
+            break
+        if time.monotonic() > deadline:
+            short = sorted(t for t, c in wanted.items() if counts[t] < c)
+            raise VibTwinError(
+                f"after wait_timeout = {timeout:g} s: {controller} publisher(s) of "
+                f"{ACTUATOR_WRENCH_TOPIC} (is yaw_controller running?); topics short of "
+                f"subscribers (wait_for_subscribers = {n}): {short}"
+            )
+        executor.spin_once(timeout_sec=0.02)
+    settle = time.monotonic() + START_SETTLE
+    while not stop.requested and time.monotonic() < settle:
+        executor.spin_once(timeout_sec=0.02)
+
+
+def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag) -> bool:
+    """Spin until the command stamped t_k arrives; False on a stop request."""
+    ns = node.twin.stamp_ns(k)
+    timeout = as_float(node.values, "command_timeout")
+    deadline = time.monotonic() + timeout
+    if k % SERVICE_EVERY == 0:
+        executor.spin_once(timeout_sec=0.0)  # parameter services, graph events
+    while node.command is None or node.command[0] != ns:
+        msg = node.commands.take()
+        if msg is not None:
+            node.on_command(msg)
+            continue
+        if stop.requested:
+            return False
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise VibTwinError(
+                f"no command on {ACTUATOR_WRENCH_TOPIC} for step {k} (t = {ns * 1e-9:.4f} s) "
+                f"within command_timeout = {timeout:g} s: the controller stopped or is too "
+                f"slow; stopping the test ({node.rejected} bad commands ignored)"
+            )
+        node.commands.wait(min(remaining, 0.1))
+    return True
+
+
+def _lockstep(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
+    steps = node.twin.steps
+    for k in range(steps + 1):
+        node.publish_state(k)
+        if not _wait_for_command(node, k, executor, stop):
+            return
+        assert node.command is not None
+        _, fx, fz = node.command
+        node.publish_outputs(k, fx, fz)
+        if k < steps:
+            node.rig.advance(fx, fz)
+
+
+def _free_running(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
+    """Wall-clock pace, the latest command held; late steps catch up in a burst."""
+    node.publish_state(0)
+    if not _wait_for_command(node, 0, executor, stop):
+        return
+    period = node.twin.control_ns * 1e-9 / as_float(node.values, "real_time_factor")
+    max_yaw, max_x = as_float(node.values, "max_yaw"), as_float(node.values, "max_ball_x")
+    start = time.monotonic()
+    k = 0
+    while not stop.requested and k < node.twin.steps:
+        due = min(int((time.monotonic() - start) / period), node.twin.steps)
+        while k < due:
+            assert node.command is not None
+            _, fx, fz = node.command
+            node.publish_outputs(k, fx, fz)
+            node.rig.advance(fx, fz)
+            k += 1
+            while (msg := node.commands.take()) is not None:
+                node.on_command(msg)
+            why = node.rig.diverged(max_yaw, max_x)
+            if why:
+                raise VibTwinError(
+                    f"free-running rig diverged at step {k} (t = {node.twin.stamp_ns(k) * 1e-9:.4f}"
+                    f" s): {why}; the last finite state was published, the test is stopped "
+                    "(use lockstep:=true: a sampled PD with delay needs ~20 kHz at these gains)"
+                )
+            node.publish_state(k)
+        executor.spin_once(timeout_sec=max(0.0, start + (k + 1) * period - time.monotonic()))
+
+
+def _run(stop: StopFlag) -> int:
+    node = JointRigNode()
+    executor = make_executor(node)
+    failed = False
+    try:
+        _wait_for_graph(node, executor, stop)
+        if stop.requested:
+            return 0
+        mode = "lockstep" if node.values["lockstep"] else "free-running"
+        log(node).info(
+            f"scenario {node.twin.scenario.name}: {node.twin.steps} steps of "
+            f"{node.twin.control_ns} ns, {mode}"
+        )
+        started = time.monotonic()
+        if node.values["lockstep"]:
+            _lockstep(node, executor, stop)
+        else:
+            _free_running(node, executor, stop)
+        wall = time.monotonic() - started
+        log(node).info(
+            f"{stop.signal_name}: stopped at step {node.rig.step_index}/{node.twin.steps}"
+            if stop.requested
+            else f"yaw test done: {node.twin.steps} steps in {wall:.2f} s "
+            f"({node.twin.steps / max(wall, 1e-9):.0f} steps/s), {node.rejected} bad commands"
+        )
+        return 0
+    except VibTwinError:
+        failed = True
+        raise
+    finally:
+        all_acked(node.data_publishers(), 0.3 if stop.requested or failed else 3.0)
+        executor.shutdown(timeout_sec=0.5)
+        Node.destroy_node(node)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_main(_run, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""``yaw_controller``: the rig's PD yaw-test controller (seed 002 eqs. 2-5 and 7), live.
+
+Answers every ``/rig/actuator_state`` with the ``/rig/actuator_wrench`` command stamped
+like the state (the rig in lockstep waits for exactly that stamp) and publishes the desired
+motion on ``/yaw_test/reference`` at ``reference_rate``. A malformed, non-finite or
+out-of-order state is ignored with a throttled warning: no command is computed from it.
+Exits by itself ``idle_timeout`` s after the last state (the rig finished or died).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from vib_twin.config import as_float
+from vib_twin.nodes.common import (
+    DirectSubscription,
+    StopFlag,
+    all_acked,
+    declare_schema,
+    log,
+    make_executor,
+    run_main,
+)
+from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
+from vib_twin.systems.reflexion_joint import (
+    ACTUATOR_STATE_TOPIC,
+    ACTUATOR_WRENCH_TOPIC,
+    CONTROLLER_SCHEMA,
+    REFERENCE_TOPIC,
+    controller_from,
+    measured_from_message,
+    reference_message,
+    wrench_message,
+)
+
+SERVICE_PERIOD = 0.1  # s between executor turns (states are read directly)
+
+
+class YawControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("yaw_controller")
+        self.values = declare_schema(self, CONTROLLER_SCHEMA)
+        self.controller = controller_from(self.values)
+        self.reference_ns = round(1e9 / as_float(self.values, "reference_rate"))
+        self.last_reference = -1
+        self.last_stamp = -1
+        self.last_state_wall = 0.0
+        self.answered = 0
+        self.rejected = 0
+        self.wrench_publisher = self.create_publisher(
+            WrenchStamped, ACTUATOR_WRENCH_TOPIC, SENSOR_QOS
+        )
+        self.reference_publisher = self.create_publisher(JointState, REFERENCE_TOPIC, SENSOR_QOS)
+        self.states = DirectSubscription(
+            self,
+            self.create_subscription(JointState, ACTUATOR_STATE_TOPIC, self.on_state, SENSOR_QOS),
+        )
+
+    def on_state(self, msg: Any) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        try:
+            measured = measured_from_message(msg)
+            if ns <= self.last_stamp:
+                raise ValueError(f"stamp {ns} ns is not after the last one ({self.last_stamp} ns)")
+        except ValueError as exc:
+            self.rejected += 1
+            log(self).warning(
+                f"{ACTUATOR_STATE_TOPIC}: state ignored: {exc}", throttle_duration_sec=1.0
+            )
+            return
+        self.last_stamp = ns
+        self.last_state_wall = time.monotonic()
+        fx, fz = self.controller.command(ns * 1e-9, measured)
+        self.wrench_publisher.publish(wrench_message(ns, (fx, 0.0, fz)))
+        self.answered += 1
+        if ns // self.reference_ns != self.last_reference:
+            self.last_reference = ns // self.reference_ns
+            self.reference_publisher.publish(reference_message(ns, self.controller))
+
+
+def _run(stop: StopFlag) -> int:
+    node = YawControllerNode()
+    executor = make_executor(node)
+    idle = as_float(node.values, "idle_timeout")
+    try:
+        last_spin = 0.0
+        while not stop.requested:
+            msg = node.states.take()
+            if msg is not None:
+                node.on_state(msg)
+                continue
+            if time.monotonic() - last_spin > SERVICE_PERIOD:
+                executor.spin_once(timeout_sec=0.0)  # parameter services
+                last_spin = time.monotonic()
+            node.states.wait(SERVICE_PERIOD)
+            if node.answered and time.monotonic() - node.last_state_wall > idle:
+                log(node).info(
+                    f"no state for idle_timeout = {idle:g} s after {node.answered} commands: "
+                    "the rig has stopped; exiting"
+                )
+                break
+        return 0
+    finally:
+        all_acked([node.wrench_publisher, node.reference_publisher], 0.3 if stop.requested else 2.0)
+        executor.shutdown(timeout_sec=0.5)
+        Node.destroy_node(node)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_main(_run, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,539 @@
+"""The pipe-joint twin: config -> model, scenario -> run (free, forced or the yaw rig), topics.
+
+Topics (frame of every vector: the seed's housing frame {OXYZ}, X along the pipe, Y up;
+the joint coordinates keep the seed's names so the numbers read as the paper's):
+
+* ``/rig/actuator_state``: ``JointState`` ``actuator_x``, ``actuator_z``: E's X and Z
+  position (m) and velocity (m/s), every control period (what the actuator sensors see).
+* ``/rig/actuator_wrench``: ``WrenchStamped``, the commanded F_X, F_Z (N) at E, stamped with
+  the state it answers (lockstep); offline forced runs: the applied force at E.
+* ``/rig/joint_states``: ``ball_x, ball_y, ball_z, slider_x, yaw, pitch, roll`` (m, rad).
+* ``/rig/constraint_efforts``: ``JointState`` ``ball_y, ball_z, pitch, roll`` efforts (N,
+  N m): what the rig's structure must carry (seed Fig. 13).
+* ``/yaw_test/reference``: ``JointState`` ``yaw, actuator_x, actuator_z`` desired (eqs. 2, 5).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from geometry_msgs.msg import WrenchStamped
+
+from vib_twin import __version__
+from vib_twin.config import (
+    ParameterKind,
+    ParameterSpec,
+    ParameterValue,
+    Schema,
+    as_float,
+    config_dir,
+    read_yaml,
+)
+from vib_twin.errors import ConfigError
+from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
+from vib_twin.models.linear import FloatArray, Mode
+from vib_twin.models.reflexion_joint import (
+    N_DOF,
+    ReflexionJointModel,
+    ReflexionJointParameters,
+    paper_parameters,
+)
+from vib_twin.models.yaw_test import PdPositionLaw, YawReference, YawTestController
+from vib_twin.ros_interface import (
+    CONFIG_TOPIC,
+    LATCHED_QOS,
+    SENSOR_QOS,
+    TopicSpec,
+    Values,
+    clock_message,
+    config_message,
+    joint_state_message,
+    stamp,
+)
+from vib_twin.systems.base import ReferenceMode, SweepPoint, SystemName, TopicMessage
+
+F = ParameterKind.FLOAT
+CLOCK_TOPIC = "/clock"
+ACTUATOR_STATE_TOPIC = "/rig/actuator_state"
+ACTUATOR_WRENCH_TOPIC = "/rig/actuator_wrench"
+JOINT_TOPIC = "/rig/joint_states"
+CONSTRAINT_TOPIC = "/rig/constraint_efforts"
+REFERENCE_TOPIC = "/yaw_test/reference"
+JOINT_NAMES = ("ball_x", "ball_y", "ball_z", "slider_x", "yaw", "pitch", "roll")
+ACTUATOR_NAMES = ("actuator_x", "actuator_z")
+CONSTRAINT_NAMES = ("ball_y", "ball_z", "pitch", "roll")
+REFERENCE_NAMES = ("yaw", "actuator_x", "actuator_z")
+FRAME = "housing"  # the seed's {OXYZ}
+CONTROLLER_NODE = "yaw_controller"
+SCENARIO_KINDS = ("free", "forced", "yaw_test")
+INITIAL_STATES = ("neutral", "equilibrium")
+
+_POSITIVE = {
+    "slider_mass", "ball_mass", "slider_inertia_x", "slider_inertia_y", "ball_inertia_x",
+    "ball_inertia_y", "ball_radius", "slider_outer_diameter", "flange_bore", "seal_modulus",
+    "seal_correction", "seal_height", "seal_thickness", "damping_frequency", "d",
+}  # fmt: skip
+_UNITS = {
+    "slider_mass": "kg", "ball_mass": "kg", "slider_inertia_x": "kg*m^2",
+    "slider_inertia_y": "kg*m^2", "ball_inertia_x": "kg*m^2", "ball_inertia_y": "kg*m^2",
+    "flat_face_angle": "rad", "seal_pitch_angle": "rad", "seal_yaw_angle": "rad",
+    "back_pressure_1": "Pa", "back_pressure_2": "Pa", "internal_pressure": "Pa",
+    "contact_stiffness": "N/m", "contact_damping": "N*s/m", "seal_modulus": "Pa",
+    "damping_frequency": "rad/s", "gravity": "m/s^2", "loss_factor": "", "seal_correction": "",
+}  # fmt: skip
+
+
+def _spec(
+    name: str,
+    kind: ParameterKind,
+    default: ParameterValue,
+    unit: str = "",
+    low: float | None = None,
+    high: float | None = None,
+    strict: bool = False,
+) -> ParameterSpec:
+    return ParameterSpec(
+        name, kind, default, unit, minimum=low, maximum=high, exclusive_minimum=strict
+    )
+
+
+def _model_specs() -> list[ParameterSpec]:
+    paper = paper_parameters()
+    specs = []
+    for f in fields(ReflexionJointParameters):
+        low: float | None = 0.0
+        if f.name in ("stroke_min", "stroke_max"):
+            low = None  # the model checks stroke_min < 0 < stroke_max
+        specs.append(
+            ParameterSpec(
+                f.name,
+                F,
+                float(getattr(paper, f.name)),
+                _UNITS.get(f.name, "m"),
+                minimum=low,
+                exclusive_minimum=f.name in _POSITIVE,
+            )
+        )
+    return specs
+
+
+CONTROLLER_SCHEMA = Schema(
+    [
+        _spec("yaw_amplitude", F, math.pi / 18, "rad", 0.0, 1.0, True),
+        _spec("yaw_frequency", F, math.pi, "rad/s", 0.0, 1000.0, True),
+        _spec("ball_x_target", F, 2.326347256e-4, "m", -0.01, 0.01),
+        _spec("slider_target", F, 0.221, "m", 0.0, 1.0, True),
+        _spec("arm", F, 0.137, "m", 0.0, 1.0, True),
+        _spec("proportional_gain", F, 1e8, "N/m", 0.0),
+        _spec("derivative_gain", F, 1e4, "N*s/m", 0.0),
+        _spec("force_limit", F, 0.0, "N (0 = none)", 0.0),
+        _spec("reference_rate", F, 1000.0, "Hz", 0.0, 1e6, True),
+        _spec("idle_timeout", F, 5.0, "s", 0.0, strict=True),
+    ]
+)
+
+RIG_SCHEMA = Schema(
+    [
+        _spec("scenario", ParameterKind.STRING, "yaw_test"),
+        _spec("scenarios_file", ParameterKind.STRING, ""),
+        _spec("duration", F, 0.0, "s", 0.0),
+        _spec("lockstep", ParameterKind.BOOL, True),
+        _spec("control_period", F, 1e-4, "s", 1e-6, 0.1),
+        _spec("substeps", ParameterKind.INT, 10, "", 1, 1000),
+        _spec("command_timeout", F, 5.0, "s", 0.0, strict=True),
+        _spec("joint_state_rate", F, 1000.0, "Hz", 0.0, 1e6, True),
+        _spec("output_rate", F, 10000.0, "Hz", 0.0, 1e6, True),
+        _spec("real_time_factor", F, 1.0, "", 0.0, 1000.0, True),
+        _spec("max_yaw", F, 0.7854, "rad", 0.0, math.pi, True),
+        _spec("max_ball_x", F, 0.005, "m", 0.0, strict=True),
+        _spec("wait_for_subscribers", ParameterKind.INT, 0, "", 0),
+        _spec("wait_timeout", F, 10.0, "s", 0.0, strict=True),
+        *_model_specs(),
+    ]
+)
+
+# What the CLI validates: the rig's keys and the controller's under "yaw_controller."
+SCHEMA = Schema(
+    [
+        *RIG_SCHEMA.specs.values(),
+        *(
+            ParameterSpec(
+                f"{CONTROLLER_NODE}.{s.name}",
+                s.kind,
+                s.default,
+                s.unit,
+                s.description,
+                s.minimum,
+                s.maximum,
+                s.exclusive_minimum,
+            )
+            for s in CONTROLLER_SCHEMA.specs.values()
+        ),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class JointScenario:
+    name: str
+    description: str
+    kind: str  # one of SCENARIO_KINDS
+    initial: str  # one of INITIAL_STATES
+    duration: float  # s
+    force_at_e: tuple[float, ...]  # amplitudes [F_X, F_Y, F_Z, M_X, M_Y, M_Z]
+    force_frequency: float  # Hz
+
+
+def load_scenarios(path: Path) -> dict[str, JointScenario]:
+    document = read_yaml(path)
+    if not isinstance(document, Mapping) or not document:
+        raise ConfigError(f"{path}: expected a mapping of scenario names")
+    result = {}
+    for name, spec in document.items():
+        where = f"{path}: scenario '{name}'"
+        if not isinstance(spec, Mapping):
+            raise ConfigError(f"{where} must be a mapping")
+        kind = spec.get("kind")
+        if kind not in SCENARIO_KINDS:
+            raise ConfigError(f"{where}: kind = {kind!r}; valid: {', '.join(SCENARIO_KINDS)}")
+        initial = spec.get("initial", "equilibrium")
+        if initial not in INITIAL_STATES:
+            raise ConfigError(f"{where}: initial = {initial!r}; valid: {', '.join(INITIAL_STATES)}")
+        duration = spec.get("duration")
+        if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
+            raise ConfigError(f"{where}: duration = {duration!r}; it must be a number > 0 (s)")
+        force = spec.get("force_at_e", [0.0] * 6)
+        if (
+            not isinstance(force, list)
+            or len(force) != 6
+            or not all(isinstance(v, int | float) and math.isfinite(v) for v in force)
+        ):
+            raise ConfigError(
+                f"{where}: force_at_e = {force!r}; need 6 finite numbers "
+                "[F_X, F_Y, F_Z, M_X, M_Y, M_Z] (N, N m)"
+            )
+        frequency = spec.get("force_frequency", 1.0)
+        if not isinstance(frequency, int | float) or not frequency > 0:
+            raise ConfigError(f"{where}: force_frequency = {frequency!r}; it must be > 0 (Hz)")
+        result[str(name)] = JointScenario(
+            str(name),
+            str(spec.get("description", "")),
+            str(kind),
+            str(initial),
+            float(duration),
+            tuple(float(v) for v in force),
+            float(frequency),
+        )
+    return result
+
+
+def scenarios_path(values: Mapping[str, ParameterValue]) -> Path:
+    given = str(values["scenarios_file"])
+    return Path(given) if given else config_dir() / "reflexion_joint_scenarios.yaml"
+
+
+def scenario_from(values: Mapping[str, ParameterValue]) -> JointScenario:
+    scenarios = load_scenarios(scenarios_path(values))
+    name = str(values["scenario"])
+    if name not in scenarios:
+        raise ConfigError(
+            f"scenario = {name!r} is not in {scenarios_path(values)}; "
+            f"valid: {', '.join(sorted(scenarios))}"
+        )
+    return scenarios[name]
+
+
+def model_from(values: Mapping[str, ParameterValue]) -> ReflexionJointModel:
+    return ReflexionJointModel(
+        ReflexionJointParameters(
+            **{f.name: as_float(values, f.name) for f in fields(ReflexionJointParameters)}
+        )
+    )
+
+
+def controller_from(values: Mapping[str, ParameterValue], prefix: str = "") -> YawTestController:
+    """The yaw-test controller from its parameters (``prefix`` "yaw_controller." offline)."""
+
+    def f(key: str) -> float:
+        return as_float(values, prefix + key)
+
+    limit = f("force_limit")
+    return YawTestController(
+        YawReference(
+            amplitude=f("yaw_amplitude"),
+            frequency=f("yaw_frequency"),
+            equilibrium_x=f("ball_x_target"),
+            slider_target=f("slider_target"),
+            arm=f("arm"),
+        ),
+        PdPositionLaw(
+            proportional_gain=f("proportional_gain"),
+            derivative_gain=f("derivative_gain"),
+            force_limit=limit if limit > 0 else math.inf,
+        ),
+    )
+
+
+def period_ns(seconds: float, name: str) -> int:
+    """A period in whole nanoseconds (stamps are integers; no drift over long runs)."""
+    ns = round(seconds * 1e9)
+    if ns < 1 or abs(ns - seconds * 1e9) > 1e-6 * ns:
+        raise ConfigError(f"{name} = {seconds!r} s is not a whole number of nanoseconds")
+    return int(ns)
+
+
+def decimation(control_ns: int, rate_hz: float, name: str) -> int:
+    """Control periods per output sample; the output period must be a multiple."""
+    out_ns = 1e9 / rate_hz
+    n = round(out_ns / control_ns)
+    if n < 1 or abs(n * control_ns - out_ns) > 1e-6 * out_ns:
+        raise ConfigError(
+            f"{name} = {rate_hz:g} Hz: its period {out_ns:g} ns is not a whole multiple of "
+            f"control_period = {control_ns} ns"
+        )
+    return int(n)
+
+
+# -- messages (the live nodes and the offline run build the same ones) ---------------------
+
+
+def actuator_state_message(ns: int, measured: tuple[float, float, float, float]) -> Any:
+    return joint_state_message(ns, ACTUATOR_NAMES, measured[:2], measured[2:], frame_id=FRAME)
+
+
+def measured_from_message(msg: Any) -> tuple[float, float, float, float]:
+    """(X_E, Z_E, X_E', Z_E') from /rig/actuator_state; ValueError names what is wrong."""
+    names = tuple(msg.name)
+    if names != ACTUATOR_NAMES:
+        raise ValueError(f"joint names {names!r}, expected {ACTUATOR_NAMES!r}")
+    if len(msg.position) != 2 or len(msg.velocity) != 2:
+        raise ValueError(
+            f"{len(msg.position)} positions and {len(msg.velocity)} velocities, expected 2 each"
+        )
+    values = (
+        float(msg.position[0]),
+        float(msg.position[1]),
+        float(msg.velocity[0]),
+        float(msg.velocity[1]),
+    )
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"non-finite measurement {values!r}")
+    return values
+
+
+def wrench_message(ns: int, force: Values) -> WrenchStamped:
+    """Force [F_X, F_Y, F_Z] and moment [M_X, M_Y, M_Z] at E (N, N m); a missing moment is 0."""
+    force = [*(float(v) for v in force), *([0.0] * (6 - len(force)))]
+    msg = WrenchStamped()
+    msg.header.stamp = stamp(ns)
+    msg.header.frame_id = FRAME
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = (float(v) for v in force[:3])
+    m.x, m.y, m.z = (float(v) for v in force[3:6])
+    return msg
+
+
+def command_from_message(msg: Any) -> tuple[float, float]:
+    """(F_X, F_Z) from /rig/actuator_wrench; ValueError if not finite or not planar."""
+    f, m = msg.wrench.force, msg.wrench.torque
+    values = (float(f.x), float(f.z))
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"non-finite command F_X = {values[0]!r}, F_Z = {values[1]!r} N")
+    extra = (float(f.y), float(m.x), float(m.y), float(m.z))
+    if any(v != 0.0 for v in extra):
+        raise ValueError(f"the rig has two actuators (F_X, F_Z); got F_Y, M = {extra!r}")
+    return values
+
+
+def reference_message(ns: int, controller: YawTestController) -> Any:
+    t = ns * 1e-9
+    phi, rate = controller.reference.yaw(t)
+    x_e, z_e, xd_e, zd_e = controller.reference.point_e(t)
+    return joint_state_message(ns, REFERENCE_NAMES, [phi, x_e, z_e], [rate, xd_e, zd_e])
+
+
+def rig_messages(ns: int, out: RigOutputs) -> list[tuple[str, Any]]:
+    return [
+        (JOINT_TOPIC, joint_state_message(ns, JOINT_NAMES, out.position, out.velocity)),
+        (
+            CONSTRAINT_TOPIC,
+            joint_state_message(ns, CONSTRAINT_NAMES, [], [], effort=out.constraint),
+        ),
+    ]
+
+
+class ReflexionJointTwin:
+    """One configured pipe-joint twin: model, scenario, rig and controller settings."""
+
+    def __init__(self, values: Mapping[str, ParameterValue]) -> None:
+        self.values = dict(values)
+        self.scenario = scenario_from(self.values)
+        self.model = model_from(self.values)
+        self.control_ns = period_ns(as_float(self.values, "control_period"), "control_period")
+        self.joint_decimation = decimation(
+            self.control_ns, as_float(self.values, "joint_state_rate"), "joint_state_rate"
+        )
+        given = as_float(self.values, "duration")
+        self.duration = given if given > 0 else self.scenario.duration
+        self.steps = int(round(self.duration * 1e9 / self.control_ns))
+
+    def initial_state(self) -> FloatArray:
+        """14 values [x, x'] of the scenario's start."""
+        state = np.zeros(2 * N_DOF)
+        if self.scenario.initial == "equilibrium":
+            state[:N_DOF] = self.model.equilibrium()
+        else:
+            state[3] = self.model.parameters.d
+        return state
+
+    def rig(self) -> RigSimulation:
+        """The rig at the scenario's start, held at Y = Z = theta = psi = 0."""
+        start = self.initial_state()
+        initial: RigState = (float(start[0]), float(start[3]), float(start[4]), 0.0, 0.0, 0.0)
+        return RigSimulation(
+            self.model,
+            self.control_ns * 1e-9,
+            int(as_float(self.values, "substeps")),
+            initial,
+        )
+
+    def stamp_ns(self, k: int) -> int:
+        return k * self.control_ns
+
+    def config_text(self, controller: Mapping[str, ParameterValue] | None = None) -> str:
+        doc: dict[str, Any] = {
+            "system": SystemName.REFLEXION_JOINT.value,
+            "scenario": self.scenario.name,
+            "scenario_kind": self.scenario.kind,
+            "vib_twin_version": __version__,
+            "parameters": self.values,
+        }
+        if controller is not None:
+            doc["controller"] = dict(controller)
+        return str(yaml.safe_dump(doc, sort_keys=True))
+
+
+def yaw_test_run(
+    twin: ReflexionJointTwin, controller: YawTestController, reference_rate: float
+) -> Iterator[TopicMessage]:
+    """The lockstep yaw test in one process: the messages of the live run, in its order."""
+    rig = twin.rig()
+    reference_ns = round(1e9 / reference_rate)
+    last_reference = -1
+    for k in range(twin.steps + 1):
+        ns = twin.stamp_ns(k)
+        measured = rig.actuator_state()
+        yield TopicMessage(ns, CLOCK_TOPIC, clock_message(ns))
+        yield TopicMessage(ns, ACTUATOR_STATE_TOPIC, actuator_state_message(ns, measured))
+        fx, fz = controller.command(ns * 1e-9, measured)
+        yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, (fx, 0.0, fz)))
+        if ns // reference_ns != last_reference:
+            last_reference = ns // reference_ns
+            yield TopicMessage(ns, REFERENCE_TOPIC, reference_message(ns, controller))
+        if k % twin.joint_decimation == 0:
+            for topic, msg in rig_messages(ns, rig.outputs(fx, fz)):
+                yield TopicMessage(ns, topic, msg)
+        if k < twin.steps:
+            rig.advance(fx, fz)
+
+
+def free_run(twin: ReflexionJointTwin) -> Iterator[TopicMessage]:
+    """The unconstrained 7-DOF joint (free or forced) by the model's Radau integration."""
+    scenario = twin.scenario
+    rate = as_float(twin.values, "output_rate")
+    out_ns = round(1e9 / rate)
+    n = int(round(twin.duration * 1e9 / out_ns))
+    amplitude = np.array(scenario.force_at_e)
+    omega = 2 * math.pi * scenario.force_frequency
+    forced = scenario.kind == "forced"
+
+    def force(t: float, state: FloatArray) -> FloatArray:
+        result: FloatArray = amplitude * math.sin(omega * t)
+        return result
+
+    times = np.arange(n + 1, dtype=np.float64) * (out_ns * 1e-9)
+    result = twin.model.simulate(
+        (0.0, times[-1]), twin.initial_state(), force if forced else None, t_eval=times
+    )
+    for k, t in enumerate(times):
+        ns = k * out_ns
+        q, qd = result.state[k, :N_DOF], result.state[k, N_DOF:]
+        yield TopicMessage(ns, JOINT_TOPIC, joint_state_message(ns, JOINT_NAMES, q, qd))
+        if forced:
+            yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, force(t, q)))
+
+
+class ReflexionJointSystem:
+    """Registry entry of the pipe-joint twin."""
+
+    name = SystemName.REFLEXION_JOINT
+    node_name = "joint_rig_sim"
+    params_file = "reflexion_joint.yaml"
+    companion_nodes: tuple[str, ...] = (CONTROLLER_NODE,)
+    schema = SCHEMA
+    sweep_parameters: tuple[str, ...] = ()
+
+    def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
+        return sorted(load_scenarios(scenarios_path(values)))
+
+    def modes(self, values: Mapping[str, ParameterValue]) -> list[Mode]:
+        """Small motion about the static equilibrium, the slider off the stop (seed §4)."""
+        return model_from(values).modes()
+
+    def reference_modes(self) -> list[ReferenceMode]:
+        source = "seed 002 section 4, free response (Fig. 7)"
+        return [
+            ReferenceMode("coupled vertical/pitch", "ball_pitch", 3.8, source),
+            ReferenceMode("ball X on the seals", "ball_x", 975.0, source),
+        ]
+
+    def topics(self) -> list[TopicSpec]:
+        return [
+            TopicSpec(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", SENSOR_QOS),
+            TopicSpec(ACTUATOR_STATE_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
+            TopicSpec(ACTUATOR_WRENCH_TOPIC, "geometry_msgs/msg/WrenchStamped", SENSOR_QOS),
+            TopicSpec(JOINT_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
+            TopicSpec(CONSTRAINT_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
+            TopicSpec(REFERENCE_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
+            TopicSpec(CONFIG_TOPIC, "std_msgs/msg/String", LATCHED_QOS),
+        ]
+
+    def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]:
+        twin = ReflexionJointTwin(values)
+        if twin.scenario.kind != "yaw_test":
+            yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
+            yield from free_run(twin)
+            return
+        prefix = f"{CONTROLLER_NODE}."
+        controller_values = {
+            k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)
+        }
+        controller = controller_from(values, prefix)
+        yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text(controller_values)))
+        yield from yaw_test_run(twin, controller, as_float(values, prefix + "reference_rate"))
+
+    def sweep(
+        self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
+    ) -> list[SweepPoint]:
+        raise ConfigError(
+            "reflexion_joint has no design sweep yet; run scenarios with --set instead"
+        )
+
+    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
+        from vib_twin.analysis.reflexion_joint import DEFAULT_BASQUIN_EXPONENT, analyze_bag
+
+        unknown = set(options) - {"basquin_exponent"}
+        if unknown:
+            raise ConfigError(f"analysis options {sorted(unknown)}: valid: basquin_exponent")
+        return analyze_bag(bag, options.get("basquin_exponent", DEFAULT_BASQUIN_EXPONENT))
+
+    def summary(self, result: dict[str, Any]) -> str:
+        from vib_twin.analysis.reflexion_joint import summary
+
+        return summary(result)
