@@ -196,6 +196,11 @@ def cmd_restoring_moment(args: argparse.Namespace) -> int:
         )
     degrees = np.arange(-args.max_deg, args.max_deg + 0.5 * args.step_deg, args.step_deg)
     yaw, pitch = restoring_moments(ReflexionJointModel(), np.radians(degrees))
+    if args.plot is not None:
+        from vib_twin.analysis.plots import restoring_moment_figure
+
+        restoring_moment_figure(degrees, yaw, pitch, args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(
             as_json(
@@ -261,6 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("restoring-moment", help="pressure restoring moments of the pipe joint")
     p.add_argument("--max-deg", type=float, default=10.0, help="largest angle (deg)")
     p.add_argument("--step-deg", type=float, default=1.0)
+    p.add_argument("--plot", type=Path, metavar="PNG", help="also draw Figs. 5-6 to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_restoring_moment)
     return parser

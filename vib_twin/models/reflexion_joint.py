@@ -749,8 +749,10 @@ class ReflexionJointModel:
             )
             if not sol.success:
                 raise ModelError(f"simulation with method = {method!r} failed: {sol.message}")
-            seg_t, seg_y = np.asarray(sol.t, dtype=float), np.asarray(sol.y.T, dtype=float)
-            if times and seg_t.size and seg_t[0] == times[-1][-1]:
+            # a segment between two contact events may hold no t_eval point (then y is [])
+            seg_t = np.asarray(sol.t, dtype=float)
+            seg_y = np.asarray(sol.y, dtype=float).reshape(x_now.size, seg_t.size).T
+            if times and times[-1].size and seg_t.size and seg_t[0] == times[-1][-1]:
                 seg_t, seg_y = seg_t[1:], seg_y[1:]
             times.append(seg_t)
             states.append(seg_y)

@@ -1,0 +1,221 @@
+"""The yaw test live over DDS: rig + controller + recorder in lockstep, and its faults."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import exe
+from test_live_cab_seat import _bag_is_complete, ns, read_bag
+
+TOPICS = ["/rig/actuator_state", "/rig/actuator_wrench", "/rig/joint_states",
+          "/rig/constraint_efforts", "/yaw_test/reference", "/vib_twin/config"]  # fmt: skip
+
+
+def _rows(msgs: list, fields: tuple[str, ...]) -> np.ndarray:  # type: ignore[type-arg]
+    out = []
+    for m in msgs:
+        if hasattr(m, "wrench"):
+            f, t = m.wrench.force, m.wrench.torque
+            out.append([ns(m.header.stamp), f.x, f.y, f.z, t.x, t.y, t.z])
+        else:
+            out.append([ns(m.header.stamp), *(v for name in fields for v in getattr(m, name))])
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def live_bag(
+    tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str], repo_root: Path
+) -> Path:
+    out = tmp_path_factory.mktemp("live_yaw") / "yaw_live"
+    result = subprocess.run(
+        ["bash", str(repo_root / "launch" / "yaw_test.sh"), str(out)],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=repo_root,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == str(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def offline_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("offline_yaw") / "yaw_offline"
+    subprocess.run(
+        [exe("vib-twin"), "simulate", "reflexion_joint", "--scenario", "yaw_test", "--out",
+         str(out)],
+        check=True,
+        capture_output=True,
+        timeout=240,
+    )  # fmt: skip
+    return out
+
+
+def test_live_lockstep_bag_equals_the_offline_run(live_bag: Path, offline_bag: Path) -> None:
+    live, offline = read_bag(live_bag), read_bag(offline_bag)
+    expected = {
+        "/rig/actuator_state": 40001,  # every 0.1 ms control period of the 4 s test
+        "/rig/actuator_wrench": 40001,
+        "/rig/joint_states": 4001,
+        "/rig/constraint_efforts": 4001,
+        "/yaw_test/reference": 4001,
+    }
+    for topic, count in expected.items():
+        fields = ("effort",) if topic == "/rig/constraint_efforts" else ("position", "velocity")
+        a, b = _rows(live[topic], fields), _rows(offline[topic], fields)
+        assert a.shape[0] == count, topic
+        np.testing.assert_array_equal(np.diff(a[:, 0]), 1e9 * 4.0 / (count - 1))
+        # acceptance: 1e-9 relative; the same model object and controller: bit for bit
+        np.testing.assert_array_equal(a, b, err_msg=topic)
+    assert _bag_is_complete(live_bag)["/rig/actuator_state"] == 40001
+
+
+def test_live_yaw_test_tracks_within_one_percent_and_holds_exactly(live_bag: Path) -> None:
+    result = subprocess.run(
+        [exe("vib-twin"), "analyze", str(live_bag), "--json"],
+        capture_output=True, text=True, check=True, timeout=120,
+    )  # fmt: skip
+    y = json.loads(result.stdout)["yaw_test"]
+    assert y["yaw_amplitude_rad"] == pytest.approx(math.pi / 18, rel=1e-6)
+    assert y["tracking"]["rms_percent_of_amplitude"] < 1.0
+    assert y["held_dof_max_abs"] == {"ball_y": 0.0, "ball_z": 0.0, "pitch": 0.0, "roll": 0.0}
+    joints = read_bag(live_bag)["/rig/joint_states"]
+    yaw = np.array([m.position[4] for m in joints])
+    assert np.max(np.abs(yaw)) == pytest.approx(math.pi / 18, rel=0.01)  # it really yaws
+
+
+def _start(ros_env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(list(cmd), env=ros_env, stderr=subprocess.PIPE, text=True)
+
+
+def _stop(*procs: subprocess.Popen[str]) -> None:
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    out = tmp_path / "lost"
+    rec = _start(ros_env, exe("bag_recorder"), "-o", str(out), *TOPICS)
+    ctrl = _start(ros_env, exe("yaw_controller"))
+    rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
+                 "-p", "command_timeout:=1.0")  # fmt: skip
+    try:
+        time.sleep(4.0)  # start-up and ~1 s of the test
+        assert rig.poll() is None, rig.stderr.read() if rig.stderr else ""
+        ctrl.kill()  # the controller dies without a word
+        ctrl.wait()
+        t0 = time.monotonic()
+        rig.wait(timeout=10)
+        stopped_after = time.monotonic() - t0
+        stderr = rig.stderr.read() if rig.stderr else ""
+    finally:
+        _stop(rig, ctrl)
+        _stop(rec)
+    assert rig.returncode == 2, stderr
+    assert stopped_after < 4.0  # the 1 s timeout plus the final acknowledgement wait
+    assert "error: no command on /rig/actuator_wrench for step" in stderr
+    assert "command_timeout = 1 s" in stderr
+    counts = _bag_is_complete(out)
+    # every command the controller sent is in the bag, and the state it never answered
+    assert 1000 < counts["/rig/actuator_wrench"] < 40001
+    assert counts["/rig/actuator_state"] == counts["/rig/actuator_wrench"] + 1
+
+
+ROGUE = """
+import math, sys, rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from geometry_msgs.msg import WrenchStamped
+from vib_twin.ros_interface import SENSOR_QOS
+rclpy.init()
+node = Node("rogue_controller")
+pub = node.create_publisher(WrenchStamped, "/rig/actuator_wrench", SENSOR_QOS)
+reference = node.create_publisher(JointState, "/yaw_test/reference", SENSOR_QOS)  # silent
+def answer(msg):
+    w = WrenchStamped()
+    w.header.stamp = msg.header.stamp
+    w.wrench.force.x = math.nan  # a broken controller: NaN commands with the right stamp
+    pub.publish(w)
+node.create_subscription(JointState, "/rig/actuator_state", answer, SENSOR_QOS)
+try:
+    rclpy.spin(node)
+except BaseException:
+    pass
+"""
+
+
+def test_non_finite_commands_are_never_integrated(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    out = tmp_path / "rogue"
+    rec = _start(ros_env, exe("bag_recorder"), "-o", str(out), *TOPICS)
+    rogue = _start(ros_env, sys.executable, "-c", ROGUE)
+    try:
+        rig = subprocess.run(
+            [exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
+             "-p", "command_timeout:=1.0"],
+            env=ros_env, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        _stop(rogue)
+        _stop(rec)
+    assert rig.returncode == 2, rig.stderr
+    assert "command ignored: non-finite command F_X = nan" in rig.stderr  # throttled warning
+    assert "for step 0 " in rig.stderr and "bad commands ignored" in rig.stderr
+    bag = read_bag(out)
+    assert len(bag["/rig/actuator_state"]) == 1  # the rig stayed at step 0
+    for m in bag["/rig/joint_states"]:
+        assert all(math.isfinite(v) for v in [*m.position, *m.velocity])
+
+
+def test_free_running_mode_stops_cleanly_instead_of_publishing_nan(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    out = tmp_path / "free_running"
+    rec = _start(ros_env, exe("bag_recorder"), "-o", str(out), *TOPICS)
+    ctrl = _start(ros_env, exe("yaw_controller"))
+    try:
+        rig = subprocess.run(
+            [exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
+             "-p", "lockstep:=false", "-p", "duration:=1.0"],
+            env=ros_env, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+    finally:
+        _stop(ctrl)
+        _stop(rec)
+    # the latest command over DDS is a step or more late: at these gains that diverges
+    # (yaw_test.py) unless the scheduling happens to keep up; either way nothing non-finite
+    assert rig.returncode in (0, 2), rig.stderr
+    if rig.returncode == 2:
+        assert "free-running rig diverged at step" in rig.stderr
+    bag = read_bag(out)
+    assert bag["/rig/actuator_state"]
+    for topic in ("/rig/actuator_state", "/rig/joint_states"):
+        for m in bag[topic]:
+            assert all(math.isfinite(v) for v in [*m.position, *m.velocity]), topic
+
+
+def test_rig_refuses_a_scenario_it_cannot_run(ros_env: dict[str, str]) -> None:
+    result = subprocess.run(
+        [exe("joint_rig_sim"), "--ros-args", "-p", "scenario:=free_response"],
+        env=ros_env, capture_output=True, text=True, timeout=30,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert "scenario = 'free_response' is a free run" in result.stderr
+    assert "vib-twin simulate reflexion_joint" in result.stderr
