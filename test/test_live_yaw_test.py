@@ -219,3 +219,20 @@ def test_rig_refuses_a_scenario_it_cannot_run(ros_env: dict[str, str]) -> None:
     assert result.returncode == 2
     assert "scenario = 'free_response' is a free run" in result.stderr
     assert "vib-twin simulate reflexion_joint" in result.stderr
+
+
+def test_msg_examples_have_the_live_structure(live_bag: Path, repo_root: Path) -> None:
+    import yaml
+    from test_live_cab_seat import _same_structure, _stamp_of, message_to_dict
+
+    msgs = read_bag(live_bag)
+    folder = repo_root / "msg_examples" / "reflexion_joint"
+    files = sorted(folder.glob("*.yaml"))
+    assert len(files) == 7
+    for path in files:
+        topic = "/" + path.stem.replace("__", "/")
+        if topic in ("/vib_twin/config", "/clock"):
+            continue  # not recorded by the launcher / free text
+        example = yaml.safe_load(path.read_text())
+        live = next(message_to_dict(m) for m in msgs[topic] if ns(_stamp_of(m)) == 4_000_000_000)
+        assert _same_structure(example, live), topic

@@ -54,10 +54,16 @@ def _wrench(bag: Path) -> tuple[np.ndarray, FloatArray]:
     return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, 2)
 
 
-def _loads(signal: FloatArray, m: float, n_eq: float) -> dict[str, float]:
+def _loads(
+    signal: FloatArray, m: float, n_eq: float, steady: np.ndarray | None = None
+) -> dict[str, float]:
+    """Peak, r.m.s., mean and rainflow of a load history; ``steady`` marks the samples after
+    the start-up (the reference starts at full yaw rate while the joint is at rest)."""
     cycles = rainflow(signal)
+    after = signal if steady is None or not steady.any() else signal[steady]
     return {
         "peak": float(np.max(np.abs(signal))),
+        "peak_after_first_period": float(np.max(np.abs(after))),
         "rms": float(np.sqrt(np.mean(signal**2))),
         "mean": float(np.mean(signal)),
         "cycles": cycles.total,
@@ -115,9 +121,11 @@ def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
     n_eq = max(duration / period, 1.0)  # equivalent cycles: one per test period
     w_ns, force = _wrench(bag)
     c_ns, c_names, effort = _series(bag, CONSTRAINTS, "effort")
+    c_after = (c_ns - c_ns[0]) * 1e-9 >= period
     held = {name: float(np.max(np.abs(pos[:, JOINT_NAMES.index(name)]))) for name in HELD}
     m = basquin_exponent
     w_after = (w_ns - w_ns[0]) * 1e-9 >= period
+    j_after = (j_ns - j_ns[0]) * 1e-9 >= period
     return {
         "test_period_s": period,
         "yaw_amplitude_rad": amplitude,
@@ -133,22 +141,23 @@ def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
         "actuator_force_n": {
             name: {
                 "peak": float(np.max(np.abs(force[:, i]))),
+                "peak_after_first_period": float(np.max(np.abs(force[w_after, i]))),
                 "rms_after_first_period": float(np.sqrt(np.mean(force[w_after, i] ** 2))),
             }
             for i, name in enumerate(("F_X", "F_Z"))
         },
         "constraint_forces": {
             name: {"unit": "N" if name.startswith("ball") else "N*m"}
-            | _loads(effort[:, i], m, n_eq)
+            | _loads(effort[:, i], m, n_eq, c_after)
             for i, name in enumerate(c_names)
         },
         "durability": {
             "basquin_exponent": m,
             "equivalent_cycles": n_eq,
-            "actuator_F_X_n": _loads(force[:, 0], m, n_eq),
-            "actuator_F_Z_n": _loads(force[:, 1], m, n_eq),
-            "seal_motion_ball_x_m": _loads(pos[:, 0] - pos[:, 0].mean(), m, n_eq),
-            "slider_x_m": _loads(pos[:, 3] - pos[:, 3].mean(), m, n_eq),
+            "actuator_F_X_n": _loads(force[:, 0], m, n_eq, w_after),
+            "actuator_F_Z_n": _loads(force[:, 1], m, n_eq, w_after),
+            "seal_motion_ball_x_m": _loads(pos[:, 0] - pos[:, 0].mean(), m, n_eq, j_after),
+            "slider_x_m": _loads(pos[:, 3] - pos[:, 3].mean(), m, n_eq, j_after),
         },
         "record_s": duration,
     }
@@ -201,12 +210,14 @@ def summary(result: dict[str, Any]) -> str:
         lines.append(f"  held DOFs, max |value|: {held}")
         for name, f in y["actuator_force_n"].items():
             lines.append(
-                f"  actuator {name}: peak {f['peak']:.4g} N, r.m.s. after the first period "
+                f"  actuator {name}: peak {f['peak']:.4g} N (start-up), after the first "
+                f"period peak {f['peak_after_first_period']:.4g} N, r.m.s. "
                 f"{f['rms_after_first_period']:.4g} N"
             )
         for name, c in y["constraint_forces"].items():
             lines.append(
-                f"  constraint {name:7s}: peak {c['peak']:.4g} {c['unit']}, mean "
+                f"  constraint {name:7s}: peak {c['peak']:.4g} {c['unit']} (after the first "
+                f"period {c['peak_after_first_period']:.4g}), mean "
                 f"{c['mean']:.4g}, max range {c['max_range']:.4g}, DEL "
                 f"{c['damage_equivalent_range']:.4g}"
             )
