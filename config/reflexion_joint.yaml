@@ -50,6 +50,7 @@ joint_rig_sim:
     seal_height: 0.0022                 # m, H
     seal_thickness: 0.005               # m, T
     damping_frequency: 6126.105674500097 # rad/s, omega of c_eq = gamma k_eq / omega (975 Hz)
+    gravity: 9.80665                    # m/s^2, standard gravity along -Y
 
 # The yaw-test controller (eq. 7 on the path of eqs. 2-5). vib-twin simulate reads this
 # section too, so the offline run uses the controller the live run uses.

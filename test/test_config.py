@@ -9,13 +9,14 @@ import pytest
 from vib_twin.config import config_dir, load_params_file, parse_overrides
 from vib_twin.errors import ConfigError
 from vib_twin.systems import SYSTEMS, get_system, load_values
+from vib_twin.systems.base import params_file_values
 
 
 @pytest.mark.parametrize("name", [s.value for s in SYSTEMS])
 def test_packaged_params_file_matches_schema_defaults(name: str) -> None:
     # The YAML users edit and the defaults a node uses without it must be the same numbers.
     system = get_system(name)
-    file_values = load_params_file(config_dir() / system.params_file, system.node_name)
+    file_values = params_file_values(system, config_dir() / system.params_file)
     assert set(file_values) == set(system.schema.specs)
     checked = system.schema.check(file_values, "packaged")
     assert checked == system.schema.defaults()

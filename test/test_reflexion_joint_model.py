@@ -10,14 +10,14 @@ import pytest
 from vib_twin.models.errors import ModelError
 from vib_twin.models.reflexion_joint import (
     BAR,
-    MM,
+    MM_PER_M,
     ReflexionJointModel,
     ReflexionJointParameters,
     _moment_numerators_printed,
     paper_parameters,
 )
 
-PAPER_X_EQ = 0.24 * MM
+PAPER_X_EQ = 0.24 / MM_PER_M
 PAPER_BALL_HZ = 975.0
 PAPER_PITCH_HZ = 3.8
 

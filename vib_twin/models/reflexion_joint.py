@@ -87,8 +87,11 @@ DOF_NAMES = ("ball_x", "ball_y", "ball_z", "slider_x", "ball_yaw", "ball_pitch",
 N_DOF = 7
 
 # Unit conversions of Table 2, applied once in paper_parameters().
-MM = 1e-3  # m
-KG_MM2 = 1e-6  # kg m^2
+# Paper units per SI unit: dividing (not multiplying by 1e-3) gives the correctly rounded
+# decimal (236.5 / 1e3 is 0.2365; 236.5 * 1e-3 is 0.23650000000000002), so the values equal
+# what config/reflexion_joint.yaml writes.
+MM_PER_M = 1e3
+KG_MM2_PER_KG_M2 = 1e6
 BAR = 1e5  # Pa
 N_PER_MM2 = 1e6  # Pa
 DEG = np.pi / 180.0
@@ -216,14 +219,14 @@ def paper_parameters() -> ReflexionJointParameters:
     return ReflexionJointParameters(
         slider_mass=189.6,
         ball_mass=102.1,
-        slider_inertia_x=4.87e6 * KG_MM2,
-        slider_inertia_y=6.42e6 * KG_MM2,
-        ball_inertia_x=1.47e6 * KG_MM2,
-        ball_inertia_y=6.78e5 * KG_MM2,
-        ball_radius=180.0 * MM,
-        slider_bore=174.7 * MM,
-        slider_outer_diameter=236.5 * MM,
-        flange_bore=236.5 * MM,
+        slider_inertia_x=4.87e6 / KG_MM2_PER_KG_M2,
+        slider_inertia_y=6.42e6 / KG_MM2_PER_KG_M2,
+        ball_inertia_x=1.47e6 / KG_MM2_PER_KG_M2,
+        ball_inertia_y=6.78e5 / KG_MM2_PER_KG_M2,
+        ball_radius=180.0 / MM_PER_M,
+        slider_bore=174.7 / MM_PER_M,
+        slider_outer_diameter=236.5 / MM_PER_M,
+        flange_bore=236.5 / MM_PER_M,
         flat_face_angle=42.0 * DEG,
         seal_pitch_angle=65.0 * DEG,
         seal_yaw_angle=65.0 * DEG,
@@ -231,16 +234,16 @@ def paper_parameters() -> ReflexionJointParameters:
         back_pressure_1=100.0 * BAR,
         back_pressure_2=200.0 * BAR,
         internal_pressure=200.0 * BAR,
-        e=137.0 * MM,
-        d=220.0 * MM,
-        stroke_min=-73.0 * MM,
-        stroke_max=1.0 * MM,
+        e=137.0 / MM_PER_M,
+        d=220.0 / MM_PER_M,
+        stroke_min=-73.0 / MM_PER_M,
+        stroke_max=1.0 / MM_PER_M,
         contact_stiffness=3.8e11,  # kg/s^2 = N/m
         contact_damping=1.7e7,  # kg/s = N s/m
         seal_modulus=2e5 * N_PER_MM2,
         seal_correction=1.1,
-        seal_height=2.2 * MM,
-        seal_thickness=5.0 * MM,
+        seal_height=2.2 / MM_PER_M,
+        seal_thickness=5.0 / MM_PER_M,
     )
 
 

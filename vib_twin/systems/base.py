@@ -86,14 +86,14 @@ def load_values(
 ) -> dict[str, ParameterValue]:
     """Validated parameters: schema defaults < packaged params file < ``config`` < ``overrides``."""
     default_file = config_dir() / system.params_file
-    values = system.schema.validate(_sections(system, default_file), str(default_file))
+    values = system.schema.validate(params_file_values(system, default_file), str(default_file))
     if config is not None:
-        values |= system.schema.check(_sections(system, config), str(config))
+        values |= system.schema.check(params_file_values(system, config), str(config))
     values |= system.schema.check(overrides, "--set")
     return values
 
 
-def _sections(system: TwinSystem, path: Path) -> dict[str, Any]:
+def params_file_values(system: TwinSystem, path: Path) -> dict[str, Any]:
     """The system node's parameters plus its companions' (optional), prefixed by node."""
     raw = load_params_file(path, system.node_name)
     for node in system.companion_nodes:
