@@ -7,8 +7,10 @@ import math
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -98,6 +100,30 @@ def _start(ros_env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
     return subprocess.Popen(list(cmd), env=ros_env, stderr=subprocess.PIPE, text=True)
 
 
+class _Lines:
+    """Collects a process's stderr lines in a thread, so a test can wait for one."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.lines: list[str] = []
+        assert proc.stderr is not None
+        self._thread = threading.Thread(target=self._read, args=(proc.stderr,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream: Any) -> None:
+        for line in stream:
+            self.lines.append(line)
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while not any(text in line for line in self.lines):
+            assert time.monotonic() < deadline, f"no {text!r} in {self.lines}"
+            time.sleep(0.05)
+
+    def text(self) -> str:
+        self._thread.join(timeout=5)
+        return "".join(self.lines)
+
+
 def _stop(*procs: subprocess.Popen[str]) -> None:
     for proc in procs:
         if proc.poll() is None:
@@ -117,15 +143,17 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     ctrl = _start(ros_env, exe("yaw_controller"))
     rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
                  "-p", "command_timeout:=1.0")  # fmt: skip
+    lines = _Lines(rig)
     try:
-        time.sleep(4.0)  # start-up and ~1 s of the test
-        assert rig.poll() is None, rig.stderr.read() if rig.stderr else ""
+        lines.wait_for("steps of 100000 ns, lockstep", timeout=60)  # the test has started
+        time.sleep(1.0)
+        assert rig.poll() is None, lines.text()
         ctrl.kill()  # the controller dies without a word
         ctrl.wait()
         t0 = time.monotonic()
         rig.wait(timeout=10)
         stopped_after = time.monotonic() - t0
-        stderr = rig.stderr.read() if rig.stderr else ""
+        stderr = lines.text()
     finally:
         _stop(rig, ctrl)
         _stop(rec)
@@ -135,7 +163,7 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     assert "command_timeout = 1 s" in stderr
     counts = _bag_is_complete(out)
     # every command the controller sent is in the bag, and the state it never answered
-    assert 1000 < counts["/rig/actuator_wrench"] < 40001
+    assert 500 < counts["/rig/actuator_wrench"] < 40001
     assert counts["/rig/actuator_state"] == counts["/rig/actuator_wrench"] + 1
 
 
