@@ -11,6 +11,11 @@ cab_seat_sim:
     scenario: bumps_both_sides_4p4kmh   # a key of cab_seat_scenarios.yaml
     scenarios_file: ""                  # "" = the packaged config/cab_seat_scenarios.yaml
     excitation_file: ""                 # CSV t,q1..q4 (m) or t,a1..a4 (m/s^2); overrides scenario
+    drift_removal: zero_phase           # acceleration files: zero_phase | causal (= the live route)
+    excitation_highpass: 0.2            # Hz, cut-off of the drift removal of measured accelerations
+    base_excitation: scenario           # scenario (or excitation_file) | mount_imu (live streams)
+    mount_imu_topics: [/cab/mount_1/imu, /cab/mount_2/imu, /cab/mount_3/imu, /cab/mount_4/imu]
+    idle_timeout: 2.0                   # s; mount_imu: the run ends when the streams stop this long
     duration: 0.0                       # s; 0 = the scenario's own length
     rate_hz: 1000.0                     # simulation and publishing rate
     real_time_factor: 1.0               # 1 = wall-clock pace, 0 = as fast as possible

@@ -21,7 +21,7 @@ import yaml
 
 from vib_twin.errors import ConfigError
 
-ParameterValue = float | int | str | bool | list[float]
+ParameterValue = float | int | str | bool | list[float] | list[str]
 
 
 class ParameterKind(StrEnum):
@@ -29,6 +29,7 @@ class ParameterKind(StrEnum):
     FLOAT_ARRAY = "float_array"
     INT = "int"
     STRING = "string"
+    STRING_ARRAY = "string_array"
     BOOL = "bool"
 
 
@@ -63,6 +64,7 @@ class ParameterSpec:
             + (f" ({self.length} values)" if self.length else ""),
             ParameterKind.INT: "an integer",
             ParameterKind.STRING: "a string",
+            ParameterKind.STRING_ARRAY: "a non-empty list of strings",
             ParameterKind.BOOL: "true or false",
         }[self.kind]
         unit = f" {self.unit}" if self.unit else ""
@@ -118,6 +120,13 @@ def coerce(spec: ParameterSpec, raw: Any, source: str) -> ParameterValue:
         if spec.choices and raw not in spec.choices:
             raise fail()
         return raw
+    if spec.kind is ParameterKind.STRING_ARRAY:
+        texts = raw if isinstance(raw, list | tuple) else [raw]
+        if not texts or not all(isinstance(t, str) and t for t in texts):
+            raise fail()
+        if spec.choices and any(t not in spec.choices for t in texts):
+            raise fail()
+        return [str(t) for t in texts]
     if spec.kind is ParameterKind.INT:
         if isinstance(raw, bool) or not isinstance(raw, int):
             raise fail()

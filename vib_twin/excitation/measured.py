@@ -208,6 +208,70 @@ def integrate_acceleration(
     return disp_hp, vel_hp
 
 
+class CausalDoubleIntegrator:
+    """Displacement and velocity from acceleration, causally, for live streams.
+
+    Per channel x'' + 2 zeta w x' + w^2 x = a (w = 2 pi ``highpass_hz``, zeta = 1/sqrt 2):
+    the true displacement a / s^2 seen through a 2nd-order Butterworth high-pass, so a
+    constant bias gives a constant offset (no drift) and motion well above the cut-off passes
+    unchanged. The recursion is the exact discretisation for acceleration varying linearly
+    between samples (first-order hold, Van Loan's matrix exponential), the assumption the
+    twin's own time stepping makes. It starts from rest; offline, the zero-phase
+    ``integrate_acceleration`` is better (no phase lag below ~1 Hz, no start transient), but
+    a live twin can only look back.
+    """
+
+    def __init__(self, dt: float, highpass_hz: float, channels: int) -> None:
+        _check_positive("dt", dt, "s")
+        _check_positive("highpass_hz", highpass_hz, "Hz")
+        if highpass_hz >= 0.5 / dt:
+            raise ExcitationError(
+                f"highpass_hz = {highpass_hz!r} is not below the Nyquist frequency "
+                f"{0.5 / dt:.6g} Hz of dt = {dt!r} s"
+            )
+        from scipy.linalg import expm  # type: ignore[import-untyped, unused-ignore]
+
+        w = 2.0 * math.pi * highpass_hz
+        a = np.array([[0.0, 1.0], [-w * w, -math.sqrt(2.0) * w]])
+        block = np.zeros((4, 4))
+        block[:2, :2] = a * dt
+        block[1, 2] = dt  # input enters the velocity equation
+        block[2, 3] = 1.0
+        e = np.asarray(expm(block), dtype=np.float64)
+        self.transition = e[:2, :2]
+        self.hold = e[:2, 2]  # response to the sample at the start of the step
+        self.ramp = e[:2, 3]  # response to the change over the step
+        self.state = np.zeros((2, channels))
+        self.last: FloatArray | None = None
+
+    def step(self, acceleration: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Feed the next sample (m/s^2, one per channel); (displacement, velocity) now."""
+        acc = np.asarray(acceleration, dtype=np.float64)
+        if self.last is not None:
+            self.state = (
+                self.transition @ self.state
+                + np.outer(self.hold, self.last)
+                + np.outer(self.ramp, acc - self.last)
+            )
+        self.last = acc
+        return self.state[0].copy(), self.state[1].copy()
+
+
+def integrate_acceleration_causal(
+    acceleration: npt.ArrayLike, dt: float, *, highpass_hz: float = 0.2
+) -> tuple[FloatArray, FloatArray]:
+    """:class:`CausalDoubleIntegrator` over a whole record (n, channels): what a live twin
+    computes sample by sample, for comparing a file with a stream."""
+    acc = np.asarray(acceleration, dtype=np.float64)
+    if acc.ndim != 2 or not np.all(np.isfinite(acc)):
+        raise ExcitationError(f"acceleration must be finite with shape (n, channels), {acc.shape}")
+    integrator = CausalDoubleIntegrator(dt, highpass_hz, acc.shape[1])
+    disp, vel = np.empty_like(acc), np.empty_like(acc)
+    for k in range(acc.shape[0]):
+        disp[k], vel[k] = integrator.step(acc[k])
+    return disp, vel
+
+
 # ------------------------------------------------------------------------ CSV reader
 
 
@@ -380,8 +444,15 @@ def _uniform_time(table: _Table, dt_rtol: float) -> FloatArray:
     return grid
 
 
+DRIFT_REMOVAL: Final = ("zero_phase", "causal")
+
+
 def load_base_motion_csv(
-    path: str | os.PathLike[str], *, highpass_hz: float = 0.2, dt_rtol: float = 1e-6
+    path: str | os.PathLike[str],
+    *,
+    highpass_hz: float = 0.2,
+    dt_rtol: float = 1e-6,
+    drift_removal: str = "zero_phase",
 ) -> MeasuredBaseMotion:
     """Read mount base motion from a CSV file (format in the module docstring).
 
@@ -397,8 +468,15 @@ def load_base_motion_csv(
     whereas a dropped, repeated or re-rated sample must be caught however they are
     printed. The accepted time column is replaced by the exact uniform grid from its
     first to its last value.
+
+    ``drift_removal`` (acceleration files): ``zero_phase`` (:func:`integrate_acceleration`)
+    or ``causal`` (:class:`CausalDoubleIntegrator`, what the live twin does with a stream).
     """
     _check_positive("highpass_hz", highpass_hz, "Hz")
+    if drift_removal not in DRIFT_REMOVAL:
+        raise ExcitationError(
+            f"drift_removal = {drift_removal!r}; valid: {', '.join(DRIFT_REMOVAL)}"
+        )
     _check_positive("dt_rtol", dt_rtol, "(relative)")
     table = _read_table(path)
     time = _uniform_time(table, dt_rtol)
@@ -426,7 +504,10 @@ def load_base_motion_csv(
             f"highpass_hz = {highpass_hz!r} is not below the Nyquist frequency "
             f"{0.5 / dt:.6g} Hz of the file's step {dt:.6g} s",
         )
-    displacement, velocity = integrate_acceleration(data, dt, highpass_hz=highpass_hz)
+    integrate = (
+        integrate_acceleration if drift_removal == "zero_phase" else integrate_acceleration_causal
+    )
+    displacement, velocity = integrate(data, dt, highpass_hz=highpass_hz)
     return MeasuredBaseMotion(time, displacement, velocity, "acceleration")
 
 

@@ -3,17 +3,31 @@
 Publishes /seat/imu, /cab/imu, /cab/joint_states, /cab/mounts and /clock stamped with
 simulation time (sample k at k / rate_hz), plus the run description on /vib_twin/config,
 and exits when the scenario ends.
+
+With ``-p base_excitation:=mount_imu`` the base motion comes instead from the mount
+accelerometers on ``mount_imu_topics`` (``sensor_msgs/Imu``, live or replayed from a field
+bag): each complete set of mount samples is integrated with drift removal and stepped at
+once (``MountStream``), the outputs stamped like the inputs; the run ends when the streams
+stay quiet for ``idle_timeout``. A bad or stray message is ignored with a warning.
 """
 
 from __future__ import annotations
 
+import math
 import sys
+import time
+from collections import deque
+from functools import partial
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
+from sensor_msgs.msg import Imu
 
 from vib_twin.config import as_float
+from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import (
+    DirectSubscriptions,
     StopFlag,
     all_acked,
     declare_schema,
@@ -23,9 +37,149 @@ from vib_twin.nodes.common import (
     run_paced,
     wait_for_subscribers,
 )
-from vib_twin.ros_interface import CONFIG_TOPIC, config_message, message_class
+from vib_twin.ros_interface import CONFIG_TOPIC, SENSOR_QOS, config_message, message_class, stamp_ns
 from vib_twin.systems import SystemName, get_system
-from vib_twin.systems.cab_seat import CabSeatTwin
+from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
+
+
+class MountImuNode(Node):
+    """The twin fed by mount accelerometers: mount samples in, the twin's topics out."""
+
+    def __init__(self) -> None:
+        super().__init__("cab_seat_sim")
+        system = get_system(SystemName.CAB_SEAT)
+        self.values = declare_schema(self, system.schema)
+        self.twin = CabSeatTwin(self.values)
+        self.stream = MountStream(self.twin)
+        topics = self.values["mount_imu_topics"]
+        assert isinstance(topics, list)
+        if len(topics) != self.stream.n:
+            raise ConfigError(
+                f"mount_imu_topics has {len(topics)} topics; the model has {self.stream.n} "
+                "mounts (one accelerometer topic per mount, in mount order)"
+            )
+        self.input_topics = [str(t) for t in topics]
+        self.publishers_by_topic: dict[str, Any] = {
+            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
+            for spec in system.topics()
+        }
+        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+        # stamp -> mount -> specific force z, and the stamps in order (they arrive nearly
+        # sorted: each topic is in order, topics interleave)
+        self.pending: dict[int, dict[int, float]] = {}
+        self.order: deque[int] = deque()
+        self.first_seen: dict[int, float] = {}
+        self.complete = 0  # pending sets with every mount
+        self.last_input_wall = 0.0
+        self.samples = 0
+        self.inputs: DirectSubscriptions | None = None
+
+    def listen(self) -> None:
+        """Subscribe to the mounts (after the outputs' subscribers are there: a player
+        waiting for our subscriptions then knows the whole chain is ready). The samples
+        are taken from the subscription handles: at 4 x 1 kHz an executor turn per
+        message would fall behind."""
+        subs = [
+            self.create_subscription(Imu, topic, partial(self.on_mount, i, topic), SENSOR_QOS)
+            for i, topic in enumerate(self.input_topics)
+        ]
+        self.inputs = DirectSubscriptions(self, subs)
+        log(self).info(f"base excitation from {', '.join(self.input_topics)}")
+
+    def on_mount(self, mount: int, topic: str, msg: Any) -> None:
+        ns = stamp_ns(msg.header.stamp)
+        value = float(msg.linear_acceleration.z)
+        if not math.isfinite(value):
+            log(self).warning(
+                f"{topic}: non-finite acceleration ignored", throttle_duration_sec=1.0
+            )
+            return
+        row = self.pending.get(ns)
+        if row is None:
+            row = self.pending[ns] = {}
+            self.first_seen[ns] = time.monotonic()
+            if not self.order or ns > self.order[-1]:
+                self.order.append(ns)
+            else:  # rare: an older stamp first seen late
+                self.order = deque(sorted([*self.order, ns]))
+        if mount not in row:
+            row[mount] = value
+            if len(row) == self.stream.n:
+                self.complete += 1
+        self.last_input_wall = time.monotonic()
+
+    def process(self, now: float) -> None:
+        """Step every complete mount set in stamp order. The oldest set waits for its last
+        mount; only one that stays incomplete for ``idle_timeout`` while later sets
+        complete is a lost sample (bridged by the next one)."""
+        patience = as_float(self.values, "idle_timeout")
+        while self.order:
+            stamp = self.order[0]
+            row = self.pending[stamp]
+            if len(row) < self.stream.n:
+                if now - self.first_seen[stamp] < patience or self.complete == 0:
+                    return
+                log(self).warning(f"mount sample at {stamp} ns never completed; bridged")
+                self._forget(stamp)
+                continue
+            self._forget(stamp)
+            self.complete -= 1
+            try:
+                values = np.array([row[i] for i in range(self.stream.n)])
+                messages = self.stream.push(stamp, values)
+            except ValueError as exc:
+                log(self).warning(f"mount sample ignored: {exc}", throttle_duration_sec=1.0)
+                continue
+            for out_topic, out in messages:
+                self.publishers_by_topic[out_topic].publish(out)
+            self.samples += 1
+
+    def _forget(self, stamp: int) -> None:
+        self.order.popleft()
+        del self.pending[stamp]
+        del self.first_seen[stamp]
+
+    def data_publishers(self) -> list[Any]:
+        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+
+
+def _run_mount_imu(stop: StopFlag) -> int:
+    node = MountImuNode()
+    executor = make_executor(node)
+    idle = as_float(node.values, "idle_timeout")
+    try:
+        wait_for_subscribers(
+            node,
+            [t for t in node.publishers_by_topic if t != CONFIG_TOPIC],
+            int(as_float(node.values, "wait_for_subscribers")),
+            as_float(node.values, "wait_timeout"),
+            executor,
+            stop,
+        )
+        node.listen()
+        assert node.inputs is not None
+        last_spin = 0.0
+        while not stop.requested:
+            taken = node.inputs.take_all()
+            for i, msg in taken:
+                node.on_mount(i, node.input_topics[i], msg)
+            now = time.monotonic()
+            node.process(now)
+            if node.samples and now - node.last_input_wall > idle:
+                break
+            if now - last_spin > 0.1:
+                executor.spin_once(timeout_sec=0.0)  # parameter services
+                last_spin = now
+            if not taken:
+                node.inputs.wait(0.05)
+        all_acked(node.data_publishers(), 0.3 if stop.requested else 3.0)
+        log(node).info(
+            f"mount streams done: {node.samples} samples ({node.stream.bridged} bridged)"
+        )
+        return 0
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        Node.destroy_node(node)
 
 
 class CabSeatSimNode(Node):
@@ -71,6 +225,8 @@ class CabSeatSimNode(Node):
 
 
 def _run(stop: StopFlag) -> int:
+    if _mount_imu_requested():
+        return _run_mount_imu(stop)
     node = CabSeatSimNode()
     executor = make_executor(node)
     try:
@@ -99,6 +255,17 @@ def _run(stop: StopFlag) -> int:
     finally:
         executor.shutdown(timeout_sec=0.5)
         Node.destroy_node(node)
+
+
+def _mount_imu_requested() -> bool:
+    """Peek at base_excitation before choosing the node class (both validate it again)."""
+    probe = Node("cab_seat_sim_probe", allow_undeclared_parameters=True,
+                 automatically_declare_parameters_from_overrides=True)  # fmt: skip
+    try:
+        value = probe.get_parameter_or("base_excitation", None)
+        return bool(value is not None and value.value == "mount_imu")
+    finally:
+        probe.destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -89,6 +89,33 @@ class DirectSubscription:
             self.wait_set.wait(max(0, int(timeout_s * 1e9)))
 
 
+class DirectSubscriptions:
+    """Several subscriptions read without executor turns (see :class:`DirectSubscription`)."""
+
+    def __init__(self, node: Node, subscriptions: list[Any]) -> None:
+        self.subscriptions = subscriptions
+        self.wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, node.context.handle)
+
+    def take_all(self) -> list[tuple[int, Any]]:
+        """Every queued message as (subscription index, message), topic by topic."""
+        out: list[tuple[int, Any]] = []
+        for i, sub in enumerate(self.subscriptions):
+            while True:
+                with sub.handle:
+                    item = sub.handle.take_message(sub.msg_type, False)
+                if item is None:
+                    break
+                out.append((i, item[0]))
+        return out
+
+    def wait(self, timeout_s: float) -> None:
+        self.wait_set.clear_entities()
+        for sub in self.subscriptions:
+            with sub.handle:
+                self.wait_set.add_subscription(sub.handle)
+        self.wait_set.wait(max(0, int(timeout_s * 1e9)))
+
+
 def declare_schema(node: Node, schema: Schema) -> dict[str, ParameterValue]:
     """Declare every schema key as a parameter and return the validated values.
 

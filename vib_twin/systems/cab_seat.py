@@ -23,11 +23,17 @@ from vib_twin.config import (
 )
 from vib_twin.errors import ConfigError
 from vib_twin.excitation.broadband import BroadbandBaseAcceleration
-from vib_twin.excitation.measured import load_base_motion_csv, resample
+from vib_twin.excitation.measured import (
+    DRIFT_REMOVAL,
+    CausalDoubleIntegrator,
+    load_base_motion_csv,
+    resample,
+)
 from vib_twin.excitation.road import HalfSineBumps, Iso8608Road, RoadProfile
 from vib_twin.excitation.tractor import BaseMotion, TractorBody
 from vib_twin.models.cab_seat import (
     DOF_NAMES,
+    STANDARD_GRAVITY,
     CabSeatModel,
     CabSeatParameters,
     CabSeatResponse,
@@ -73,6 +79,18 @@ _SPECS = [
     ParameterSpec("scenario", ParameterKind.STRING, "bumps_both_sides_4p4kmh"),
     ParameterSpec("scenarios_file", ParameterKind.STRING, "", description="path or ''"),
     ParameterSpec("excitation_file", ParameterKind.STRING, "", description="CSV path or ''"),
+    ParameterSpec("drift_removal", ParameterKind.STRING, "zero_phase", choices=DRIFT_REMOVAL),
+    ParameterSpec("excitation_highpass", F, 0.2, "Hz", minimum=0.0, exclusive_minimum=True),
+    ParameterSpec(
+        "base_excitation", ParameterKind.STRING, "scenario", choices=("scenario", "mount_imu")
+    ),
+    ParameterSpec(
+        "mount_imu_topics",
+        ParameterKind.STRING_ARRAY,
+        [f"/cab/mount_{i}/imu" for i in range(1, 5)],
+        description="one sensor_msgs/Imu topic per mount, in mount order",
+    ),
+    _positive("idle_timeout", 2.0, "s"),
     _non_negative("duration", 0.0, "s"),
     ParameterSpec("rate_hz", F, 1000.0, "Hz", minimum=10.0, maximum=100000.0),
     ParameterSpec("real_time_factor", F, 1.0, "", minimum=0.0, maximum=1000.0),
@@ -271,7 +289,7 @@ class CabSeatTwin:
         return Path(custom) if custom else config_dir() / "cab_seat_scenarios.yaml"
 
     def _scenario(self) -> Scenario | None:
-        if self.values["excitation_file"]:
+        if self.values["excitation_file"] or self.values["base_excitation"] == "mount_imu":
             return None
         name = str(self.values["scenario"])
         if name not in self.scenarios:
@@ -283,6 +301,8 @@ class CabSeatTwin:
 
     @property
     def run_name(self) -> str:
+        if self.values["base_excitation"] == "mount_imu":
+            return "mount_imu"
         if self.scenario is None:
             return f"file:{Path(str(self.values['excitation_file'])).name}"
         return self.scenario.name
@@ -310,7 +330,11 @@ class CabSeatTwin:
         """Mount base motion of the configured scenario or excitation file."""
         duration = as_float(self.values, "duration")
         if self.scenario is None:
-            measured = load_base_motion_csv(Path(str(self.values["excitation_file"])))
+            measured = load_base_motion_csv(
+                Path(str(self.values["excitation_file"])),
+                highpass_hz=as_float(self.values, "excitation_highpass"),
+                drift_removal=str(self.values["drift_removal"]),
+            )
             if measured.displacement.shape[1] != self.model.n_mounts:
                 raise ConfigError(
                     f"excitation_file has {measured.displacement.shape[1]} mount columns "
@@ -369,9 +393,11 @@ class CabSeatTwin:
         zddot: FloatArray,
         q: FloatArray,
         qdot: FloatArray,
+        start_ns: int = 0,
     ) -> list[tuple[str, Any]]:
-        """The messages of sample ``k`` (one row of coordinates and base motion)."""
-        ns = self.stamp_ns(k)
+        """The messages of sample ``k`` (one row of coordinates and base motion), stamped
+        k / rate_hz after ``start_ns``."""
+        ns = start_ns + self.stamp_ns(k)
         roll, pitch = z[1], z[2]
         variances = (
             as_float(self.values, "imu.orientation_variance"),
@@ -400,6 +426,69 @@ class CabSeatTwin:
     def simulate(self) -> tuple[BaseMotion, CabSeatResponse]:
         motion = self.base_motion()
         return motion, self.model.simulate(motion.time, motion.displacement, motion.velocity)
+
+
+class MountStream:
+    """The twin driven by live mount accelerometers (``base_excitation: mount_imu``).
+
+    Mount i's vertical base acceleration is its IMU's z specific force minus g (REP-145; the
+    sensor's z axis vertical), integrated causally with drift removal
+    (:class:`CausalDoubleIntegrator`, ``excitation_highpass``), then stepped through the
+    same model as every other run. Equals ``vib-twin simulate --excitation-file`` of the
+    same accelerations with ``drift_removal: causal`` (tested). Samples must lie on the
+    ``rate_hz`` grid from the first; a missing one is bridged linearly (first-order hold,
+    as the integration assumes anyway).
+    """
+
+    def __init__(self, twin: CabSeatTwin) -> None:
+        self.twin = twin
+        self.n = twin.model.n_mounts
+        self.integrator = CausalDoubleIntegrator(
+            twin.dt, as_float(twin.values, "excitation_highpass"), self.n
+        )
+        self.stepper: Any = None
+        self.start_ns: int | None = None
+        self.k = -1
+        self.last_acc: FloatArray | None = None
+        self.bridged = 0
+
+    def sample_index(self, stamp_ns: int) -> int:
+        """k of a stamp on the grid (ValueError off the grid or not after the last)."""
+        if self.start_ns is None:
+            return 0
+        k = round((stamp_ns - self.start_ns) / self.twin.dt_ns)
+        if abs(k * self.twin.dt_ns - (stamp_ns - self.start_ns)) > 1e-3 * self.twin.dt_ns:
+            raise ValueError(
+                f"stamp {stamp_ns} ns is off the rate_hz = {1 / self.twin.dt:g} Hz grid"
+            )
+        if k <= self.k:
+            raise ValueError(f"stamp {stamp_ns} ns is not after the last sample")
+        return int(k)
+
+    def push(self, stamp_ns: int, specific_force_z: FloatArray) -> list[tuple[str, Any]]:
+        """Messages of the new sample (and of any bridged gap before it)."""
+        k = self.sample_index(stamp_ns)
+        acc = np.asarray(specific_force_z, dtype=np.float64) - STANDARD_GRAVITY
+        if self.start_ns is None:
+            self.start_ns = int(stamp_ns)
+        out: list[tuple[str, Any]] = []
+        for j in range(self.k + 1, k + 1):
+            if j < k:  # a gap: linear in between, as the first-order hold assumes
+                assert self.last_acc is not None
+                frac = (j - self.k) / (k - self.k)
+                a_j = self.last_acc + frac * (acc - self.last_acc)
+                self.bridged += 1
+            else:
+                a_j = acc
+            q, qdot = self.integrator.step(a_j)
+            if self.stepper is None:
+                self.stepper = self.twin.model.stepper(self.twin.dt, q)
+            else:
+                self.stepper.advance(q)
+            z, zdot, zddot = self.stepper.outputs(q, qdot)
+            out += self.twin.sample_messages(j, z, zdot, zddot, q, qdot, self.start_ns)
+        self.k, self.last_acc = k, acc
+        return out
 
 
 class _Shifted:

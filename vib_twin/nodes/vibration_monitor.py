@@ -1,0 +1,152 @@
+"""``vibration_monitor``: running vibration metrics of IMU topics on ``/diagnostics``.
+
+Subscribes to the ``sensor_msgs/Imu`` topics in ``seat_topics`` (ISO 2631-1 Wk vertical, Wd
+horizontal, 1 s running r.m.s. / MTVV, VDV so far, total power 0-50 Hz, A(8) against the EU
+2002/44/EC action and limit values) and ``table_topics`` (1 s running r.m.s. against
+``settling_band``), live or replayed, and publishes a ``diagnostic_msgs/DiagnosticArray``
+with one status per topic every ``publish_period`` and once more when a stream goes quiet
+for ``idle_timeout`` (its final metrics: those of ``vib-twin analyze`` on the same data).
+A malformed, non-finite or out-of-order message is ignored with a throttled warning.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from functools import partial
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import Imu
+
+from vib_twin.analysis.errors import AnalysisError
+from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
+from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
+from vib_twin.errors import ConfigError
+from vib_twin.nodes.common import StopFlag, declare_schema, log, make_executor, run_main
+from vib_twin.ros_interface import SENSOR_QOS, stamp, stamp_ns
+
+DIAGNOSTICS_TOPIC = "/diagnostics"
+SCHEMA = Schema(
+    [
+        ParameterSpec("seat_topics", ParameterKind.STRING_ARRAY, ["/seat/imu"]),
+        ParameterSpec("table_topics", ParameterKind.STRING_ARRAY, ["none"]),
+        ParameterSpec("publish_period", ParameterKind.FLOAT, 1.0, "s", minimum=0.05),
+        ParameterSpec(
+            "idle_timeout", ParameterKind.FLOAT, 1.0, "s", minimum=0.0, exclusive_minimum=True
+        ),
+        ParameterSpec("start_at_rest", ParameterKind.BOOL, True),
+        ParameterSpec(
+            "settling_band",
+            ParameterKind.FLOAT,
+            1.6e-4,
+            "m/s^2",
+            minimum=0.0,
+            exclusive_minimum=True,
+        ),  # fmt: skip
+    ]
+)
+
+
+def _value_text(value: float | str) -> str:
+    """Exact text of a number (repr round-trips), so a reader gets the computed float."""
+    return value if isinstance(value, str) else repr(float(value))
+
+
+class VibrationMonitorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("vibration_monitor")
+        self.values = declare_schema(self, SCHEMA)
+        band = as_float(self.values, "settling_band")
+        rest = bool(self.values["start_at_rest"])
+        self.monitors: dict[str, ImuMonitor] = {}
+        for key, profile in (("seat_topics", Profile.SEAT), ("table_topics", Profile.TABLE)):
+            topics = self.values[key]
+            assert isinstance(topics, list)
+            for topic in (str(t) for t in topics if t != "none"):
+                if topic in self.monitors:
+                    raise ConfigError(f"{key}: topic {topic} is given twice")
+                self.monitors[topic] = ImuMonitor(topic, profile, rest, band)
+                self.create_subscription(Imu, topic, partial(self.on_imu, topic), SENSOR_QOS)
+        if not self.monitors:
+            raise ConfigError("seat_topics and table_topics name no topic; give at least one")
+        self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.last_sample_wall = {t: 0.0 for t in self.monitors}
+        self.final_sent: set[str] = set()
+        self.rejected = 0
+
+    def on_imu(self, topic: str, msg: Any) -> None:
+        a = msg.linear_acceleration
+        try:
+            self.monitors[topic].add(
+                stamp_ns(msg.header.stamp), (float(a.x), float(a.y), float(a.z))
+            )
+        except ValueError as exc:
+            self.rejected += 1
+            log(self).warning(f"{topic}: message ignored: {exc}", throttle_duration_sec=1.0)
+            return
+        self.last_sample_wall[topic] = time.monotonic()
+        self.final_sent.discard(topic)
+
+    def status(self, topic: str) -> DiagnosticStatus:
+        monitor = self.monitors[topic]
+        try:
+            report = monitor.report()
+        except AnalysisError as exc:  # e.g. a gap in the stamps: say so, keep running
+            report = MonitorReport(Level.ERROR, str(exc), {"samples": float(len(monitor.stamps))})
+        return DiagnosticStatus(
+            level=bytes([int(report.level)]),
+            name=f"vibration_monitor: {topic}",
+            message=report.message,
+            hardware_id=topic,
+            values=[KeyValue(key=k, value=_value_text(v)) for k, v in report.values.items()],
+        )
+
+    def publish(self, topics: list[str]) -> None:
+        if not topics:
+            return
+        msg = DiagnosticArray()
+        msg.header.stamp = stamp(self.get_clock().now().nanoseconds)
+        msg.status = [self.status(t) for t in topics]
+        self.publisher.publish(msg)
+
+    def idle_topics(self, now: float) -> list[str]:
+        """Streams that went quiet: their final report is due (once)."""
+        idle = as_float(self.values, "idle_timeout")
+        return [
+            t
+            for t, last in self.last_sample_wall.items()
+            if last > 0 and now - last > idle and t not in self.final_sent
+        ]
+
+
+def _run(stop: StopFlag) -> int:
+    node = VibrationMonitorNode()
+    executor = make_executor(node)
+    period = as_float(node.values, "publish_period")
+    next_publish = time.monotonic() + period
+    try:
+        while not stop.requested:
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            final = node.idle_topics(now)
+            if final:
+                node.publish(final)
+                node.final_sent.update(final)
+            if now >= next_publish:
+                active = [t for t in node.monitors if t not in node.final_sent]
+                node.publish([t for t in active if node.monitors[t].stamps])
+                next_publish = now + period
+        return 0
+    finally:
+        executor.shutdown(timeout_sec=0.2)
+        Node.destroy_node(node)
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_main(_run, args))
+
+
+if __name__ == "__main__":
+    main()
