@@ -14,6 +14,8 @@ NODES = {
     "stage_trajectory": "vib_twin.nodes.stage_trajectory:main",
     "joint_rig_sim": "vib_twin.nodes.joint_rig_sim:main",
     "yaw_controller": "vib_twin.nodes.yaw_controller:main",
+    "bag_player": "vib_twin.nodes.bag_player:main",
+    "vibration_monitor": "vib_twin.nodes.vibration_monitor:main",
 }
 
 setup(

@@ -1,0 +1,71 @@
+"""A recorded bag replayed into `vibration_monitor`: its /diagnostics equal `vib-twin analyze`."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from conftest import exe
+from test_live_cab_seat import read_bag
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_replay_into_the_monitor_gives_the_analysis_numbers(
+    tmp_path: Path, ros_env: dict[str, str], repo_root: Path
+) -> None:
+    bag = repo_root / "bags" / "reference" / "cab_seat_bumps_both_sides_400hz"
+    diagnostics = tmp_path / "diagnostics"
+    rec = subprocess.Popen(
+        [exe("bag_recorder"), "-o", str(diagnostics), "/diagnostics"],
+        env=ros_env, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    monitor = subprocess.Popen(
+        [exe("vibration_monitor"), "--ros-args", "-p", "seat_topics:=[/seat/imu]",
+         "-p", "table_topics:=[none]", "-p", "idle_timeout:=1.0"],
+        env=ros_env, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        player = subprocess.run(
+            [exe("bag_player"), str(bag), "--rate", "4", "--topics", "/seat/imu",
+             "--wait-for-subscribers", "1"],
+            env=ros_env, capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert player.returncode == 0, player.stderr
+        time.sleep(2.5)  # the monitor's final report comes idle_timeout after the stream
+    finally:
+        _stop(monitor)
+        _stop(rec)
+    assert monitor.returncode == 0
+    arrays = read_bag(diagnostics)["/diagnostics"]
+    statuses = [s for a in arrays for s in a.status if s.hardware_id == "/seat/imu"]
+    assert len(statuses) >= 2  # periodic reports while playing, then the final one
+    final = {kv.key: kv.value for kv in statuses[-1].values}
+    expected = json.loads(
+        subprocess.run(
+            [exe("vib-twin"), "analyze", str(bag), "--json"],
+            capture_output=True, text=True, check=True, timeout=120,
+        ).stdout
+    )  # fmt: skip
+    iso = expected["seat_vertical_iso2631"]
+    z = expected["topics"]["/seat/imu"]["linear_acceleration"]["z"]
+    assert int(float(final["samples"])) == expected["topics"]["/seat/imu"]["samples"]
+    for key in ("a_w", "mtvv", "vdv", "crest_factor", "a8"):
+        assert float(final[key]) == pytest.approx(iso[key], rel=1e-12), key
+    assert final["verdict"] == iso["verdict"]
+    assert float(final["rms_z"]) == pytest.approx(z["rms"], rel=1e-12)
+    assert float(final["total_power_0_50hz_z"]) == pytest.approx(z["total_power_0_50hz"], rel=1e-12)
+    # A(8) 0.727 m/s^2 > 0.5 (this 400 Hz bag): the action value is exceeded -> WARN
+    assert statuses[-1].level == 1 and "action value" in statuses[-1].message

@@ -1,0 +1,372 @@
+"""``bag_player``: replays a rosbag2 bag on ROS 2 topics, used like ``ros2 bag play``.
+
+    bag_player BAG [--rate R] [--loop] [--start-offset S] [--topics T ...]
+               [--remap OLD:=NEW ...] [--clock-rate HZ] [--wait-for-subscribers N]
+
+Messages go out as recorded (the serialized CDR from the bag, no re-serialisation), each
+at its bag time: message k is due (t_k - t_0 - S) / R of wall time after the start; a late
+loop catches up and never drops. /clock carries the bag time (every 1/HZ of bag time and
+right before each message), monotonic across ``--loop`` repetitions (each one offset by
+the played span); a recorded /clock is not replayed, this one replaces it. The service
+``~/pause`` (std_srvs/SetBool) pauses and resumes; the pause stops /clock and shifts the
+schedule. SIGINT/SIGTERM stop within a second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Connection, ConnectionExtRosbag2, QosDurability
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import SetBool
+
+from vib_twin.bag.writer import typestore
+from vib_twin.errors import VibTwinError
+from vib_twin.nodes.common import (
+    StopFlag,
+    all_acked,
+    log,
+    make_executor,
+    run_main,
+    wait_for_subscribers,
+)
+from vib_twin.ros_interface import (
+    CONFIG_TOPIC,
+    LATCHED_QOS,
+    SENSOR_QOS,
+    clock_message,
+    message_class,
+)
+
+CLOCK_TOPIC = "/clock"
+# Latched topics of the twins, for bags whose metadata has no offered QoS profiles.
+KNOWN_LATCHED = (CONFIG_TOPIC, "/xy_stage/trajectory")
+SPIN_PERIOD = 0.02  # s: longest time between executor turns (the pause service answers)
+PAUSED_SPIN = 0.05  # s: executor timeout while paused
+ACK_TIMEOUT = 5.0  # s: at the end, wait this long for the subscribers' acknowledgements
+
+
+class PlayError(VibTwinError):
+    """Bad command line or bag for the player; the message names the argument."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:  # one line, status 2 (run_main)
+        raise PlayError(f"{message} (see bag_player --help)")
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    parser = _Parser(prog="bag_player", description=__doc__.split("\n")[0])
+    parser.add_argument("bag", type=Path, help="rosbag2 bag directory (MCAP or sqlite3)")
+    parser.add_argument("--rate", type=str, default="1", help="speed factor (> 0), default 1")
+    parser.add_argument("--loop", action="store_true", help="repeat until SIGINT")
+    parser.add_argument("--start-offset", type=str, default="0", help="s into the bag")
+    parser.add_argument("--topics", nargs="+", default=None, help="play only these topics")
+    parser.add_argument(
+        "--remap", nargs="+", default=[], metavar="OLD:=NEW", help="publish OLD as NEW"
+    )
+    parser.add_argument("--clock-rate", type=str, default="100", help="/clock Hz of bag time")
+    parser.add_argument(
+        "--wait-for-subscribers", type=str, default="0", help="subscribers per topic first"
+    )
+    parser.add_argument(
+        "--wait-timeout", type=str, default="10", help="s to wait for the subscribers"
+    )
+    return parser.parse_args(argv)
+
+
+def _number(name: str, text: str, valid: str, ok: Any, kind: type = float) -> Any:
+    try:
+        value = kind(text)
+    except ValueError:
+        value = None
+    if value is None or not math.isfinite(value) or not ok(value):
+        raise PlayError(f"{name} = {text!r}: must be {valid}")
+    return value
+
+
+def _remaps(items: list[str], bag_topics: list[str]) -> dict[str, str]:
+    remaps: dict[str, str] = {}
+    for item in items:
+        old, sep, new = item.partition(":=")
+        if not sep or not old.startswith("/") or not new.startswith("/") or " " in item:
+            raise PlayError(
+                f"--remap {item!r}: must be OLD:=NEW with absolute topic names, "
+                "e.g. /seat/imu:=/replay/seat/imu"
+            )
+        if old not in bag_topics:
+            raise PlayError(f"--remap {item!r}: the bag has no topic {old}; it has {bag_topics}")
+        remaps[old] = new
+    return remaps
+
+
+@dataclass(frozen=True)
+class PlayPlan:
+    """What to play: the bag's selected connections, their output names and the span."""
+
+    connections: list[Connection]
+    output: dict[str, str]  # bag topic -> published topic
+    first_ns: int  # t_0 + offset: the bag time playback starts at
+    span_ns: int  # bag time one repetition covers (the loop offset)
+
+
+def playback_qos(connection: Connection) -> QoSProfile:
+    """Transient-local depth 1 where the recorded publishers were; else SENSOR_QOS."""
+    ext = connection.ext
+    offered = ext.offered_qos_profiles if isinstance(ext, ConnectionExtRosbag2) else []
+    if offered:
+        latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
+    else:
+        latched = connection.topic in KNOWN_LATCHED
+    return LATCHED_QOS if latched else SENSOR_QOS
+
+
+class BagPlayerNode(Node):
+    """Publishes the plan's messages and /clock on schedule; ``~/pause`` holds it."""
+
+    def __init__(self, reader: AnyReader, plan: PlayPlan, rate: float, clock_hz: float) -> None:
+        super().__init__("bag_player")
+        self.reader = reader
+        self.plan = plan
+        self.rate = rate
+        self.tick_ns = max(1, round(1e9 / clock_hz))
+        # the clock offset per repetition; never 0, so a one-instant bag cannot loop hot
+        self.loop_span_ns = max(plan.span_ns, self.tick_ns)
+        self.publishers_by_topic: dict[str, Any] = {}
+        for conn in plan.connections:
+            if conn.topic not in self.publishers_by_topic:
+                self.publishers_by_topic[conn.topic] = self.create_publisher(
+                    message_class(conn.msgtype), plan.output[conn.topic], playback_qos(conn)
+                )
+        self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, SENSOR_QOS)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.paused = False
+        self._paused_at = 0.0
+        self.start_wall = 0.0
+        self.last_clock = -1
+        self.published = 0
+        self._last_spin = 0.0
+
+    def _on_pause(self, request: Any, response: Any) -> Any:
+        now = time.monotonic()
+        if request.data == self.paused:
+            response.success = False
+            response.message = "already paused" if self.paused else "not paused, playing"
+        elif request.data:
+            self.paused, self._paused_at = True, now
+            response.success, response.message = True, "paused"
+        else:
+            shift = now - self._paused_at
+            # a pause before playback began delays it only by the part after the start
+            self.start_wall += now - max(self._paused_at, self.start_wall)
+            self.paused = False
+            response.success, response.message = True, f"resumed after {shift:.3f} s"
+        log(self).info(response.message)
+        return response
+
+    def _publish_clock(self, ns: int) -> None:
+        if ns > self.last_clock:
+            self.clock_pub.publish(clock_message(ns))
+            self.last_clock = ns
+
+    def _wait_until(self, bag_ns: int, executor: Any, stop: StopFlag) -> bool:
+        """Sleep until bag time ``bag_ns`` (of this repetition) is due; False on stop."""
+        due = (bag_ns - self.plan.first_ns) * 1e-9 / self.rate
+        while not stop.requested:
+            now = time.monotonic()
+            if self.paused:
+                executor.spin_once(timeout_sec=PAUSED_SPIN)
+                self._last_spin = now
+                continue
+            remaining = self.start_wall + due - now
+            if now - self._last_spin > SPIN_PERIOD:
+                executor.spin_once(timeout_sec=max(0.0, min(remaining, SPIN_PERIOD)))
+                self._last_spin = now
+            elif remaining > 0:
+                time.sleep(min(remaining, SPIN_PERIOD))
+            else:
+                return True
+        return False
+
+    def _events(self) -> Iterator[tuple[int, Connection | None, bytes]]:
+        """One repetition: messages and clock ticks (connection None) in bag-time order."""
+        plan = self.plan
+        tick = plan.first_ns
+        end = plan.first_ns + plan.span_ns
+        if plan.connections:
+            for conn, t, raw in self.reader.messages(plan.connections, start=plan.first_ns):
+                while tick <= t:
+                    yield tick, None, b""
+                    tick += self.tick_ns
+                yield t, conn, raw
+        while tick <= end:
+            yield tick, None, b""
+            tick += self.tick_ns
+
+    def play_once(self, repetition: int, executor: Any, stop: StopFlag) -> bool:
+        """Play one repetition; False when stopped."""
+        clock_shift = repetition * self.loop_span_ns
+        for t, conn, raw in self._events():
+            if not self._wait_until(t + clock_shift, executor, stop):
+                return False
+            self._publish_clock(t + clock_shift)
+            if conn is not None:
+                self.publishers_by_topic[conn.topic].publish(bytes(raw))
+                self.published += 1
+        return True
+
+
+def _open(bag: Path) -> AnyReader:
+    if not bag.exists():
+        raise PlayError(f"bag {str(bag)!r} does not exist: give a rosbag2 bag directory")
+    try:
+        reader = AnyReader([bag], default_typestore=typestore())
+        reader.open()
+    except Exception as exc:  # rosbags raises several types on bad bags
+        raise PlayError(f"bag {str(bag)!r} cannot be read as a rosbag2 bag: {exc}") from None
+    return reader
+
+
+def _plan(reader: AnyReader, args: argparse.Namespace, offset_s: float) -> PlayPlan:
+    bag_topics = sorted({c.topic for c in reader.connections})
+    selected = args.topics if args.topics is not None else bag_topics
+    unknown = [t for t in selected if t not in bag_topics]
+    if unknown:
+        raise PlayError(f"--topics {' '.join(unknown)}: not in the bag; it has {bag_topics}")
+    remaps = _remaps(args.remap, bag_topics)
+    conns = [c for c in reader.connections if c.topic in selected and c.topic != CLOCK_TOPIC]
+    t0 = reader.start_time
+    last = max(reader.end_time - 1, t0)  # rosbags' end_time is the last stamp + 1
+    offset_ns = round(offset_s * 1e9)
+    if t0 + offset_ns > last and offset_ns > 0:
+        raise PlayError(
+            f"--start-offset = {offset_s:g}: the bag is {(last - t0) * 1e-9:g} s long; "
+            f"valid: 0 <= S <= {(last - t0) * 1e-9:g}"
+        )
+    return PlayPlan(
+        connections=conns,
+        output={t: remaps.get(t, t) for t in bag_topics},
+        first_ns=t0 + offset_ns,
+        span_ns=last - t0 - offset_ns,
+    )
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(player arguments, ``--ros-args ... [--]`` sections) of a command line.
+
+    Not rclpy's ``remove_ros_args``: rcl also takes a bare ``OLD:=NEW`` outside
+    ``--ros-args`` as a (deprecated) remap rule, which would swallow ``--remap`` values.
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    inside = False
+    for arg in argv:
+        if arg == "--ros-args":
+            inside = True
+            ros.append(arg)
+        elif inside and arg == "--":
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return own, ros
+
+
+def _run(stop: StopFlag) -> int:
+    args = _parse(split_ros_args(sys.argv[1:])[0])
+    rate = _number("--rate", args.rate, "a number > 0 (1 = recorded speed)", lambda v: v > 0)
+    offset = _number("--start-offset", args.start_offset, "a number >= 0 (s)", lambda v: v >= 0)
+    clock_hz = _number("--clock-rate", args.clock_rate, "a number > 0 (Hz)", lambda v: v > 0)
+    wanted = _number(
+        "--wait-for-subscribers",
+        args.wait_for_subscribers,
+        "an integer >= 0",
+        lambda v: v >= 0,
+        int,
+    )
+    timeout = _number("--wait-timeout", args.wait_timeout, "a number > 0 (s)", lambda v: v > 0)
+    reader = _open(args.bag)
+    try:
+        plan = _plan(reader, args, offset)
+        node = BagPlayerNode(reader, plan, rate, clock_hz)
+        executor = make_executor(node)
+        try:
+            return _play(node, args, executor, stop, wanted, timeout)
+        finally:
+            executor.shutdown(timeout_sec=0.5)
+            Node.destroy_node(node)
+    finally:
+        reader.close()
+
+
+def _play(
+    node: BagPlayerNode,
+    args: argparse.Namespace,
+    executor: Any,
+    stop: StopFlag,
+    wanted: int,
+    timeout: float,
+) -> int:
+    plan = node.plan
+    bag_topics = {c.topic for c in node.reader.connections}
+    played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
+    waited = played + (
+        [CLOCK_TOPIC]
+        if CLOCK_TOPIC in bag_topics and (args.topics is None or CLOCK_TOPIC in args.topics)
+        else []
+    )
+    wait_for_subscribers(node, waited, wanted, timeout, executor, stop)
+    if CLOCK_TOPIC in bag_topics:
+        log(node).info("the bag's recorded /clock is not replayed; /clock comes from the player")
+    log(node).info(
+        f"playing {args.bag}: {played}, {plan.span_ns * 1e-9:g} s from bag time "
+        f"{plan.first_ns * 1e-9:.9f} at rate {node.rate:g}" + (", looping" if args.loop else "")
+    )
+    repetition = 0
+    node.start_wall = time.monotonic()
+    while node.play_once(repetition, executor, stop) and args.loop:
+        repetition += 1
+    publishers = list(node.publishers_by_topic.values()) + [node.clock_pub]
+    delivered = _delivered(publishers, stop)
+    if stop.requested:
+        log(node).info(f"{stop.signal_name}: stopped after {node.published} messages")
+    else:
+        log(node).info(
+            f"done: {node.published} messages"
+            + ("" if delivered else " (some subscribers did not acknowledge all messages)")
+        )
+    return 0
+
+
+def _delivered(publishers: list[Any], stop: StopFlag) -> bool:
+    """Wait (up to 5 s; 0.3 s after a signal) until the subscribers acknowledged all.
+
+    In short waits, so a signal during the wait still ends the node within a second.
+    """
+    if stop.requested:
+        return all_acked(publishers, 0.3)
+    deadline = time.monotonic() + ACK_TIMEOUT
+    while time.monotonic() < deadline and not stop.requested:
+        if all_acked(publishers, 0.05):
+            return True
+    return False
+
+
+def main(args: list[str] | None = None) -> None:
+    ros_args = split_ros_args(sys.argv[1:])[1] if args is None else args
+    sys.exit(run_main(_run, [sys.argv[0], *ros_args]))
+
+
+if __name__ == "__main__":
+    main()
