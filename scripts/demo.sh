@@ -25,3 +25,5 @@ echo "== live run: launch/yaw_test.sh (rig + PD controller in lockstep over DDS)
 BAG="$(bash launch/yaw_test.sh "bags/reflexion_joint_yaw_test_$STAMP")"
 echo "== vib-twin analyze $BAG"
 vib-twin analyze "$BAG"
+echo "== vib-twin report (every run of this demo)"
+vib-twin report bags/*_"$STAMP" --out bags/report

@@ -19,3 +19,20 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   "$VENV/bin/python" -m pip install --quiet --no-deps -e "$ROOT"
   echo "$WANT" > "$STAMP"
 fi
+# Headless Chromium (Debian's package) for test/test_report.py, which opens the HTML report
+# in a browser. Installed only when missing, and only as root or with password-less sudo;
+# otherwise say how, and that test will fail saying the same.
+if ! command -v chromium >/dev/null 2>&1; then
+  APT_INSTALL=(apt-get install -y -qq chromium)
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive "${APT_INSTALL[@]}" \
+      || echo "setup: installing chromium failed; test/test_report.py will fail" >&2
+  elif command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null && command -v apt-get >/dev/null 2>&1; then
+    sudo -n apt-get update -qq && sudo -n DEBIAN_FRONTEND=noninteractive "${APT_INSTALL[@]}" \
+      || echo "setup: installing chromium failed; test/test_report.py will fail" >&2
+  else
+    echo "setup: chromium is not installed and this user cannot install it (not root, no" \
+      "password-less sudo): run 'sudo apt-get install -y chromium' (Debian 12), or" \
+      "test/test_report.py will fail" >&2
+  fi
+fi

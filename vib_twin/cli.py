@@ -269,6 +269,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, metavar="PNG", help="also draw Figs. 5-6 to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_restoring_moment)
+
+    from vib_twin.analysis.report_commands import add_report_commands
+    from vib_twin.bag.commands import add_bag_commands
+
+    add_bag_commands(sub)
+    add_report_commands(sub)
     return parser
 
 

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
+from vib_twin.analysis.report_model import (
+    FigureSpec,
+    Marker,
+    MarkerKind,
+    Panel,
+    PanelKind,
+)
 from vib_twin.models.linear import FloatArray
 
 
@@ -39,3 +48,151 @@ def restoring_moment_figure(
         raise AnalysisError(f"--plot {path}: cannot write the figure: {exc}") from None
     finally:
         plt.close(fig)
+
+
+# --------------------------------------------------------------------------- report figures
+
+RUN_STYLES = ("-", "--", ":", "-.")
+PLOT_POINTS = 4000  # per line: a 1000-pixel-wide axis shows no more
+MARKER_STYLES = {
+    "paper": {"color": "tab:red", "ls": "-", "lw": 1.2, "alpha": 0.8},
+    "model": {"color": "0.35", "ls": ":", "lw": 1.0, "alpha": 0.9},
+    "limit": {"color": "tab:orange", "ls": "--", "lw": 1.2, "alpha": 0.9},
+    "event": {"color": "k", "ls": "-.", "lw": 0.9, "alpha": 0.7},
+}
+
+
+def render_figure(
+    specs: Sequence[FigureSpec], run_labels: Sequence[str], path: Path, dpi: int = 100
+) -> None:
+    """Draw one figure to ``path`` (PNG): ``specs`` holds the same figure of one or more runs,
+    overlaid panel by panel (run k in line style RUN_STYLES[k]); markers drawn once each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not specs or len(specs) != len(run_labels):
+        raise AnalysisError(f"{path}: {len(specs)} figure specs for {len(run_labels)} runs")
+    n_panels = len(specs[0].panels)
+    if any(len(s.panels) != n_panels for s in specs):
+        raise AnalysisError(f"{path}: the runs' '{specs[0].name}' figures differ in panels")
+    overlay = len(specs) > 1
+    fig, axes = plt.subplots(
+        n_panels, 1, figsize=(10.0, 1.2 + 2.9 * n_panels), squeeze=False, layout="constrained"
+    )
+    for p in range(n_panels):
+        ax = axes[p, 0]
+        panels = [s.panels[p] for s in specs]
+        _draw_panel(ax, panels, run_labels, overlay)
+    fig.suptitle(specs[0].title, fontsize=13)
+    try:
+        fig.savefig(path, dpi=dpi)
+    except OSError as exc:
+        raise AnalysisError(f"cannot write the figure {path}: {exc}") from None
+    finally:
+        plt.close(fig)
+
+
+def envelope(x: FloatArray, y: FloatArray, max_points: int = PLOT_POINTS) -> tuple[
+    FloatArray, FloatArray
+]:
+    """At most ~``max_points`` points that draw like the whole line: per bucket of samples
+    its minimum and maximum in time order, so no peak is lost (and drawing stays fast)."""
+    n = x.size
+    if n <= max_points:
+        return x, y
+    buckets = max_points // 2
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    idx = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        seg = y[lo:hi]
+        a, b = lo + int(np.argmin(seg)), lo + int(np.argmax(seg))
+        idx += [a, b] if a <= b else [b, a]
+    keep = np.asarray(idx)
+    return x[keep], y[keep]
+
+
+def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], overlay: bool) -> None:
+    first = panels[0]
+    for k, (panel, run) in enumerate(zip(panels, run_labels, strict=True)):
+        suffix = f" ({run})" if overlay else ""
+        style = RUN_STYLES[k % len(RUN_STYLES)]
+        if panel.kind == PanelKind.HIST:
+            for i, line in enumerate(panel.lines):
+                ax.stairs(line.y, line.x, color=f"C{k if overlay else i}", fill=not overlay,
+                          alpha=0.55 if not overlay else 1.0, ls=style,
+                          label=line.label + suffix)
+        elif panel.kind == PanelKind.BAR:
+            width = min(0.5, 0.8 / len(panels))
+            for i, line in enumerate(panel.lines):
+                pos = i - 0.4 + width * (k + 0.5) if overlay else float(i)
+                ax.bar([pos], [float(line.y[0])], width=width * 0.9, color=f"C{k}",
+                       label=(run if overlay else None))
+                ax.annotate(f"{float(line.y[0]):.3g}", (pos, float(line.y[0])),
+                            ha="center", va="bottom", fontsize=9)
+            ax.set_xticks(range(len(panel.lines)), [ln.label for ln in panel.lines])
+            ax.set_xlim(-0.8, len(panel.lines) - 0.2)
+        else:
+            for i, line in enumerate(panel.lines):
+                x, y = np.asarray(line.x), np.asarray(line.y)
+                keep = np.isfinite(x) & np.isfinite(y)
+                if panel.logx:
+                    keep &= x > 0
+                if panel.logy:
+                    keep &= y > 0
+                xs, ys = envelope(x[keep], y[keep])
+                ax.plot(xs, ys, ls=style, lw=1.0, color=f"C{i}", label=line.label + suffix)
+    if first.logx:
+        ax.set_xscale("log")
+    if first.logy:
+        ax.set_yscale("log")
+    if first.kind == PanelKind.LINE:
+        ax.autoscale(enable=True, axis="both", tight=first.logx or None)
+    if first.kind == PanelKind.HIST:
+        lo, hi = ax.get_xlim()
+        values = [m.value for p in panels for m in p.markers if m.axis == "x"]
+        if values:
+            ax.set_xlim(min(lo, *values), max(hi, max(values) * 1.03))
+    seen: set[tuple[str, float, str]] = set()
+    for panel in panels:
+        for marker in panel.markers:
+            key = (marker.axis, round(marker.value, 9), marker.label)
+            if key not in seen:
+                seen.add(key)
+                _draw_marker(ax, marker)
+    ax.set_title(first.title, fontsize=11)
+    ax.set_xlabel(first.xlabel)
+    ax.set_ylabel(first.ylabel)
+    ax.grid(True, which="both" if first.logx or first.logy else "major", alpha=0.3)
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(fontsize=8, loc="best")
+
+
+def _draw_marker(ax: Any, marker: Marker) -> None:
+    """A reference line with its label, if it falls inside the panel's data range."""
+    style = MARKER_STYLES[marker.kind.value]
+    lo, hi = ax.get_xlim() if marker.axis == "x" else ax.get_ylim()
+    if marker.axis == "y" and not lo <= marker.value <= hi:
+        # a threshold away from the data is still worth seeing (e.g. the A(8) limit)
+        if ax.get_yscale() == "log":
+            if marker.value > 0:
+                ax.set_ylim(min(lo, marker.value / 1.5), max(hi, marker.value * 1.5))
+        else:
+            pad = 0.05 * (max(hi, marker.value) - min(lo, marker.value))
+            ax.set_ylim(min(lo, marker.value - pad), max(hi, marker.value + pad))
+        lo, hi = ax.get_ylim()
+    if not lo <= marker.value <= hi:
+        return
+    if marker.axis == "x":
+        ax.axvline(marker.value, **style)
+        # paper values labelled from the top, the model's from the bottom: no overlap
+        top = marker.kind != MarkerKind.MODEL
+        ax.annotate(marker.label, (marker.value, 0.99 if top else 0.01),
+                    xycoords=("data", "axes fraction"), rotation=90, ha="right",
+                    va="top" if top else "bottom", fontsize=7, color=style["color"])
+    else:
+        ax.axhline(marker.value, **style)
+        ax.annotate(marker.label, (1.0, marker.value), xycoords=("axes fraction", "data"),
+                    ha="right", va="bottom", fontsize=7, color=style["color"])

@@ -1,0 +1,73 @@
+"""``vib-twin bag info|reindex`` and ``vib-twin export``: argparse wiring.
+
+``vib_twin/cli.py`` calls :func:`add_bag_commands` with its subparsers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    from vib_twin.bag.info import bag_info, format_info
+
+    info = bag_info(args.bag)
+    print(json.dumps(info.as_dict(), indent=2) if args.json else format_info(info))
+    return 0
+
+
+def cmd_bag_reindex(args: argparse.Namespace) -> int:
+    from vib_twin.bag.reindex import reindex
+
+    report = reindex(args.bag)
+    for f in report.files:
+        if f.recovered:
+            kept = f"; damaged original kept as {f.damaged_copy.name}" if f.damaged_copy else ""
+            state = f"recovered {f.messages} messages ({f.end_reason}){kept}"
+            if f.messages == 0:
+                state = f"nothing recoverable ({f.end_reason}){kept}; not listed"
+        else:
+            state = f"intact, {f.messages} messages"
+        print(f"{f.path.name}: {state}", file=sys.stderr)
+    if report.backup is not None:
+        print(f"previous metadata.yaml kept as {report.backup.name}", file=sys.stderr)
+    total = sum(f.messages for f in report.files)
+    print(f"wrote {report.metadata_path} ({total} messages)")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from vib_twin.bag.export import Format, export
+
+    written = export(args.bag, Format(args.format), args.out, args.topics)
+    for topic, path in written.items():
+        print(f"{topic} -> {path}")
+    return 0
+
+
+def add_bag_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Register ``bag`` (``info``, ``reindex``) and ``export`` on the vib-twin parser."""
+    bag = sub.add_parser("bag", help="bag tools: info, reindex")
+    bag_sub = bag.add_subparsers(dest="bag_command", required=True)
+
+    p = bag_sub.add_parser("info", help="topics, types, counts, rates, duration, size")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bag_info)
+
+    p = bag_sub.add_parser(
+        "reindex",
+        help="rebuild metadata.yaml; recover the messages of MCAP files cut short (SIGKILL)",
+    )
+    p.add_argument("bag", type=Path)
+    p.set_defaults(func=cmd_bag_reindex)
+
+    p = sub.add_parser("export", help="one CSV or Parquet table per topic, fields flattened")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--format", choices=["csv", "parquet"], default="csv")
+    p.add_argument("--out", type=Path, required=True, help="directory for the tables")
+    p.add_argument("--topics", nargs="+", help="only these topics (default: all)")
+    p.set_defaults(func=cmd_export)

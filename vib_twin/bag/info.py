@@ -1,0 +1,149 @@
+"""``vib-twin bag info``: what ``ros2 bag info`` shows, from the bag's files and messages."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from mcap.reader import make_reader
+
+from vib_twin.bag import metadata
+from vib_twin.bag.errors import BagError
+from vib_twin.bag.reader import _open
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    topic: str
+    msgtype: str
+    count: int
+    rate_hz: float | None  # (count - 1) / (last - first bag time); None below 2 messages
+    serialization_format: str
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    bag: str
+    files: list[str]
+    storage: str
+    compression: str  # "zstd (chunks)", "" for none
+    size_bytes: int
+    start_ns: int
+    end_ns: int
+    duration_s: float
+    message_count: int
+    topics: list[TopicInfo]
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _compression(bag: Path, files: list[Path], storage: str, info: dict[str, Any]) -> str:
+    if info.get("compression_format"):
+        return f"{info['compression_format']} ({info.get('compression_mode', '')})"
+    if storage != "mcap":
+        return ""
+    kinds: set[str] = set()
+    for f in files:
+        if f.suffix != ".mcap":
+            continue
+        try:
+            with f.open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+        except Exception as exc:
+            raise BagError(
+                f"bag {bag}: {f.name} has no readable summary ({exc}); "
+                "run `vib-twin bag reindex` on it"
+            ) from None
+        if summary is not None:
+            kinds |= {c.compression for c in summary.chunk_indexes}
+    kinds.discard("")
+    return ", ".join(f"{k} (chunks)" for k in sorted(kinds))
+
+
+def bag_info(bag: Path) -> BagInfo:
+    bag = Path(bag)
+    if not bag.exists():
+        raise BagError(f"bag {bag} does not exist")
+    if not (bag / metadata.METADATA_FILE).exists():
+        raise BagError(
+            f"bag {bag} has no {metadata.METADATA_FILE}; rebuild it with `vib-twin bag reindex`"
+        )
+    info = metadata.read(bag)
+    storage = str(info.get("storage_identifier", ""))
+    files = [bag / Path(p).name for p in info.get("relative_file_paths", [])]
+    missing = [f.name for f in files if not f.exists()]
+    if missing:
+        raise BagError(f"bag {bag}: files listed in metadata.yaml are missing: {missing}")
+    reader = _open(bag)
+    try:
+        first: dict[int, int] = {}
+        last: dict[int, int] = {}
+        seen: dict[int, int] = {}
+        for conn, t, _raw in reader.messages():
+            key = conn.id
+            first.setdefault(key, t)
+            last[key] = t
+            seen[key] = seen.get(key, 0) + 1
+        topics = []
+        for c in reader.connections:
+            n = seen.get(c.id, 0)
+            span = last.get(c.id, 0) - first.get(c.id, 0)
+            rate = (n - 1) / (span * 1e-9) if n >= 2 and span > 0 else None
+            fmt = getattr(c.ext, "serialization_format", "cdr")
+            topics.append(TopicInfo(c.topic, c.msgtype, n, rate, fmt))
+    finally:
+        reader.close()
+    start = min(first.values(), default=0)
+    end = max(last.values(), default=0)
+    size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file())
+    return BagInfo(
+        bag=str(bag),
+        files=[f.name for f in files],
+        storage=storage,
+        compression=_compression(bag, files, storage, info),
+        size_bytes=size,
+        start_ns=start,
+        end_ns=end,
+        duration_s=(end - start) * 1e-9,
+        message_count=sum(t.count for t in topics),
+        topics=topics,
+    )
+
+
+def _size(n: int) -> str:
+    value = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if value < 1024 or unit == "GiB":
+            return f"{value:.1f} {unit}" if unit != "B" else f"{n} B"
+        value /= 1024
+    return f"{n} B"
+
+
+def _time(ns: int) -> str:
+    stamp = datetime.fromtimestamp(ns * 1e-9, tz=UTC).strftime("%b %d %Y %H:%M:%S.%f")
+    return f"{stamp} UTC ({ns * 1e-9:.9f})"
+
+
+def format_info(i: BagInfo) -> str:
+    lines = [
+        f"Files:             {', '.join(i.files)}",
+        f"Bag size:          {_size(i.size_bytes)}",
+        f"Storage id:        {i.storage}",
+        f"Compression:       {i.compression or 'none'}",
+        f"Duration:          {i.duration_s:.9f} s",
+        f"Start:             {_time(i.start_ns)}",
+        f"End:               {_time(i.end_ns)}",
+        f"Messages:          {i.message_count}",
+        "Topic information:",
+    ]
+    width = max((len(t.topic) for t in i.topics), default=0)
+    for t in i.topics:
+        rate = f"{t.rate_hz:10.3f} Hz" if t.rate_hz is not None else f"{'-':>10s} Hz"
+        lines.append(
+            f"  {t.topic:<{width}s}  {t.msgtype:<28s} count {t.count:8d}  {rate}  "
+            f"{t.serialization_format}"
+        )
+    return "\n".join(lines)
