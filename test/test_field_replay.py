@@ -23,7 +23,7 @@ from vib_twin.models.cab_seat import STANDARD_GRAVITY
 from vib_twin.ros_interface import imu_message
 
 RATE = 1000.0
-DURATION = 8.0
+DURATION = 6.0  # s: the file route needs >= 1 / 0.2 Hz
 MOUNTS = [f"/cab/mount_{i}/imu" for i in range(1, 5)]
 OUTPUTS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
 

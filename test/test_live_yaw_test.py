@@ -17,6 +17,7 @@ import pytest
 from conftest import exe
 from test_live_cab_seat import _bag_is_complete, ns, read_bag
 
+DURATION = 2.5  # s: the first period (2 s) and a quarter period of test after it
 TOPICS = ["/rig/actuator_state", "/rig/actuator_wrench", "/rig/joint_states",
           "/rig/constraint_efforts", "/yaw_test/reference", "/vib_twin/config"]  # fmt: skip
 
@@ -39,7 +40,7 @@ def live_bag(
     out = tmp_path_factory.mktemp("live_yaw") / "yaw_live"
     result = subprocess.run(
         ["bash", str(repo_root / "launch" / "yaw_test.sh"), str(out)],
-        env=ros_env,
+        env={**ros_env, "VIB_TWIN_RIG_ARGS": f"-p duration:={DURATION}"},
         capture_output=True,
         text=True,
         timeout=240,
@@ -54,8 +55,8 @@ def live_bag(
 def offline_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("offline_yaw") / "yaw_offline"
     subprocess.run(
-        [exe("vib-twin"), "simulate", "reflexion_joint", "--scenario", "yaw_test", "--out",
-         str(out)],
+        [exe("vib-twin"), "simulate", "reflexion_joint", "--scenario", "yaw_test", "--duration",
+         str(DURATION), "--out", str(out)],
         check=True,
         capture_output=True,
         timeout=240,
@@ -65,21 +66,22 @@ def offline_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_live_lockstep_bag_equals_the_offline_run(live_bag: Path, offline_bag: Path) -> None:
     live, offline = read_bag(live_bag), read_bag(offline_bag)
+    fast, slow = round(DURATION * 1e4) + 1, round(DURATION * 1e3) + 1
     expected = {
-        "/rig/actuator_state": 40001,  # every 0.1 ms control period of the 4 s test
-        "/rig/actuator_wrench": 40001,
-        "/rig/joint_states": 4001,
-        "/rig/constraint_efforts": 4001,
-        "/yaw_test/reference": 4001,
+        "/rig/actuator_state": fast,  # every 0.1 ms control period
+        "/rig/actuator_wrench": fast,
+        "/rig/joint_states": slow,  # 1 kHz
+        "/rig/constraint_efforts": slow,
+        "/yaw_test/reference": slow,
     }
     for topic, count in expected.items():
         fields = ("effort",) if topic == "/rig/constraint_efforts" else ("position", "velocity")
         a, b = _rows(live[topic], fields), _rows(offline[topic], fields)
         assert a.shape[0] == count, topic
-        np.testing.assert_array_equal(np.diff(a[:, 0]), 1e9 * 4.0 / (count - 1))
+        np.testing.assert_array_equal(np.diff(a[:, 0]), 1e9 * DURATION / (count - 1))
         # acceptance: 1e-9 relative; the same model object and controller: bit for bit
         np.testing.assert_array_equal(a, b, err_msg=topic)
-    assert _bag_is_complete(live_bag)["/rig/actuator_state"] == 40001
+    assert _bag_is_complete(live_bag)["/rig/actuator_state"] == fast
 
 
 def test_live_yaw_test_tracks_within_one_percent_and_holds_exactly(live_bag: Path) -> None:
@@ -262,5 +264,5 @@ def test_msg_examples_have_the_live_structure(live_bag: Path, repo_root: Path) -
         if topic in ("/vib_twin/config", "/clock"):
             continue  # not recorded by the launcher / free text
         example = yaml.safe_load(path.read_text())
-        live = next(message_to_dict(m) for m in msgs[topic] if ns(_stamp_of(m)) == 4_000_000_000)
+        live = next(message_to_dict(m) for m in msgs[topic] if ns(_stamp_of(m)) == 2_000_000_000)
         assert _same_structure(example, live), topic
