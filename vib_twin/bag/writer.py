@@ -15,11 +15,8 @@ from __future__ import annotations
 
 import sys
 import time
-from collections import defaultdict
 from enum import StrEnum
-from importlib.metadata import version
-from io import BytesIO
-from pathlib import Path
+from pathlib import Path, PosixPath
 from types import TracebackType
 from typing import Any
 
@@ -32,7 +29,7 @@ from rosbags.rosbag2 import (
     Writer,
     WriterError,
 )
-from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk, write_record, write_string
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -40,9 +37,9 @@ from rosbags.typesys.store import Typestore
 from vib_twin.bag import metadata
 
 if sys.version_info >= (3, 14):
-    from compression import zstd
+    pass
 else:
-    from backports import zstd
+    pass
 from vib_twin.bag.errors import BagError
 
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
@@ -63,33 +60,24 @@ STORAGE_PLUGINS = {Storage.MCAP: StoragePlugin.MCAP, Storage.SQLITE3: StoragePlu
 EXTENSIONS = {Storage.MCAP: ".mcap", Storage.SQLITE3: ".db3"}
 
 
-class _NamedMcapWriter(McapWriter):
-    """rosbags' MCAP storage, writing to the file we name (rosbags: ``DIR/DIR.mcap``).
+class _FileName(PosixPath):
+    """The path rosbags' MCAP storage derives its file from: it writes ``DIR / f"{DIR.name}
+    .mcap"``; joining anything to this path gives the file we name instead."""
 
-    Same start as ``McapWriter.__init__`` of rosbags 0.11.9 (pinned in requirements.txt).
-    """
+    target: Path
+
+    def __truediv__(self, other: Any) -> Path:  # type: ignore[override]  # on purpose
+        return self.target
+
+
+class _NamedMcapWriter(McapWriter):
+    """rosbags' MCAP storage (rosbags 0.11.9, pinned), writing to the file we name."""
 
     def __init__(self, file: Path, compression: CompressionMode) -> None:
-        self.path = file
-        self.bio = file.open("xb")
-        self.bio.write(MCAP_MAGIC)
-        rec = BytesIO()
-        write_string(rec, "ros2")
-        write_string(rec, f"rosbags-{version('rosbags')}")
-        write_record(self.bio, 0x01, rec)
-        self.schemas = []
-        self.channels = []
-        self.chunks = []
-        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
-        if compression == CompressionMode.STORAGE:
-            self.compression = "zstd"
-            self.compressor = zstd.compress
-        else:
-            self.compression = ""
-            self.compressor = lambda x: x
-        self.message_start_time = 2**63 - 1
-        self.message_end_time = 0
-        self.channel_stats = {}
+        named = _FileName(file.parent)
+        named.target = file
+        super().__init__(named, compression)
+        assert self.path == file
 
     def flush(self) -> None:
         """Close the pending chunk (if it holds messages) and hand the bytes to the OS."""
@@ -109,12 +97,13 @@ class _NamedSqlite3Writer(Sqlite3Writer):
     def __init__(self, file: Path, compression: CompressionMode) -> None:
         import sqlite3
 
-        if compression == CompressionMode.STORAGE:
-            raise WriterError("SQLITE3 writer does not support storage-side compression.")
-        self.path = file
-        # the recorder's writer thread writes; the main thread adds topics (under a lock)
+        named = _FileName(file.parent)
+        named.target = file
+        super().__init__(named, compression)
+        # the recorder's writer thread writes; the main thread adds topics (under a lock):
+        # reopen the database (rosbags created it) without sqlite3's same-thread check
+        self.conn.close()
         self.conn = sqlite3.connect(f"file:{self.path}", uri=True, check_same_thread=False)
-        self.conn.executescript(self.SQLITE_SCHEMA)
         self.cursor = self.conn.cursor()
 
 
