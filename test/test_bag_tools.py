@@ -14,17 +14,13 @@ import yaml
 from conftest import exe
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from test_cli import vib_twin
 
 TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
 
 
 def bag_cmd(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [exe("vib-twin"), *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    return vib_twin(*args, check=False)
 
 
 @pytest.fixture(scope="module")

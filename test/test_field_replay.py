@@ -9,13 +9,12 @@ same accelerations (`vib-twin simulate --excitation-file`).
 from __future__ import annotations
 
 import math
-import signal
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import exe
+from conftest import exe, stop
 from test_live_cab_seat import imu_rows, ns, read_bag
 
 from vib_twin.bag.writer import BagWriter
@@ -94,14 +93,7 @@ def replayed(
         sim.wait(timeout=30)
         assert sim.returncode == 0, sim.stderr.read() if sim.stderr else ""
     finally:
-        for proc in (sim, rec):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+        stop(sim, rec)
     return out
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import subprocess
 import sys
 import threading
@@ -14,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import exe
+from conftest import exe, stop
 from test_live_cab_seat import _bag_is_complete, ns, read_bag
 
 DURATION = 2.5  # s: the first period (2 s) and a quarter period of test after it
@@ -126,17 +125,6 @@ class _Lines:
         return "".join(self.lines)
 
 
-def _stop(*procs: subprocess.Popen[str]) -> None:
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-
-
 def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     tmp_path: Path, ros_env: dict[str, str]
 ) -> None:
@@ -157,8 +145,8 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
         stopped_after = time.monotonic() - t0
         stderr = lines.text()
     finally:
-        _stop(rig, ctrl)
-        _stop(rec)
+        stop(rig, ctrl)
+        stop(rec)
     assert rig.returncode == 2, stderr
     assert stopped_after < 4.0  # the 1 s timeout plus the final acknowledgement wait
     assert "error: no command on /rig/actuator_wrench for step" in stderr
@@ -203,8 +191,8 @@ def test_non_finite_commands_are_never_integrated(tmp_path: Path, ros_env: dict[
             env=ros_env, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
     finally:
-        _stop(rogue)
-        _stop(rec)
+        stop(rogue)
+        stop(rec)
     assert rig.returncode == 2, rig.stderr
     assert "command ignored: non-finite command F_X = nan" in rig.stderr  # throttled warning
     assert "for step 0 " in rig.stderr and "bad commands ignored" in rig.stderr
@@ -227,8 +215,8 @@ def test_free_running_mode_stops_cleanly_instead_of_publishing_nan(
             env=ros_env, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
     finally:
-        _stop(ctrl)
-        _stop(rec)
+        stop(ctrl)
+        stop(rec)
     # the latest command over DDS is a step or more late: at these gains that diverges
     # (yaw_test.py) unless the scheduling happens to keep up; either way nothing non-finite
     assert rig.returncode in (0, 2), rig.stderr

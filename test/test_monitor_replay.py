@@ -3,24 +3,13 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from conftest import exe
+from conftest import exe, stop
 from test_live_cab_seat import read_bag
-
-
-def _stop(proc: subprocess.Popen[str]) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def test_replay_into_the_monitor_gives_the_analysis_numbers(
@@ -46,8 +35,8 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
         assert player.returncode == 0, player.stderr
         time.sleep(2.5)  # the monitor's final report comes idle_timeout after the stream
     finally:
-        _stop(monitor)
-        _stop(rec)
+        stop(monitor)
+        stop(rec)
     assert monitor.returncode == 0
     arrays = read_bag(diagnostics)["/diagnostics"]
     statuses = [s for a in arrays for s in a.status if s.hardware_id == "/seat/imu"]

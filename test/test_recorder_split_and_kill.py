@@ -18,18 +18,13 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+from test_cli import vib_twin
 
 TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
 
 
 def bag_cmd(*args: str) -> subprocess.CompletedProcess[str]:
-    """The bag commands of ``vib-twin``."""
-    return subprocess.run(
-        [exe("vib-twin"), *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    return vib_twin(*args, check=False)
 
 
 def mcap_counts(files: list[Path]) -> tuple[Counter[str], dict[str, list[int]]]:

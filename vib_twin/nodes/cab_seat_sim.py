@@ -42,14 +42,29 @@ from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
 
 
-class MountImuNode(Node):
-    """The twin fed by mount accelerometers: mount samples in, the twin's topics out."""
+class _CabSeatNode(Node):
+    """What both modes share: parameters, the twin, its publishers, the run description."""
 
     def __init__(self) -> None:
         super().__init__("cab_seat_sim")
         system = get_system(SystemName.CAB_SEAT)
         self.values = declare_schema(self, system.schema)
         self.twin = CabSeatTwin(self.values)
+        self.publishers_by_topic: dict[str, Any] = {
+            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
+            for spec in system.topics()
+        }
+        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+
+    def data_publishers(self) -> list[Any]:
+        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+
+
+class MountImuNode(_CabSeatNode):
+    """The twin fed by mount accelerometers: mount samples in, the twin's topics out."""
+
+    def __init__(self) -> None:
+        super().__init__()
         self.stream = MountStream(self.twin)
         topics = self.values["mount_imu_topics"]
         assert isinstance(topics, list)
@@ -59,11 +74,6 @@ class MountImuNode(Node):
                 "mounts (one accelerometer topic per mount, in mount order)"
             )
         self.input_topics = [str(t) for t in topics]
-        self.publishers_by_topic: dict[str, Any] = {
-            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
-            for spec in system.topics()
-        }
-        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
         # stamp -> mount -> specific force z, and the stamps in order (they arrive nearly
         # sorted: each topic is in order, topics interleave)
         self.pending: dict[int, dict[int, float]] = {}
@@ -139,9 +149,6 @@ class MountImuNode(Node):
         del self.pending[stamp]
         del self.first_seen[stamp]
 
-    def data_publishers(self) -> list[Any]:
-        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
-
 
 def _run_mount_imu(stop: StopFlag) -> int:
     node = MountImuNode()
@@ -182,22 +189,13 @@ def _run_mount_imu(stop: StopFlag) -> int:
         Node.destroy_node(node)
 
 
-class CabSeatSimNode(Node):
+class CabSeatSimNode(_CabSeatNode):
     """Steps the shared cab-seat model and publishes each sample."""
 
     def __init__(self) -> None:
-        super().__init__("cab_seat_sim")
-        system = get_system(SystemName.CAB_SEAT)
-        self.values = declare_schema(self, system.schema)
-        self.twin = CabSeatTwin(self.values)
+        super().__init__()
         self.motion = self.twin.base_motion()
         self.stepper = self.twin.model.stepper(self.motion.dt, self.motion.displacement[0])
-        self.publishers_by_topic: dict[str, Any] = {}
-        for spec in system.topics():
-            self.publishers_by_topic[spec.name] = self.create_publisher(
-                message_class(spec.msgtype), spec.name, spec.qos
-            )
-        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
         self.next_sample = 0
         log(self).info(
             f"scenario {self.twin.run_name}: {self.sample_count} samples at "
@@ -208,9 +206,6 @@ class CabSeatSimNode(Node):
     @property
     def sample_count(self) -> int:
         return int(self.motion.time.size)
-
-    def data_publishers(self) -> list[Any]:
-        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
 
     def publish_until(self, k_end: int) -> None:
         """Publish samples up to (not including) ``k_end``, stepping the model."""
