@@ -163,7 +163,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     system = get_system(args.system)
     extra: dict[str, Any] = {"scenario": args.scenario} if args.scenario else {}
     values = _values(system, args, extra)
-    points = system.sweep(values, args.param, args.values)
+    from vib_twin.sweep import run_sweep
+
+    points = run_sweep(
+        system.name.value, values, args.param, args.values, args.backend, args.jobs, args.scheduler
+    )
     best = min(points, key=lambda p: p.metrics["objective"])
     if args.json:
         doc = {
@@ -259,6 +263,14 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--param", required=True)
     p.add_argument("--values", type=float, nargs="+", required=True)
+    p.add_argument(
+        "--backend",
+        choices=["process", "dask", "serial"],
+        default="process",
+        help="process pool on this machine (default), a Dask cluster, or one after the other",
+    )
+    p.add_argument("--jobs", type=int, help="workers (default: every core)")
+    p.add_argument("--scheduler", help="dask: scheduler address, e.g. tcp://host:8786")
     p.add_argument("--scenario")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)
