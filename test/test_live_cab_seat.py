@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from conftest import exe
+from conftest import StderrLines, exe
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -236,14 +236,17 @@ def test_recorder_and_sim_exit_within_a_second_of_a_signal(
         stderr=subprocess.PIPE,
         text=True,
     )
+    logs = {sim: StderrLines(sim), rec: StderrLines(rec)}
     try:
-        time.sleep(4.0)
+        # recording for a second and a half (start-up time depends on the machine's load)
+        logs[rec].wait_for("recording /seat/imu", timeout=60)
+        time.sleep(1.5)
         for proc in (sim, rec):
             t0 = time.monotonic()
             proc.send_signal(sig)
             proc.wait(timeout=5)
             assert time.monotonic() - t0 < 1.0
-            assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
+            assert proc.returncode == 0, logs[proc].text()
     finally:  # never leave a node behind to disturb the next tests
         for proc in (sim, rec):
             if proc.poll() is None:

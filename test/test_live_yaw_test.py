@@ -6,14 +6,12 @@ import json
 import math
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
-from conftest import exe, stop
+from conftest import StderrLines, exe, stop
 from test_live_cab_seat import _bag_is_complete, ns, read_bag
 
 DURATION = 2.5  # s: the first period (2 s) and a quarter period of test after it
@@ -101,30 +99,6 @@ def _start(ros_env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
     return subprocess.Popen(list(cmd), env=ros_env, stderr=subprocess.PIPE, text=True)
 
 
-class _Lines:
-    """Collects a process's stderr lines in a thread, so a test can wait for one."""
-
-    def __init__(self, proc: subprocess.Popen[str]) -> None:
-        self.lines: list[str] = []
-        assert proc.stderr is not None
-        self._thread = threading.Thread(target=self._read, args=(proc.stderr,), daemon=True)
-        self._thread.start()
-
-    def _read(self, stream: Any) -> None:
-        for line in stream:
-            self.lines.append(line)
-
-    def wait_for(self, text: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not any(text in line for line in self.lines):
-            assert time.monotonic() < deadline, f"no {text!r} in {self.lines}"
-            time.sleep(0.05)
-
-    def text(self) -> str:
-        self._thread.join(timeout=5)
-        return "".join(self.lines)
-
-
 def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     tmp_path: Path, ros_env: dict[str, str]
 ) -> None:
@@ -133,7 +107,7 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     ctrl = _start(ros_env, exe("yaw_controller"))
     rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
                  "-p", "command_timeout:=1.0")  # fmt: skip
-    lines = _Lines(rig)
+    lines = StderrLines(rig)
     try:
         lines.wait_for("steps of 100000 ns, lockstep", timeout=60)  # the test has started
         time.sleep(1.0)

@@ -31,6 +31,14 @@ SENSOR_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# Inputs a node must not lose while it lags (a twin fed by a replayed field record): the
+# middleware holds 10 s at 1 kHz in the reader's queue, outside Python, whatever the load.
+INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 # Once-per-run data (configuration, planned trajectories): late joiners still get it.
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

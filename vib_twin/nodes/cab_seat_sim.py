@@ -37,7 +37,7 @@ from vib_twin.nodes.common import (
     run_paced,
     wait_for_subscribers,
 )
-from vib_twin.ros_interface import CONFIG_TOPIC, SENSOR_QOS, config_message, message_class, stamp_ns
+from vib_twin.ros_interface import CONFIG_TOPIC, INPUT_QOS, config_message, message_class, stamp_ns
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
 
@@ -90,7 +90,7 @@ class MountImuNode(_CabSeatNode):
         are taken from the subscription handles: at 4 x 1 kHz an executor turn per
         message would fall behind."""
         subs = [
-            self.create_subscription(Imu, topic, partial(self.on_mount, i, topic), SENSOR_QOS)
+            self.create_subscription(Imu, topic, partial(self.on_mount, i, topic), INPUT_QOS)
             for i, topic in enumerate(self.input_topics)
         ]
         self.inputs = DirectSubscriptions(self, subs)

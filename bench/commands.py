@@ -1,0 +1,214 @@
+"""``vib-twin bench [--quick] [--json FILE]``: every figure of issue 6 beside its baseline.
+
+Each group of figures runs in turn (the offline ones in this process, the others as child
+processes in a private ROS domain, killed at the end whatever happens); a group that fails
+reports its figures as NaN, not met, with the error, and the run goes on. Live jitter and
+the sweep figures are not here yet: add their groups to :data:`GROUPS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bench import bagfigs, live, offline
+from bench.figures import Check, Figure, failed
+from bench.machine import machine_info
+from bench.sizes import Sizes, sizes_for
+
+GroupRun = Callable[[Sizes, Path], list[Figure]]
+
+
+@dataclass(frozen=True)
+class Group:
+    """Figures measured together; the specs name them if the measurement fails."""
+
+    title: str
+    run: GroupRun
+    specs: tuple[tuple[str, str, float, Check], ...]
+
+
+def _one(run: Callable[[Sizes, Path], Figure]) -> GroupRun:
+    return lambda sizes, work: [run(sizes, work)]
+
+
+def _offline(run: Callable[[Sizes], list[Figure]]) -> GroupRun:
+    return lambda sizes, work: run(sizes)
+
+
+SPEED = "sim s / wall s"
+GROUPS: tuple[Group, ...] = (
+    Group(
+        "cab_seat offline",
+        _offline(offline.cab_seat_figures),
+        (
+            ("cab_seat_offline_speed", SPEED, 20_000.0, Check.VALUE_AT_LEAST),
+            ("cab_seat_vs_solve_ivp", SPEED, 10.0, Check.RATIO_AT_LEAST),
+        ),
+    ),
+    Group(
+        "isolation_table offline",
+        _offline(offline.isolation_table_figures),
+        (
+            ("isolation_table_offline_speed", SPEED, 500.0, Check.VALUE_AT_LEAST),
+            ("isolation_table_vs_solve_ivp", SPEED, 10.0, Check.RATIO_AT_LEAST),
+        ),
+    ),
+    Group(
+        "reflexion_joint offline",
+        _offline(offline.reflexion_figures),
+        (
+            ("reflexion_yaw_test_offline_speed", SPEED, 2.0, Check.VALUE_AT_LEAST),
+            ("reflexion_free_response_offline_speed", SPEED, 5.0, Check.VALUE_AT_LEAST),
+        ),
+    ),
+    Group(
+        "simulate to bag",
+        _one(bagfigs.simulate_figure),
+        (("simulate_to_bag_cab_seat", SPEED, 200.0, Check.VALUE_AT_LEAST),),
+    ),
+    Group(
+        "recorder",
+        _one(live.recorder_figure),
+        (("recorder_vs_rosbags_write", "msg/s", 0.8, Check.RATIO_AT_LEAST),),
+    ),
+    Group(
+        "lockstep",
+        _one(live.lockstep_figure),
+        (("lockstep_vs_pingpong", "steps/s", 0.8, Check.RATIO_AT_LEAST),),
+    ),
+    Group(
+        "analyze",
+        bagfigs.analyze_figures,
+        (
+            ("analyze_vs_sequential_read", "MB/s", 0.5, Check.RATIO_AT_LEAST),
+            ("analyze_peak_memory_mb", "MB", 300.0, Check.VALUE_BELOW),
+        ),
+    ),
+    # Not yet measured (see the issue): live jitter (cab_seat_sim at real-time factor 1,
+    # publish-time deviation) and the sweeps; add Group(...) entries here.
+)
+FIGURE_NAMES = tuple(spec[0] for group in GROUPS for spec in group.specs)
+
+
+def run_groups(sizes: Sizes, work: Path, log: Callable[[str], None]) -> list[Figure]:
+    figures: list[Figure] = []
+    for index, group in enumerate(GROUPS):
+        folder = work / f"{index}_{group.title.replace(' ', '_')}"
+        folder.mkdir()
+        started = time.perf_counter()
+        try:
+            got = group.run(sizes, folder)
+        except Exception as exc:  # one broken measurement must not hide the others
+            detail = f"{type(exc).__name__}: {exc}"
+            log(f"bench: {group.title} FAILED: {detail}\n{traceback.format_exc()}")
+            got = [failed(*spec[:3], spec[3], detail) for spec in group.specs]
+        log(f"bench: {group.title}: {time.perf_counter() - started:.1f} s")
+        figures += got
+    return figures
+
+
+def _number(x: float | None) -> str:
+    if x is None:
+        return "-"
+    if not math.isfinite(x):
+        return "nan"
+    if x != 0 and (abs(x) >= 1e5 or abs(x) < 1e-2):
+        return f"{x:.3g}"
+    return f"{x:,.2f}" if abs(x) < 100 else f"{x:,.0f}"
+
+
+def table(figures: list[Figure]) -> str:
+    rows = [("figure", "value", "unit", "baseline", "ratio", "target", "met")]
+    for f in figures:
+        rows.append(
+            (
+                f.name,
+                _number(f.value),
+                f.unit,
+                _number(f.baseline),
+                _number(f.ratio),
+                f"{f.check.replace('value', '').replace('ratio', 'ratio ')} {_number(f.target)}",
+                "yes" if f.met else "NO",
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    notes = [f"  {f.name}: {f.note}" for f in figures if f.note]
+    return "\n".join([*lines, "", "notes:", *notes])
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_clean(v) for v in x]
+    return x
+
+
+def report(quick: bool, sizes: Sizes, figures: list[Figure]) -> dict[str, Any]:
+    return {
+        "machine": machine_info(),
+        "quick": quick,
+        "sizes": sizes.level.value,
+        "figures": [_clean(f.as_dict()) for f in figures],
+    }
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    sizes = sizes_for(args.quick, args.tiny, args.analyze_seconds)
+
+    def log(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="vib_twin_bench_") as tmp:
+        figures = run_groups(sizes, Path(tmp), log)
+    doc = report(bool(args.quick or args.tiny), sizes, figures)
+    text = json.dumps(doc, indent=2, allow_nan=False)
+    if args.json is not None:
+        args.json.write_text(text + "\n")
+    print(table(figures))
+    print(f"\n{sizes.level.value} run, {time.perf_counter() - started:.0f} s")
+    return 0
+
+
+def add_bench_command(sub: Any) -> None:
+    """Register ``bench`` on the ``vib-twin`` subparsers."""
+    p = sub.add_parser("bench", help="performance figures of issue 6, each beside a baseline")
+    p.add_argument("--quick", action="store_true", help="smaller sizes (< 3 min on 2 cores)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the figures as JSON here")
+    p.add_argument("--tiny", action="store_true", help="tiny sizes, for the tests (seconds)")
+    p.add_argument(
+        "--analyze-seconds",
+        type=float,
+        metavar="S",
+        help="simulated seconds of the analysed cab bag (~1.2 MB per s: 1 GB ~ 830 s; "
+        "default 120 full, 20 quick)",
+    )
+    p.set_defaults(func=cmd_bench)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m bench.commands`` works before the command is wired into vib-twin."""
+    parser = argparse.ArgumentParser(prog="bench")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_bench_command(sub)
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    sys.exit(int(args.func(args)))
+
+
+if __name__ == "__main__":
+    main()

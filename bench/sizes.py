@@ -1,0 +1,81 @@
+"""Problem sizes of a benchmark run: full, --quick (< 3 min on 2 cores) and --tiny (tests)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import StrEnum
+
+
+class Level(StrEnum):
+    FULL = "full"
+    QUICK = "quick"
+    TINY = "tiny"
+
+
+@dataclass(frozen=True)
+class Sizes:
+    level: Level
+    repeats: int  # offline timings: best of this many
+    cab_window_s: float  # solve_ivp comparison window of the cab (from the first bump)
+    table_window_s: float  # the same for the table, from the start of the move
+    cab_duration_s: float  # 0 = the whole scenario (16.5 s)
+    table_duration_s: float  # 0 = the whole scenario (13.4 s)
+    yaw_duration_s: float
+    free_duration_s: float
+    simulate_duration_s: float  # 0 = the whole scenario
+    recorder_duration_s: float  # cab_seat_sim run recorded (5 messages per ms)
+    lockstep_duration_s: float
+    pingpong_round_trips: int
+    analyze_duration_s: float  # simulated seconds in the analysed cab bag
+
+
+FULL = Sizes(
+    level=Level.FULL,
+    repeats=3,
+    cab_window_s=14.0,
+    table_window_s=13.4,
+    cab_duration_s=0.0,
+    table_duration_s=0.0,
+    yaw_duration_s=0.5,
+    free_duration_s=0.1,
+    simulate_duration_s=0.0,
+    recorder_duration_s=20.0,
+    lockstep_duration_s=4.0,
+    pingpong_round_trips=40_000,
+    analyze_duration_s=120.0,
+)
+QUICK = replace(
+    FULL,
+    level=Level.QUICK,
+    cab_window_s=2.0,
+    table_window_s=2.0,
+    yaw_duration_s=0.05,
+    free_duration_s=0.02,
+    recorder_duration_s=5.0,
+    lockstep_duration_s=1.0,
+    pingpong_round_trips=10_000,
+    analyze_duration_s=20.0,
+)
+TINY = replace(
+    QUICK,
+    level=Level.TINY,
+    repeats=1,
+    cab_window_s=0.2,
+    table_window_s=0.2,
+    cab_duration_s=3.0,
+    table_duration_s=1.0,
+    yaw_duration_s=0.005,
+    free_duration_s=0.002,
+    simulate_duration_s=1.0,
+    recorder_duration_s=0.5,
+    lockstep_duration_s=0.1,
+    pingpong_round_trips=1000,
+    analyze_duration_s=1.0,
+)
+
+
+def sizes_for(quick: bool, tiny: bool, analyze_duration_s: float | None) -> Sizes:
+    chosen = TINY if tiny else QUICK if quick else FULL
+    if analyze_duration_s is not None:
+        chosen = replace(chosen, analyze_duration_s=analyze_duration_s)
+    return chosen

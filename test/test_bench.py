@@ -1,0 +1,76 @@
+"""The benchmark runner: ``bench --tiny`` writes valid JSON with every figure (no timing
+assertions: the numbers depend on the machine; only their consistency is checked)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bench.commands import FIGURE_NAMES
+from bench.figures import Check, figure, is_met
+
+KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
+RATIO_FIGURES = {
+    "cab_seat_vs_solve_ivp",
+    "isolation_table_vs_solve_ivp",
+    "recorder_vs_rosbags_write",
+    "lockstep_vs_pingpong",
+    "analyze_vs_sequential_read",
+}
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("bench") / "bench.json"
+    result = subprocess.run(
+        [sys.executable, "-m", "bench.commands", "--quick", "--tiny", "--json", str(out)],
+        cwd=repo_root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "figure" in result.stdout and "met" in result.stdout  # the readable table
+    doc: dict[str, Any] = json.loads(out.read_text())
+    return doc
+
+
+def test_report_has_machine_and_every_figure(tiny_report: dict[str, Any]) -> None:
+    machine = tiny_report["machine"]
+    for key in ("cpu_model", "cores", "memory_gb", "python", "numpy", "scipy", "rclpy", "date"):
+        assert key in machine
+    assert tiny_report["quick"] is True
+    names = [f["name"] for f in tiny_report["figures"]]
+    assert names == list(FIGURE_NAMES)
+    for f in tiny_report["figures"]:
+        assert KEYS <= set(f), f
+        assert "FAILED" not in f["note"], f
+
+
+def test_ratios_and_verdicts_are_consistent(tiny_report: dict[str, Any]) -> None:
+    for f in tiny_report["figures"]:
+        assert isinstance(f["met"], bool)
+        if f["name"] in RATIO_FIGURES:
+            assert f["baseline"] is not None and f["baseline"] > 0, f
+            assert math.isclose(f["ratio"], f["value"] / f["baseline"], rel_tol=1e-12), f
+            assert f["met"] == (f["ratio"] >= f["target"]), f
+        else:
+            assert f["baseline"] is None and f["ratio"] is None, f
+            below = f["check"] == Check.VALUE_BELOW.value
+            expected = f["value"] < f["target"] if below else f["value"] >= f["target"]
+            assert f["met"] == expected, f
+
+
+def test_verdict_is_computed_never_given() -> None:
+    assert figure("x", 3.0, "u", 2.0, Check.RATIO_AT_LEAST, baseline=1.0).met
+    assert not figure("x", 1.0, "u", 2.0, Check.RATIO_AT_LEAST, baseline=1.0).met
+    assert figure("x", 299.0, "MB", 300.0, Check.VALUE_BELOW).met
+    assert not figure("x", 300.0, "MB", 300.0, Check.VALUE_BELOW).met
+    assert not is_met(Check.VALUE_AT_LEAST, math.nan, None, 1.0)
+    assert not is_met(Check.RATIO_AT_LEAST, 1.0, None, 0.5)
