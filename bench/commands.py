@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bench import bagfigs, live, offline
+from bench import bagfigs, live, offline, sweeps
 from bench.figures import Check, Figure, failed
 from bench.machine import machine_info
 from bench.sizes import Sizes, sizes_for
@@ -94,8 +94,13 @@ GROUPS: tuple[Group, ...] = (
             ("analyze_peak_memory_mb", "MB", 300.0, Check.VALUE_BELOW),
         ),
     ),
+    Group(
+        "sweep",
+        _offline(lambda sizes: [sweeps.sweep_figure(sizes)]),
+        (("sweep_process_pool_speedup", "points/s", 1.7, Check.RATIO_AT_LEAST),),
+    ),
     # Not yet measured (see the issue): live jitter (cab_seat_sim at real-time factor 1,
-    # publish-time deviation) and the sweeps; add Group(...) entries here.
+    # publish-time deviation) and the Dask cluster; add Group(...) entries here.
 )
 FIGURE_NAMES = tuple(spec[0] for group in GROUPS for spec in group.specs)
 

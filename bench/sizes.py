@@ -27,6 +27,8 @@ class Sizes:
     lockstep_duration_s: float
     pingpong_round_trips: int
     analyze_duration_s: float  # simulated seconds in the analysed cab bag
+    sweep_points: int  # points of the mount-stiffness sweep (up to 8)
+    sweep_duration_s: float  # simulated seconds per point
 
 
 FULL = Sizes(
@@ -43,6 +45,8 @@ FULL = Sizes(
     lockstep_duration_s=4.0,
     pingpong_round_trips=40_000,
     analyze_duration_s=120.0,
+    sweep_points=8,
+    sweep_duration_s=40.0,
 )
 QUICK = replace(
     FULL,
@@ -55,6 +59,8 @@ QUICK = replace(
     lockstep_duration_s=1.0,
     pingpong_round_trips=10_000,
     analyze_duration_s=20.0,
+    sweep_points=4,
+    sweep_duration_s=20.0,
 )
 TINY = replace(
     QUICK,
@@ -71,6 +77,8 @@ TINY = replace(
     lockstep_duration_s=0.1,
     pingpong_round_trips=1000,
     analyze_duration_s=1.0,
+    sweep_points=2,
+    sweep_duration_s=1.0,
 )
 
 
