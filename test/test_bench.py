@@ -12,16 +12,13 @@ from typing import Any
 
 import pytest
 
-from bench.commands import FIGURE_NAMES
+from bench.commands import FIGURE_NAMES, GROUPS
 from bench.figures import Check, figure, is_met
 
 KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
+# the figures compared with a baseline, as the runner declares them
 RATIO_FIGURES = {
-    "cab_seat_vs_solve_ivp",
-    "isolation_table_vs_solve_ivp",
-    "recorder_vs_rosbags_write",
-    "lockstep_vs_pingpong",
-    "analyze_vs_sequential_read",
+    name for group in GROUPS for name, _, _, check in group.specs if check is Check.RATIO_AT_LEAST
 }
 
 
