@@ -29,29 +29,21 @@ HELD = ("ball_y", "ball_z", "pitch", "roll")
 DEFAULT_BASQUIN_EXPONENT = 4.0  # steel, unwelded ~4-5; welded details ~3
 
 
-def _series(bag: Path, topic: str, field: str) -> tuple[np.ndarray, tuple[str, ...], FloatArray]:
-    """(stamps ns, names, values) of one JointState field of a topic."""
-    stamps, rows = [], []
-    names: tuple[str, ...] = ()
-    for i, (_, msg) in enumerate(reader.messages(bag, topic)):
-        if not names:
-            names = tuple(msg.name)
-        elif tuple(msg.name) != names:
-            raise AnalysisError(f"bag {bag}: {topic} message {i} names {msg.name}, not {names}")
-        stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
-        rows.append(np.asarray(getattr(msg, field), dtype=float))
-    if not rows:
-        raise AnalysisError(f"bag {bag}: {topic} has no message")
-    return np.array(stamps, dtype=np.int64), names, np.array(rows)
-
-
-def _wrench(bag: Path) -> tuple[np.ndarray, FloatArray]:
+def actuator_forces(bag: Path) -> tuple[np.ndarray, FloatArray]:
+    """(stamps ns, [F_X, F_Z] rows in N) of /rig/actuator_wrench."""
     stamps, rows = [], []
     for _, msg in reader.messages(bag, WRENCH):
         stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
         f = msg.wrench.force
         rows.append((float(f.x), float(f.z)))
     return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, 2)
+
+
+def _joint_states(bag: Path, topic: str) -> reader.JointStateSeries:
+    series = reader.read_joint_states(bag, topic)
+    if series.stamp_ns.size == 0:
+        raise AnalysisError(f"bag {bag}: {topic} has no message")
+    return series
 
 
 def _loads(
@@ -90,13 +82,14 @@ def _dominant_frequency(t: FloatArray, x: FloatArray, f_min: float) -> float:
 
 
 def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
-    j_ns, names, pos = _series(bag, JOINTS, "position")
-    if names != JOINT_NAMES:
-        raise AnalysisError(f"bag {bag}: {JOINTS} joints {names}, expected {JOINT_NAMES}")
-    r_ns, r_names, ref = _series(bag, REFERENCE, "position")
-    if r_names[:1] != ("yaw",):
-        raise AnalysisError(f"bag {bag}: {REFERENCE} joints {r_names}, expected yaw first")
-    _, _, ref_rate = _series(bag, REFERENCE, "velocity")
+    joints = _joint_states(bag, JOINTS)
+    j_ns, pos = joints.stamp_ns, joints.position
+    if joints.names != JOINT_NAMES:
+        raise AnalysisError(f"bag {bag}: {JOINTS} joints {joints.names}, expected {JOINT_NAMES}")
+    reference = _joint_states(bag, REFERENCE)
+    r_ns, ref, ref_rate = reference.stamp_ns, reference.position, reference.velocity
+    if reference.names[:1] != ("yaw",):
+        raise AnalysisError(f"bag {bag}: {REFERENCE} joints {reference.names}, expected yaw first")
     common, ji, ri = np.intersect1d(j_ns, r_ns, return_indices=True)
     if common.size < 8:
         raise AnalysisError(
@@ -119,8 +112,9 @@ def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
     e_after = error[after]
     duration = float((j_ns[-1] - j_ns[0]) * 1e-9)
     n_eq = max(duration / period, 1.0)  # equivalent cycles: one per test period
-    w_ns, force = _wrench(bag)
-    c_ns, c_names, effort = _series(bag, CONSTRAINTS, "effort")
+    w_ns, force = actuator_forces(bag)
+    constraints = _joint_states(bag, CONSTRAINTS)
+    c_ns, c_names, effort = constraints.stamp_ns, constraints.names, constraints.effort
     c_after = (c_ns - c_ns[0]) * 1e-9 >= period
     held = {name: float(np.max(np.abs(pos[:, JOINT_NAMES.index(name)]))) for name in HELD}
     m = basquin_exponent
@@ -164,7 +158,8 @@ def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
 
 
 def free_metrics(bag: Path) -> dict[str, Any]:
-    j_ns, names, pos = _series(bag, JOINTS, "position")
+    joints = _joint_states(bag, JOINTS)
+    j_ns, names, pos = joints.stamp_ns, joints.names, joints.position
     if names != JOINT_NAMES:
         raise AnalysisError(f"bag {bag}: {JOINTS} joints {names}, expected {JOINT_NAMES}")
     t = (j_ns - j_ns[0]) * 1e-9

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.fatigue import rainflow, range_histogram
@@ -544,14 +542,6 @@ def _isolation_table(
 # --------------------------------------------------------------------------- reflexion_joint
 
 
-def _wrench(bag: Path, topic: str) -> tuple[FloatArray, FloatArray]:
-    stamps, rows = [], []
-    for _, msg in reader.messages(bag, topic):
-        stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
-        rows.append((float(msg.wrench.force.x), float(msg.wrench.force.z)))
-    return _time(np.array(stamps, dtype=np.int64)), np.array(rows, dtype=float).reshape(-1, 2)
-
-
 def _rainflow_panel(
     signal: FloatArray, del_value: float, title: str, unit: str, scale: float
 ) -> Panel:
@@ -567,7 +557,12 @@ def _rainflow_panel(
 
 
 def _yaw_test(bag: Path, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> dict[str, Any]:
-    from vib_twin.analysis.reflexion_joint import CONSTRAINTS, JOINTS, REFERENCE, WRENCH
+    from vib_twin.analysis.reflexion_joint import (
+        CONSTRAINTS,
+        JOINTS,
+        REFERENCE,
+        actuator_forces,
+    )
 
     tr = y["tracking"]
     forces = y["actuator_force_n"]
@@ -652,8 +647,9 @@ def _yaw_test(bag: Path, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> dict[s
 
     joints = reader.read_joint_states(bag, JOINTS)
     ref = reader.read_joint_states(bag, REFERENCE)
-    tw, force = _wrench(bag, WRENCH)
-    cons = _efforts(bag, CONSTRAINTS)
+    w_ns, force = actuator_forces(bag)
+    tw = _time(w_ns)
+    cons = reader.read_joint_states(bag, CONSTRAINTS)
     t0 = int(joints.stamp_ns[0])
     tj = _since(joints.stamp_ns, t0)
     tr_ = _since(ref.stamp_ns, t0)
@@ -796,24 +792,6 @@ def _yaw_test(bag: Path, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> dict[s
         ),
     )
     return {"headlines": headlines, "figures": figures, "tables": tables, "notes": []}
-
-
-@dataclass(frozen=True, eq=False)
-class Efforts:
-    stamp_ns: NDArray[np.int64]
-    names: tuple[str, ...]
-    effort: FloatArray
-
-
-def _efforts(bag: Path, topic: str) -> Efforts:
-    """The effort field of a JointState topic (``reader.read_joint_states`` has no effort)."""
-    stamps, rows = [], []
-    names: tuple[str, ...] = ()
-    for _, msg in reader.messages(bag, topic):
-        stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
-        names = tuple(msg.name)
-        rows.append(np.asarray(msg.effort, dtype=float))
-    return Efforts(np.array(stamps, dtype=np.int64), names, np.array(rows, dtype=float))
 
 
 def _free_joint(bag: Path, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> dict[str, Any]:

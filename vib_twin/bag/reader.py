@@ -36,6 +36,7 @@ class JointStateSeries:
     names: tuple[str, ...]
     position: FloatArray
     velocity: FloatArray
+    effort: FloatArray  # (N, 0) where the messages carry no effort
 
 
 def _open(bag: Path) -> AnyReader:
@@ -97,14 +98,26 @@ def read_imu(bag: Path, topic: str) -> ImuSeries:
 
 
 def read_joint_states(bag: Path, topic: str) -> JointStateSeries:
-    stamps, pos, vel = [], [], []
-    names: tuple[str, ...] = ()
-    for _, m in messages(bag, topic):
+    """Every message of a JointState topic; the joints must stay the same throughout."""
+    stamps, pos, vel, eff = [], [], [], []
+    names: tuple[str, ...] | None = None
+    for i, (_, m) in enumerate(messages(bag, topic)):
+        if names is None:
+            names = tuple(m.name)
+        elif tuple(m.name) != names:
+            raise BagError(f"bag {bag}: {topic} message {i} names {list(m.name)}, not {names}")
         stamps.append(_ns(m.header.stamp))
-        names = tuple(m.name)
         pos.append(np.asarray(m.position, dtype=float))
         vel.append(np.asarray(m.velocity, dtype=float))
-    return JointStateSeries(np.array(stamps, dtype=np.int64), names, np.array(pos), np.array(vel))
+        eff.append(np.asarray(m.effort, dtype=float))
+    n = len(stamps)
+    return JointStateSeries(
+        np.array(stamps, dtype=np.int64),
+        names or (),
+        np.array(pos, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
+        np.array(vel, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
+        np.array(eff, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
+    )
 
 
 def read_config(bag: Path) -> dict[str, Any] | None:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import (
     DiscreteBaseExcitedSystem,
@@ -30,7 +31,6 @@ from vib_twin.models.linear import (
     modal_analysis,
 )
 
-STANDARD_GRAVITY = 9.80665  # m/s^2, the value accelerometers are calibrated against
 DOF_NAMES = ("cab_z", "cab_roll", "cab_pitch", "seat_z")
 
 

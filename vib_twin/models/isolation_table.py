@@ -47,10 +47,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import FloatArray, Mode, modal_analysis
 
-STANDARD_GRAVITY = 9.80665
 DOF_NAMES = ("table_x", "table_y", "table_z", "table_roll", "table_pitch", "table_yaw")
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 

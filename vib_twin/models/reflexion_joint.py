@@ -79,10 +79,10 @@ import numpy as np
 import scipy.integrate
 import scipy.optimize
 
+from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import FloatArray, Mode
 
-STANDARD_GRAVITY = 9.80665
 DOF_NAMES = ("ball_x", "ball_y", "ball_z", "slider_x", "ball_yaw", "ball_pitch", "ball_roll")
 N_DOF = 7
 

@@ -33,7 +33,6 @@ from vib_twin.excitation.road import HalfSineBumps, Iso8608Road, RoadProfile
 from vib_twin.excitation.tractor import BaseMotion, TractorBody
 from vib_twin.models.cab_seat import (
     DOF_NAMES,
-    STANDARD_GRAVITY,
     CabSeatModel,
     CabSeatParameters,
     CabSeatResponse,
@@ -42,6 +41,7 @@ from vib_twin.models.cab_seat import (
     imu_specific_force,
     orientation_quaternion,
 )
+from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.linear import FloatArray, Mode
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,

@@ -32,9 +32,9 @@ from vib_twin.excitation.stage import (
     raster_scan,
     sine_trajectory,
 )
+from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.isolation_table import (
     DOF_NAMES,
-    STANDARD_GRAVITY,
     IsolationTableModel,
     IsolationTableParameters,
     Isolator,
