@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import exe, stop
+from conftest import StderrLines, exe, stop
 from test_live_cab_seat import read_bag
 
 
@@ -26,7 +26,10 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
          "-p", "table_topics:=[none]", "-p", "idle_timeout:=1.0"],
         env=ros_env, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    rec_log = StderrLines(rec)
     try:
+        # the recorder must listen before the monitor reports (its topic is volatile)
+        rec_log.wait_for("recording /diagnostics", timeout=60)
         player = subprocess.run(
             [exe("bag_player"), str(bag), "--rate", "4", "--topics", "/seat/imu",
              "--wait-for-subscribers", "1"],
