@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,6 +38,20 @@ def ros_env() -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
+
+
+def assert_same_numbers(got: Any, want: Any, what: str, scale: float = 1e-12) -> None:
+    """Equal to rounding: every value within ``scale`` of the largest magnitude in ``want``.
+
+    A run stepped sample by sample and one computed over the whole history (modal
+    coordinates, matrix products) give the same numbers up to floating-point rounding, not
+    the same bits; 1e-12 of the signal's scale is ~1e4 ulp, far below anything physical.
+    """
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    assert got.shape == want.shape, f"{what}: shapes {got.shape} != {want.shape}"
+    tolerance = scale * float(np.max(np.abs(want)))
+    worst = float(np.max(np.abs(got - want)))
+    assert worst <= tolerance, f"{what}: differs by {worst:.3g} > {tolerance:.3g}"
 
 
 def exe(name: str) -> str:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import exe, stop
+from conftest import assert_same_numbers, exe, stop
 from test_live_cab_seat import imu_rows, ns, read_bag
 
 from vib_twin.bag.writer import BagWriter
@@ -115,7 +115,7 @@ def test_replayed_field_data_equals_the_offline_csv_route(
         # stamped like the field data (its clock), k / rate apart
         stamps = [ns(m.header.stamp) for m in live[topic]]
         assert stamps[0] == 1_700_000_000_000_000_000 and set(np.diff(stamps)) == {1_000_000}
-        np.testing.assert_array_equal(a[:, 1:], b[:, 1:], err_msg=topic)
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic)  # per-sample vs whole-history
 
 
 def test_causal_and_zero_phase_drift_removal_agree_on_the_seat(

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from conftest import StderrLines, exe
+from conftest import StderrLines, assert_same_numbers, exe
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -121,10 +121,13 @@ def test_live_bag_equals_offline_simulation(live_bag: Path, offline_bag: Path) -
         a, b = imu_rows(live[topic]), imu_rows(offline[topic])
         assert a.shape == b.shape
         np.testing.assert_array_equal(a[:, 0], b[:, 0])
-        np.testing.assert_array_equal(a[:, 1:], b[:, 1:])  # same model object, same bits
+        # the live node steps the discrete model per sample, the offline run does the whole
+        # history in modal coordinates: equal to rounding
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic)
     for topic in ("/cab/joint_states", "/cab/mounts"):
         a, b = joint_rows(live[topic]), joint_rows(offline[topic])
-        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a[:, 0], b[:, 0])
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic)
     # and it is a real response: the bumps shake the seat by more than 0.5 m/s^2
     seat_z = imu_rows(live["/seat/imu"])[:, 3]
     assert np.ptp(seat_z) > 0.5

@@ -13,12 +13,17 @@ assumption (the paper gives none); the defaults and their reasoning are in
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from vib_twin.excitation.errors import ExcitationError
 from vib_twin.excitation.road import RoadProfile
-from vib_twin.models.linear import FloatArray, discretize_base_excited
+from vib_twin.models.linear import (
+    DiscreteBaseExcitedSystem,
+    FloatArray,
+    discretize_base_excited,
+)
 
 
 @dataclass(frozen=True)
@@ -111,19 +116,35 @@ class TractorBody:
         time = np.arange(n, dtype=np.float64) * dt
         s_front = speed * time
         s_rear = s_front - self.wheelbase
-        tracks = (left, right, left, right)
-        positions = (s_front, s_front, s_rear, s_rear)
-        road = np.column_stack([t.height(s) for t, s in zip(tracks, positions, strict=True)])
-        road_rate = speed * np.column_stack(
-            [t.slope(s) for t, s in zip(tracks, positions, strict=True)]
-        )
-        mass, damping, stiffness, base_c, base_k = self._matrices()
-        discrete = discretize_base_excited(mass, damping, stiffness, base_c, base_k, dt)
+        road = np.empty((n, 4))  # left front, right front, left rear, right rear
+        road_rate = np.empty((n, 4))
+        for column, (track, s) in enumerate(
+            ((left, s_front), (right, s_front), (left, s_rear), (right, s_rear))
+        ):
+            if track is right and right is left and column % 2 == 1:
+                # bumps on both sides are one profile: the right wheel sees the left's road
+                road[:, column], road_rate[:, column] = (
+                    road[:, column - 1],
+                    road_rate[:, column - 1],
+                )
+            else:
+                road[:, column], road_rate[:, column] = track.height(s), speed * track.slope(s)
+        _, _, stiffness, _, base_k = self._matrices()
+        discrete = _discrete(self, dt)
         z0 = np.linalg.solve(stiffness, base_k @ road[0])
-        states = discrete.run(discrete.initial_state(z0, np.zeros(3), road[0]), road)
-        z, zdot, _ = discrete.outputs(states, road, road_rate)
+        z, zdot, _ = discrete.response(
+            discrete.initial_state(z0, np.zeros(3), road[0]), road, road_rate
+        )
         mount_xy = np.asarray(mount_xy, dtype=float)
         to_mount = np.column_stack(
             [np.ones(len(mount_xy)), mount_xy[:, 1], -(mount_xy[:, 0] - self.body_cg_x)]
         )
         return BaseMotion(time=time, displacement=z @ to_mount.T, velocity=zdot @ to_mount.T)
+
+
+@lru_cache(maxsize=8)
+def _discrete(body: TractorBody, dt: float) -> DiscreteBaseExcitedSystem:
+    """The body's exact discrete model at ``dt`` (a matrix exponential): formed once per
+    body and step, since every run over a road at one rate needs the same one."""
+    mass, damping, stiffness, base_c, base_k = body._matrices()
+    return discretize_base_excited(mass, damping, stiffness, base_c, base_k, dt)

@@ -164,6 +164,7 @@ class CabSeatModel:
         # Generalised forces per unit base displacement / velocity of each mount.
         self.base_stiffness = mount_dirs.T * k
         self.base_damping = mount_dirs.T * c
+        self._discrete: dict[float, DiscreteBaseExcitedSystem] = {}
 
     @property
     def n_mounts(self) -> int:
@@ -194,15 +195,23 @@ class CabSeatModel:
         )
 
     def discretize(self, dt: float) -> DiscreteBaseExcitedSystem:
-        """Exact (matrix exponential, first-order hold) discrete model at step ``dt``."""
-        return discretize_base_excited(
-            self.mass_matrix,
-            self.damping_matrix,
-            self.stiffness_matrix,
-            self.base_damping,
-            self.base_stiffness,
-            dt,
-        )
+        """Exact (matrix exponential, first-order hold) discrete model at step ``dt``.
+
+        Formed once per step size: the live node, the offline run and a sweep's repeated
+        runs of one model share it.
+        """
+        discrete = self._discrete.get(dt)
+        if discrete is None:
+            discrete = discretize_base_excited(
+                self.mass_matrix,
+                self.damping_matrix,
+                self.stiffness_matrix,
+                self.base_damping,
+                self.base_stiffness,
+                dt,
+            )
+            self._discrete[dt] = discrete
+        return discrete
 
     def static_state(self, q0: FloatArray) -> FloatArray:
         """Coordinates in static equilibrium over base displacement ``q0`` (relative to the
@@ -219,8 +228,9 @@ class CabSeatModel:
         """Exact response to base motion sampled at uniform ``time`` (N,), ``q``/``qdot``
         (N, mounts), starting from static equilibrium over ``q[0]`` at rest.
 
-        Runs the same per-step update as :class:`CabSeatStepper`, so a live run and an
-        offline run of one scenario give the same numbers.
+        The whole history at once (:meth:`DiscreteBaseExcitedSystem.response`); the live node's
+        :class:`CabSeatStepper` advances the same discrete model a sample at a time, and the
+        two agree to rounding (1e-12 of the response's scale, tested).
         """
         time = np.asarray(time, dtype=float)
         q = np.asarray(q, dtype=float)
@@ -235,14 +245,10 @@ class CabSeatModel:
                 f"time has {time.size} samples for {q.shape[0]} base-motion rows; "
                 "they must match and be at least 2"
             )
-        dt = float(time[1] - time[0])
-        stepper = self.stepper(dt, q[0])
-        z, zdot, zddot = (np.empty((time.size, 4)) for _ in range(3))
-        for k in range(time.size):
-            if k > 0:
-                stepper.advance(q[k])
-            # per sample, exactly as the live node does, so both agree to the last bit
-            z[k], zdot[k], zddot[k] = stepper.outputs(q[k], qdot[k])
+        discrete = self.discretize(float(time[1] - time[0]))
+        q0 = q[0]
+        x0 = discrete.initial_state(self.static_state(q0), np.zeros(4), q0)
+        z, zdot, zddot = discrete.response(x0, q, qdot)
         return CabSeatResponse(
             time=time,
             position=z,
