@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vib_twin.models.compiled import kernel
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import FloatArray, Mode, modal_analysis
@@ -334,15 +335,18 @@ class IsolationTableModel:
 class TableSimulation:
     """Fixed-step classical Runge-Kutta (RK4) on the time-varying linear equations.
 
-    The coefficients depend only on the prescribed stage motion, so they are evaluated
-    vectorised, block by block, at every sample and mid-step time; the step loop is then a
-    few 6x6 products, and memory does not grow with the run's length. The live node and
-    the offline run share this object: same numbers.
+    The coefficients depend only on the prescribed stage motion: the masses' positions,
+    velocities and accelerations are evaluated vectorised, block by block, at every sample
+    and mid-step time; a compiled kernel (:func:`_table_steps`) then assembles M, C, K, F at
+    those times (the formulas of :meth:`IsolationTableModel.matrices`), factors M (Cholesky:
+    it is the symmetric positive-definite inertia) and takes the RK4 steps. Memory does not
+    grow with the run's length. The live node steps one sample per call and the offline run
+    a block per call through the same kernel: the same bits.
     Step choice: the table modes are 2-6 Hz, so omega dt < 0.04 at 1 kHz and RK4's error
     (~(omega dt)^4) is far below the micrometre band; the convergence test shows it.
     """
 
-    BLOCK = 4096  # steps whose coefficients are evaluated at once: memory stays flat
+    BLOCK = 4096  # steps whose mass motion is evaluated at once: memory stays flat
 
     def __init__(
         self, model: IsolationTableModel, stage: StageEvaluator, dt: float, steps: int
@@ -359,26 +363,41 @@ class TableSimulation:
         self.k = 0
         self.x = np.zeros(6)  # relative to the equilibrium
         self.v = np.zeros(6)
+        p = model.parameters
+        self._constants = (
+            model.inertia,
+            model.isolator_damping,
+            model.isolator_stiffness,
+            np.array([m.mass for m in p.masses], dtype=np.float64),
+            np.array(
+                [
+                    p.table_mass * p.gravity,
+                    p.gravity,
+                    p.total_mass * p.gravity * model._preload_height,
+                    1.0 if p.preload_stiffness else 0.0,
+                ]
+            ),
+            self.equilibrium,
+        )
         self._block = -1
         self._load(0)
 
-    def _coefficients(self, times: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """x'' = g - A x - B x' at ``times``: A = M^-1 K, B = M^-1 C, g = M^-1 (F - K x0);
-        the equilibrium offset enters as a constant drive, K (x + x0) = K x + K x0."""
-        m, c, k, f = self.model.matrices(self.model.mass_motion(self.stage, times))
-        minv = np.linalg.inv(m)
-        a = minv @ k
-        g = np.einsum("nij,nj->ni", minv, f) - np.einsum("nij,j->ni", a, self.equilibrium)
-        return a, minv @ c, g
-
     def _load(self, block: int) -> None:
-        """Coefficients of steps [block*BLOCK, (block+1)*BLOCK] (samples and mid-steps)."""
+        """Mass motion of steps [block*BLOCK, (block+1)*BLOCK]: samples and mid-steps."""
         first = block * self.BLOCK
         last = min(first + self.BLOCK, self.steps)
         samples = np.arange(first, last + 1, dtype=np.float64) * self.dt
         mids = (np.arange(first, max(last, first + 1), dtype=np.float64) + 0.5) * self.dt
-        self._a, self._b, self._g = self._coefficients(samples)
-        self._ah, self._bh, self._gh = self._coefficients(mids)
+        at = self.model.mass_motion(self.stage, samples)
+        half = self.model.mass_motion(self.stage, mids)
+        self._motion = (
+            at.position,
+            at.velocity,
+            at.acceleration,
+            half.position,
+            half.velocity,
+            half.acceleration,
+        )
         self._first = first
         self._block = block
 
@@ -389,45 +408,236 @@ class TableSimulation:
             self._load(block)
         return k - self._first
 
-    def _acc(
-        self, a: FloatArray, b: FloatArray, g: FloatArray, x: FloatArray, v: FloatArray
-    ) -> FloatArray:
-        result: FloatArray = g - a @ x - b @ v
-        return result
+    def _steps(self, count: int) -> FloatArray:
+        """Take ``count`` steps inside the loaded block from sample k; returns the rows
+        [x, v, a] of the samples passed (count + 1, 18), the first the current one."""
+        out = np.empty((count + 1, 18))
+        local = self._local(self.k)  # first: it may load the block whose motion is passed
+        _table_steps(
+            *self._constants,
+            *self._motion,
+            local,
+            count,
+            self.dt,
+            self.x,
+            self.v,
+            out,
+        )
+        self.k += count
+        return out
 
     def advance(self) -> None:
         """One RK4 step from sample k to k + 1."""
-        k, h = self.k, self.dt
-        if k >= self.steps:
+        if self.k >= self.steps:
             raise ModelError(f"simulation has only {self.steps} steps")
-        i = self._local(k)
-        a0, b0, g0 = self._a[i], self._b[i], self._g[i]
-        ah, bh, gh = self._ah[i], self._bh[i], self._gh[i]
-        a1, b1, g1 = self._a[i + 1], self._b[i + 1], self._g[i + 1]
-        x, v = self.x, self.v
-        k1x, k1v = v, self._acc(a0, b0, g0, x, v)
-        x2, v2 = x + 0.5 * h * k1x, v + 0.5 * h * k1v
-        k2x, k2v = v2, self._acc(ah, bh, gh, x2, v2)
-        x3, v3 = x + 0.5 * h * k2x, v + 0.5 * h * k2v
-        k3x, k3v = v3, self._acc(ah, bh, gh, x3, v3)
-        x4, v4 = x + h * k3x, v + h * k3v
-        k4x, k4v = v4, self._acc(a1, b1, g1, x4, v4)
-        self.x = x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-        self.v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-        self.k = k + 1
+        self._steps(1)
 
     def run(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Positions, velocities, accelerations at every sample from here to the end."""
-        n = self.steps + 1 - self.k
-        pos, vel, acc = (np.empty((n, 6)) for _ in range(3))
-        for i in range(n):
-            if i > 0:
-                self.advance()
-            pos[i], vel[i], acc[i] = self.outputs()
-        return pos, vel, acc
+        rows = np.empty((self.steps + 1 - self.k, 18))
+        done = 0
+        while self.k < self.steps:
+            self._local(self.k)
+            count = min(self._first + self.BLOCK, self.steps) - self.k
+            rows[done : done + count + 1] = self._steps(count)
+            done += count
+        if done == 0:
+            rows[0] = np.concatenate(self.outputs())
+        return rows[:, :6], rows[:, 6:12], rows[:, 12:]
 
     def outputs(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position and velocity (relative to the initial equilibrium) and acceleration."""
-        i = self._local(self.k)
-        acc = self._acc(self._a[i], self._b[i], self._g[i], self.x, self.v)
-        return self.x.copy(), self.v.copy(), acc
+        row = self._steps(0)[0]
+        return row[:6].copy(), row[6:12].copy(), row[12:].copy()
+
+
+@kernel
+def _assemble(
+    inertia: FloatArray,
+    isolator_damping: FloatArray,
+    isolator_stiffness: FloatArray,
+    masses: FloatArray,
+    scalars: FloatArray,
+    d: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    mass: FloatArray,
+    damping: FloatArray,
+    stiffness: FloatArray,
+    force: FloatArray,
+) -> None:
+    """M, C, K, F at one time from the masses' d, d', d'' (J, 3): the terms of
+    :meth:`IsolationTableModel.matrices`, written out, then M factored (Cholesky, in place:
+    lower triangle)."""
+    table_weight, g, preload_moment_z, preload = scalars[0], scalars[1], scalars[2], scalars[3]
+    mass[:, :] = inertia
+    damping[:, :] = isolator_damping
+    stiffness[:, :] = isolator_stiffness
+    force[:] = 0.0
+    force[2] = -table_weight
+    sd = np.empty((3, 3))
+    sv = np.empty((3, 3))
+    sa = np.empty((3, 3))
+    sl = np.empty((3, 3))
+    load = np.empty(3)
+    moment_x = 0.0
+    moment_y = 0.0
+    for j in range(masses.shape[0]):
+        m = masses[j]
+        for c in range(3):
+            load[c] = a[j, c]
+        load[2] += g
+        _skew_into(d[j], sd)
+        _skew_into(v[j], sv)
+        _skew_into(a[j], sa)
+        _skew_into(load, sl)
+        for r in range(3):
+            mass[r, r] += m
+            for c in range(3):
+                mass[r, 3 + c] -= m * sd[r, c]
+                mass[3 + r, c] += m * sd[r, c]
+                damping[r, 3 + c] -= 2.0 * m * sv[r, c]
+                stiffness[r, 3 + c] -= m * sa[r, c]
+                dd = 0.0
+                dv = 0.0
+                da = 0.0
+                ld = 0.0
+                for i in range(3):
+                    dd += sd[r, i] * sd[i, c]
+                    dv += sd[r, i] * sv[i, c]
+                    da += sd[r, i] * sa[i, c]
+                    ld += sl[r, i] * sd[i, c]
+                mass[3 + r, 3 + c] -= m * dd
+                damping[3 + r, 3 + c] -= 2.0 * m * dv
+                stiffness[3 + r, 3 + c] += -m * da + m * ld
+            force[r] -= m * load[r]
+        force[3] -= m * (d[j, 1] * load[2] - d[j, 2] * load[1])
+        force[4] -= m * (d[j, 2] * load[0] - d[j, 0] * load[2])
+        force[5] -= m * (d[j, 0] * load[1] - d[j, 1] * load[0])
+        moment_x += m * g * d[j, 0]
+        moment_y += m * g * d[j, 1]
+    if preload != 0.0:
+        # -P z^T + P_z I: isolator preload whose line of action turns with the table
+        stiffness[3, 5] -= moment_x
+        stiffness[4, 5] -= moment_y
+        stiffness[5, 5] -= preload_moment_z
+        for r in range(3):
+            stiffness[3 + r, 3 + r] += preload_moment_z
+    for c in range(6):  # Cholesky M = L L^T, L in the lower triangle
+        total = mass[c, c]
+        for i in range(c):
+            total -= mass[c, i] * mass[c, i]
+        mass[c, c] = np.sqrt(total)
+        for r in range(c + 1, 6):
+            total = mass[r, c]
+            for i in range(c):
+                total -= mass[r, i] * mass[c, i]
+            mass[r, c] = total / mass[c, c]
+
+
+@kernel
+def _skew_into(vector: FloatArray, out: FloatArray) -> None:
+    """S(v) w = v x w."""
+    out[0, 0], out[0, 1], out[0, 2] = 0.0, -vector[2], vector[1]
+    out[1, 0], out[1, 1], out[1, 2] = vector[2], 0.0, -vector[0]
+    out[2, 0], out[2, 1], out[2, 2] = -vector[1], vector[0], 0.0
+
+
+@kernel
+def _acceleration(
+    factor: FloatArray,
+    damping: FloatArray,
+    stiffness: FloatArray,
+    force: FloatArray,
+    equilibrium: FloatArray,
+    x: FloatArray,
+    v: FloatArray,
+    out: FloatArray,
+) -> None:
+    """x'' from M x'' = F - K (x + x0) - C x' with M = L L^T (``factor``)."""
+    rhs = np.empty(6)
+    for r in range(6):
+        total = force[r]
+        for c in range(6):
+            total -= stiffness[r, c] * (x[c] + equilibrium[c]) + damping[r, c] * v[c]
+        rhs[r] = total
+    for r in range(6):  # L y = rhs
+        total = rhs[r]
+        for c in range(r):
+            total -= factor[r, c] * rhs[c]
+        rhs[r] = total / factor[r, r]
+    for r in range(5, -1, -1):  # L^T x'' = y
+        total = rhs[r]
+        for c in range(r + 1, 6):
+            total -= factor[c, r] * out[c]
+        out[r] = total / factor[r, r]
+
+
+@kernel
+def _table_steps(
+    inertia: FloatArray,
+    isolator_damping: FloatArray,
+    isolator_stiffness: FloatArray,
+    masses: FloatArray,
+    scalars: FloatArray,
+    equilibrium: FloatArray,
+    d: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    d_half: FloatArray,
+    v_half: FloatArray,
+    a_half: FloatArray,
+    first: int,
+    count: int,
+    h: float,
+    x: FloatArray,
+    xdot: FloatArray,
+    out: FloatArray,
+) -> None:
+    """``count`` RK4 steps of x'' = M^-1 (F - K (x + x0) - C x') from local sample
+    ``first``; x, x' are updated in place and out[i] = [x, x', x''] at sample first + i."""
+    m0 = np.empty((6, 6))
+    c0 = np.empty((6, 6))
+    k0 = np.empty((6, 6))
+    f0 = np.empty(6)
+    mh = np.empty((6, 6))
+    ch = np.empty((6, 6))
+    kh = np.empty((6, 6))
+    fh = np.empty(6)
+    k1v = np.empty(6)
+    k2v = np.empty(6)
+    k3v = np.empty(6)
+    k4v = np.empty(6)
+    x2 = np.empty(6)
+    v2 = np.empty(6)
+    x3 = np.empty(6)
+    v3 = np.empty(6)
+    x4 = np.empty(6)
+    v4 = np.empty(6)
+    constants = (inertia, isolator_damping, isolator_stiffness, masses, scalars)
+    _assemble(*constants, d[first], v[first], a[first], m0, c0, k0, f0)
+    _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v)
+    for c in range(6):
+        out[0, c], out[0, 6 + c], out[0, 12 + c] = x[c], xdot[c], k1v[c]
+    for step in range(count):
+        i = first + step
+        _assemble(*constants, d_half[i], v_half[i], a_half[i], mh, ch, kh, fh)
+        for c in range(6):
+            x2[c] = x[c] + 0.5 * h * xdot[c]
+            v2[c] = xdot[c] + 0.5 * h * k1v[c]
+        _acceleration(mh, ch, kh, fh, equilibrium, x2, v2, k2v)
+        for c in range(6):
+            x3[c] = x[c] + 0.5 * h * v2[c]
+            v3[c] = xdot[c] + 0.5 * h * k2v[c]
+        _acceleration(mh, ch, kh, fh, equilibrium, x3, v3, k3v)
+        for c in range(6):
+            x4[c] = x[c] + h * v3[c]
+            v4[c] = xdot[c] + h * k3v[c]
+        _assemble(*constants, d[i + 1], v[i + 1], a[i + 1], m0, c0, k0, f0)
+        _acceleration(m0, c0, k0, f0, equilibrium, x4, v4, k4v)
+        for c in range(6):
+            x[c] = x[c] + h / 6 * (xdot[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
+            xdot[c] = xdot[c] + h / 6 * (k1v[c] + 2 * k2v[c] + 2 * k3v[c] + k4v[c])
+        _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v)
+        for c in range(6):
+            out[step + 1, c], out[step + 1, 6 + c], out[step + 1, 12 + c] = x[c], xdot[c], k1v[c]
