@@ -465,6 +465,7 @@ def _assemble(
     damping: FloatArray,
     stiffness: FloatArray,
     force: FloatArray,
+    scratch: FloatArray,
 ) -> None:
     """M, C, K, F at one time from the masses' d, d', d'' (J, 3): the terms of
     :meth:`IsolationTableModel.matrices`, written out, then M factored (Cholesky, in place:
@@ -475,11 +476,9 @@ def _assemble(
     stiffness[:, :] = isolator_stiffness
     force[:] = 0.0
     force[2] = -table_weight
-    sd = np.empty((3, 3))
-    sv = np.empty((3, 3))
-    sa = np.empty((3, 3))
-    sl = np.empty((3, 3))
-    load = np.empty(3)
+    # scratch (5, 3, 3): S(d), S(d'), S(d''), S(d'' + g z), and d'' + g z in row 0 of the last
+    sd, sv, sa, sl = scratch[0], scratch[1], scratch[2], scratch[3]
+    load = scratch[4, 0]
     moment_x = 0.0
     moment_y = 0.0
     for j in range(masses.shape[0]):
@@ -553,9 +552,10 @@ def _acceleration(
     x: FloatArray,
     v: FloatArray,
     out: FloatArray,
+    rhs: FloatArray,
 ) -> None:
-    """x'' from M x'' = F - K (x + x0) - C x' with M = L L^T (``factor``)."""
-    rhs = np.empty(6)
+    """x'' from M x'' = F - K (x + x0) - C x' with M = L L^T (``factor``); ``rhs`` is
+    scratch (6,)."""
     for r in range(6):
         total = force[r]
         for c in range(6):
@@ -615,29 +615,31 @@ def _table_steps(
     x4 = np.empty(6)
     v4 = np.empty(6)
     constants = (inertia, isolator_damping, isolator_stiffness, masses, scalars)
-    _assemble(*constants, d[first], v[first], a[first], m0, c0, k0, f0)
-    _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v)
+    scratch = np.empty((5, 3, 3))  # work arrays allocated once per call, not per step
+    rhs = np.empty(6)
+    _assemble(*constants, d[first], v[first], a[first], m0, c0, k0, f0, scratch)
+    _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v, rhs)
     for c in range(6):
         out[0, c], out[0, 6 + c], out[0, 12 + c] = x[c], xdot[c], k1v[c]
     for step in range(count):
         i = first + step
-        _assemble(*constants, d_half[i], v_half[i], a_half[i], mh, ch, kh, fh)
+        _assemble(*constants, d_half[i], v_half[i], a_half[i], mh, ch, kh, fh, scratch)
         for c in range(6):
             x2[c] = x[c] + 0.5 * h * xdot[c]
             v2[c] = xdot[c] + 0.5 * h * k1v[c]
-        _acceleration(mh, ch, kh, fh, equilibrium, x2, v2, k2v)
+        _acceleration(mh, ch, kh, fh, equilibrium, x2, v2, k2v, rhs)
         for c in range(6):
             x3[c] = x[c] + 0.5 * h * v2[c]
             v3[c] = xdot[c] + 0.5 * h * k2v[c]
-        _acceleration(mh, ch, kh, fh, equilibrium, x3, v3, k3v)
+        _acceleration(mh, ch, kh, fh, equilibrium, x3, v3, k3v, rhs)
         for c in range(6):
             x4[c] = x[c] + h * v3[c]
             v4[c] = xdot[c] + h * k3v[c]
-        _assemble(*constants, d[i + 1], v[i + 1], a[i + 1], m0, c0, k0, f0)
-        _acceleration(m0, c0, k0, f0, equilibrium, x4, v4, k4v)
+        _assemble(*constants, d[i + 1], v[i + 1], a[i + 1], m0, c0, k0, f0, scratch)
+        _acceleration(m0, c0, k0, f0, equilibrium, x4, v4, k4v, rhs)
         for c in range(6):
             x[c] = x[c] + h / 6 * (xdot[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
             xdot[c] = xdot[c] + h / 6 * (k1v[c] + 2 * k2v[c] + 2 * k3v[c] + k4v[c])
-        _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v)
+        _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v, rhs)
         for c in range(6):
             out[step + 1, c], out[step + 1, 6 + c], out[step + 1, 12 + c] = x[c], xdot[c], k1v[c]
