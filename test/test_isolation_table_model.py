@@ -188,6 +188,47 @@ def test_rk4_converges_at_fourth_order() -> None:
     assert errors[2] < 1e-6 * peak  # 1 ms is far inside any micrometre band
 
 
+def test_rk4_stays_fourth_order_over_the_knots_of_a_stage_profile() -> None:
+    # A piecewise-cubic move (acceleration jumps at its knots), knots on and off the grid:
+    # without splitting the steps at the knots RK4 falls to first order.
+    masses = (MovingMass("m", 400.0, 0.17, "stage_x"),)
+    model = IsolationTableModel(table(masses), ("stage_x",))
+    knots = np.array([0.0, 0.1, 0.23456789, 0.4012345, 0.6])
+    accel = np.array([3.0, -1.0, -2.5, 0.0])  # m/s^2 on each segment (constant: cubic pos.)
+    x0 = np.zeros(knots.size)
+    v0 = np.zeros(knots.size)
+    for i, a in enumerate(accel):
+        h = knots[i + 1] - knots[i]
+        v0[i + 1] = v0[i] + a * h
+        x0[i + 1] = x0[i] + v0[i] * h + 0.5 * a * h**2
+
+    def profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        i = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, accel.size - 1)
+        i = np.where(t >= knots[-1], accel.size, i)
+        a = np.append(accel, 0.0)[i]
+        tau = t - knots[np.minimum(i, knots.size - 1)]
+        x = x0[i] + v0[i] * tau + 0.5 * a * tau**2
+        v = v0[i] + a * tau
+        return x[:, None], v[:, None], a[:, None]
+
+    def errors(breaks: np.ndarray | None) -> list[float]:
+        ref = model.simulate(profile, 0.125e-3, 1.0, breaks).position
+        out = []
+        for dt in (2e-3, 1e-3, 0.5e-3):
+            stride = int(round(dt / 0.125e-3))
+            out.append(float(np.abs(model.simulate(profile, dt, 1.0, breaks).position
+                                    - ref[::stride]).max()))  # fmt: skip
+        return out
+
+    split = errors(knots)
+    assert split[0] / split[1] == pytest.approx(16.0, rel=0.35)
+    assert split[1] / split[2] == pytest.approx(16.0, rel=0.35)
+    plain = errors(None)
+    assert plain[1] / plain[2] < 4.0  # what the splitting fixes: low order
+    assert split[2] < 1e-3 * plain[2]
+
+
 def test_unknown_joint_and_bad_values_are_refused() -> None:
     with pytest.raises(ModelError, match="stage_z"):
         IsolationTableModel(table((MovingMass("m", 1.0, 0.1, "stage_z"),)), ("stage_x",))

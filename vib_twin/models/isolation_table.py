@@ -321,13 +321,22 @@ class IsolationTableModel:
             )
         return out
 
-    def simulation(self, stage: StageEvaluator, dt: float, steps: int) -> TableSimulation:
-        return TableSimulation(self, stage, dt, steps)
+    def simulation(
+        self, stage: StageEvaluator, dt: float, steps: int, breaks: FloatArray | None = None
+    ) -> TableSimulation:
+        return TableSimulation(self, stage, dt, steps, breaks)
 
-    def simulate(self, stage: StageEvaluator, dt: float, duration: float) -> TableResponse:
-        """Response from static equilibrium (stage at its start) over ``duration``."""
+    def simulate(
+        self,
+        stage: StageEvaluator,
+        dt: float,
+        duration: float,
+        breaks: FloatArray | None = None,
+    ) -> TableResponse:
+        """Response from static equilibrium (stage at its start) over ``duration``;
+        ``breaks`` are the times where the stage acceleration may jump (its knots)."""
         steps = int(round(duration / dt))
-        sim = self.simulation(stage, dt, steps)
+        sim = self.simulation(stage, dt, steps, breaks)
         pos, vel, acc = sim.run()
         return TableResponse(sim.time, pos, vel, acc, sim.equilibrium)
 
@@ -344,12 +353,22 @@ class TableSimulation:
     a block per call through the same kernel: the same bits.
     Step choice: the table modes are 2-6 Hz, so omega dt < 0.04 at 1 kHz and RK4's error
     (~(omega dt)^4) is far below the micrometre band; the convergence test shows it.
+    Knots: the stage profile is piecewise cubic, so its acceleration (the load) jumps at
+    the ``breaks``. RK4 is fourth order only on smooth coefficients: a step over a knot, or
+    one ending on it with the value after the jump, makes an O(h) error per knot, which
+    made the whole run first order. A step that holds a knot is therefore split there into
+    RK4 substeps on each smooth piece, each ending on the left limit of the motion.
     """
 
     BLOCK = 4096  # steps whose mass motion is evaluated at once: memory stays flat
 
     def __init__(
-        self, model: IsolationTableModel, stage: StageEvaluator, dt: float, steps: int
+        self,
+        model: IsolationTableModel,
+        stage: StageEvaluator,
+        dt: float,
+        steps: int,
+        breaks: FloatArray | None = None,
     ) -> None:
         if not np.isfinite(dt) or dt <= 0:
             raise ModelError(f"time step dt = {dt!r} s; it must be positive")
@@ -358,6 +377,10 @@ class TableSimulation:
         self.dt = dt
         self.steps = steps
         self.time = np.arange(steps + 1, dtype=np.float64) * dt
+        knots = np.unique(np.asarray([] if breaks is None else breaks, dtype=np.float64))
+        if not np.all(np.isfinite(knots)):
+            raise ModelError(f"breaks = {knots.tolist()!r} s; they must be finite times")
+        self.breaks = knots[(knots > 0.0) & (knots <= self.time[-1])]
         start = model.mass_motion(stage, self.time[:1])
         self.equilibrium = model.static_equilibrium(start, 0)
         self.k = 0
@@ -382,21 +405,63 @@ class TableSimulation:
         self._block = -1
         self._load(0)
 
+    def _motion_at(self, times: FloatArray) -> FloatArray:
+        """(N, 3, masses, 3): d, d', d'' of every mass at ``times``."""
+        motion = self.model.mass_motion(self.stage, times)
+        return np.stack([motion.position, motion.velocity, motion.acceleration], axis=1)
+
     def _load(self, block: int) -> None:
-        """Mass motion of steps [block*BLOCK, (block+1)*BLOCK]: samples and mid-steps."""
+        """Mass motion of steps [block*BLOCK, (block+1)*BLOCK]: samples, mid-steps and the
+        pieces of the steps that hold a knot."""
         first = block * self.BLOCK
         last = min(first + self.BLOCK, self.steps)
         samples = np.arange(first, last + 1, dtype=np.float64) * self.dt
         mids = (np.arange(first, max(last, first + 1), dtype=np.float64) + 0.5) * self.dt
-        at = self.model.mass_motion(self.stage, samples)
-        half = self.model.mass_motion(self.stage, mids)
-        self._motion = (
-            at.position,
-            at.velocity,
-            at.acceleration,
-            half.position,
-            half.velocity,
-            half.acceleration,
+        # a knot within 1e-9 dt of a sample is on it: the sample takes the value after the
+        # jump (the stage is right-continuous), the step ending there its left limit
+        snap = 1e-9 * self.dt
+        on_grid = np.rint(self.breaks / self.dt)
+        on_sample = np.abs(self.breaks - on_grid * self.dt) <= snap
+        for knot, index in zip(self.breaks[on_sample], on_grid[on_sample].astype(int), strict=True):
+            if first <= index <= last:
+                samples[index - first] = max(samples[index - first], knot)
+        at = self._motion_at(samples)
+        half = self._motion_at(mids)
+        # pieces of the steps with a knot inside or at their end: (step, start, end) times
+        piece_step: list[int] = []
+        piece_times: list[tuple[float, float]] = []
+        piece_first = np.zeros(max(last - first, 1), dtype=np.int64)
+        piece_count = np.zeros(max(last - first, 1), dtype=np.int64)
+        ends_of_steps = np.arange(first + 1, last + 1, dtype=np.float64) * self.dt
+        # steps (t0, t1 + snap] that hold a knot: only these are looked at one by one
+        hit = np.searchsorted(self.breaks, ends_of_steps + snap, side="right") - np.searchsorted(
+            self.breaks, samples[:-1] + snap, side="right"
+        )
+        for i in np.flatnonzero(hit > 0).tolist():
+            t0, t1 = samples[i], ends_of_steps[i]
+            inside = self.breaks[(self.breaks > t0 + snap) & (self.breaks < t1 - snap)]
+            at_end = self.breaks[np.abs(self.breaks - t1) <= snap]
+            if inside.size == 0 and at_end.size == 0:
+                continue
+            end = float(at_end[0]) if at_end.size else t1
+            bounds = [float(t0), *inside.tolist(), end]
+            piece_first[i] = len(piece_step)
+            piece_count[i] = len(bounds) - 1
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+                piece_step.append(i)
+                piece_times.append((a, b))
+        pieces = np.array(piece_times, dtype=np.float64).reshape(-1, 2)
+        starts, ends = pieces[:, 0], pieces[:, 1]
+        self._motion: tuple[FloatArray, FloatArray] = (at, half)
+        self._pieces: tuple[
+            NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray
+        ] = (
+            piece_first,
+            piece_count,
+            ends - starts,
+            self._motion_at(starts),
+            self._motion_at((starts + ends) / 2),
+            self._motion_at(np.nextafter(ends, -np.inf)),  # left limit: before the jump
         )
         self._first = first
         self._block = block
@@ -413,9 +478,16 @@ class TableSimulation:
         [x, v, a] of the samples passed (count + 1, 18), the first the current one."""
         out = np.empty((count + 1, 18))
         local = self._local(self.k)  # first: it may load the block whose motion is passed
+        piece_first, piece_count, length, start, mid, end = self._pieces
         _table_steps(
             *self._constants,
             *self._motion,
+            piece_first,
+            piece_count,
+            length,
+            start,
+            mid,
+            end,
             local,
             count,
             self.dt,
@@ -458,63 +530,60 @@ def _assemble(
     isolator_stiffness: FloatArray,
     masses: FloatArray,
     scalars: FloatArray,
-    d: FloatArray,
-    v: FloatArray,
-    a: FloatArray,
+    motion: FloatArray,
+    index: int,
     mass: FloatArray,
     damping: FloatArray,
     stiffness: FloatArray,
     force: FloatArray,
     scratch: FloatArray,
 ) -> None:
-    """M, C, K, F at one time from the masses' d, d', d'' (J, 3): the terms of
-    :meth:`IsolationTableModel.matrices`, written out, then M factored (Cholesky, in place:
-    lower triangle)."""
+    """M, C, K, F at one time from the masses' d, d', d'' (``motion[index]``: (3, J, 3)): the
+    terms of :meth:`IsolationTableModel.matrices`, written out, then M factored (Cholesky, in
+    place: lower triangle). ``scratch`` (4, 3, 3) holds S(d), S(d'), S(d''), S(d'' + g z)."""
     table_weight, g, preload_moment_z, preload = scalars[0], scalars[1], scalars[2], scalars[3]
     mass[:, :] = inertia
     damping[:, :] = isolator_damping
     stiffness[:, :] = isolator_stiffness
     force[:] = 0.0
     force[2] = -table_weight
-    # scratch (5, 3, 3): S(d), S(d'), S(d''), S(d'' + g z), and d'' + g z in row 0 of the last
-    sd, sv, sa, sl = scratch[0], scratch[1], scratch[2], scratch[3]
-    load = scratch[4, 0]
     moment_x = 0.0
     moment_y = 0.0
     for j in range(masses.shape[0]):
         m = masses[j]
-        for c in range(3):
-            load[c] = a[j, c]
-        load[2] += g
-        _skew_into(d[j], sd)
-        _skew_into(v[j], sv)
-        _skew_into(a[j], sa)
-        _skew_into(load, sl)
+        for kind in range(3):
+            _skew_into(motion[index, kind, j, 0], motion[index, kind, j, 1],
+                       motion[index, kind, j, 2], scratch, kind)  # fmt: skip
+        dx, dy, dz = motion[index, 0, j, 0], motion[index, 0, j, 1], motion[index, 0, j, 2]
+        lx, ly, lz = motion[index, 2, j, 0], motion[index, 2, j, 1], motion[index, 2, j, 2] + g
+        _skew_into(lx, ly, lz, scratch, 3)
         for r in range(3):
             mass[r, r] += m
             for c in range(3):
-                mass[r, 3 + c] -= m * sd[r, c]
-                mass[3 + r, c] += m * sd[r, c]
-                damping[r, 3 + c] -= 2.0 * m * sv[r, c]
-                stiffness[r, 3 + c] -= m * sa[r, c]
+                mass[r, 3 + c] -= m * scratch[0, r, c]
+                mass[3 + r, c] += m * scratch[0, r, c]
+                damping[r, 3 + c] -= 2.0 * m * scratch[1, r, c]
+                stiffness[r, 3 + c] -= m * scratch[2, r, c]
                 dd = 0.0
                 dv = 0.0
                 da = 0.0
                 ld = 0.0
                 for i in range(3):
-                    dd += sd[r, i] * sd[i, c]
-                    dv += sd[r, i] * sv[i, c]
-                    da += sd[r, i] * sa[i, c]
-                    ld += sl[r, i] * sd[i, c]
+                    dd += scratch[0, r, i] * scratch[0, i, c]
+                    dv += scratch[0, r, i] * scratch[1, i, c]
+                    da += scratch[0, r, i] * scratch[2, i, c]
+                    ld += scratch[3, r, i] * scratch[0, i, c]
                 mass[3 + r, 3 + c] -= m * dd
                 damping[3 + r, 3 + c] -= 2.0 * m * dv
                 stiffness[3 + r, 3 + c] += -m * da + m * ld
-            force[r] -= m * load[r]
-        force[3] -= m * (d[j, 1] * load[2] - d[j, 2] * load[1])
-        force[4] -= m * (d[j, 2] * load[0] - d[j, 0] * load[2])
-        force[5] -= m * (d[j, 0] * load[1] - d[j, 1] * load[0])
-        moment_x += m * g * d[j, 0]
-        moment_y += m * g * d[j, 1]
+        force[0] -= m * lx
+        force[1] -= m * ly
+        force[2] -= m * lz
+        force[3] -= m * (dy * lz - dz * ly)
+        force[4] -= m * (dz * lx - dx * lz)
+        force[5] -= m * (dx * ly - dy * lx)
+        moment_x += m * g * dx
+        moment_y += m * g * dy
     if preload != 0.0:
         # -P z^T + P_z I: isolator preload whose line of action turns with the table
         stiffness[3, 5] -= moment_x
@@ -535,11 +604,11 @@ def _assemble(
 
 
 @kernel
-def _skew_into(vector: FloatArray, out: FloatArray) -> None:
-    """S(v) w = v x w."""
-    out[0, 0], out[0, 1], out[0, 2] = 0.0, -vector[2], vector[1]
-    out[1, 0], out[1, 1], out[1, 2] = vector[2], 0.0, -vector[0]
-    out[2, 0], out[2, 1], out[2, 2] = -vector[1], vector[0], 0.0
+def _skew_into(x: float, y: float, z: float, out: FloatArray, slot: int) -> None:
+    """out[slot] = S(v), S(v) w = v x w."""
+    out[slot, 0, 0], out[slot, 0, 1], out[slot, 0, 2] = 0.0, -z, y
+    out[slot, 1, 0], out[slot, 1, 1], out[slot, 1, 2] = z, 0.0, -x
+    out[slot, 2, 0], out[slot, 2, 1], out[slot, 2, 2] = -y, x, 0.0
 
 
 @kernel
@@ -552,10 +621,11 @@ def _acceleration(
     x: FloatArray,
     v: FloatArray,
     out: FloatArray,
+    row: int,
     rhs: FloatArray,
 ) -> None:
-    """x'' from M x'' = F - K (x + x0) - C x' with M = L L^T (``factor``); ``rhs`` is
-    scratch (6,)."""
+    """out[row] = x'' from M x'' = F - K (x + x0) - C x' with M = L L^T (``factor``);
+    ``rhs`` is scratch (6,)."""
     for r in range(6):
         total = force[r]
         for c in range(6):
@@ -569,8 +639,8 @@ def _acceleration(
     for r in range(5, -1, -1):  # L^T x'' = y
         total = rhs[r]
         for c in range(r + 1, 6):
-            total -= factor[c, r] * out[c]
-        out[r] = total / factor[r, r]
+            total -= factor[c, r] * out[row, c]
+        out[row, r] = total / factor[r, r]
 
 
 @kernel
@@ -581,12 +651,14 @@ def _table_steps(
     masses: FloatArray,
     scalars: FloatArray,
     equilibrium: FloatArray,
-    d: FloatArray,
-    v: FloatArray,
-    a: FloatArray,
-    d_half: FloatArray,
-    v_half: FloatArray,
-    a_half: FloatArray,
+    at: FloatArray,
+    half: FloatArray,
+    piece_first: NDArray[np.int64],
+    piece_count: NDArray[np.int64],
+    piece_length: FloatArray,
+    piece_start: FloatArray,
+    piece_mid: FloatArray,
+    piece_end: FloatArray,
     first: int,
     count: int,
     h: float,
@@ -595,51 +667,64 @@ def _table_steps(
     out: FloatArray,
 ) -> None:
     """``count`` RK4 steps of x'' = M^-1 (F - K (x + x0) - C x') from local sample
-    ``first``; x, x' are updated in place and out[i] = [x, x', x''] at sample first + i."""
-    m0 = np.empty((6, 6))
-    c0 = np.empty((6, 6))
-    k0 = np.empty((6, 6))
-    f0 = np.empty(6)
-    mh = np.empty((6, 6))
-    ch = np.empty((6, 6))
-    kh = np.empty((6, 6))
-    fh = np.empty(6)
-    k1v = np.empty(6)
-    k2v = np.empty(6)
-    k3v = np.empty(6)
-    k4v = np.empty(6)
-    x2 = np.empty(6)
-    v2 = np.empty(6)
-    x3 = np.empty(6)
-    v3 = np.empty(6)
-    x4 = np.empty(6)
-    v4 = np.empty(6)
-    constants = (inertia, isolator_damping, isolator_stiffness, masses, scalars)
-    scratch = np.empty((5, 3, 3))  # work arrays allocated once per call, not per step
+    ``first``; x, x' are updated in place and out[i] = [x, x', x''] at sample first + i.
+    Motion arrays are (N, 3, masses, 3): d, d', d'' at the samples (``at``), the mid-steps
+    (``half``) and the pieces of the steps split at a knot (``piece_*``): a step is one RK4
+    step on [t_k, t_k+1], or one per piece, each from the motion after the jump at its start
+    to the left limit at its end."""
+    c1 = (inertia, isolator_damping, isolator_stiffness, masses, scalars)
+    m_, c_, k_ = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
+    f_ = np.empty(6)
+    acc = np.empty((4, 6))  # k1..k4 of the velocity
+    x2, v2, x3, v3, x4, v4 = (
+        np.empty(6),
+        np.empty(6),
+        np.empty(6),
+        np.empty(6),
+        np.empty(6),
+        np.empty(6),
+    )
+    scratch = np.empty((4, 3, 3))
     rhs = np.empty(6)
-    _assemble(*constants, d[first], v[first], a[first], m0, c0, k0, f0, scratch)
-    _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v, rhs)
+    _assemble(*c1, at, first, m_, c_, k_, f_, scratch)
+    _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
     for c in range(6):
-        out[0, c], out[0, 6 + c], out[0, 12 + c] = x[c], xdot[c], k1v[c]
+        out[0, c], out[0, 6 + c], out[0, 12 + c] = x[c], xdot[c], acc[0, c]
     for step in range(count):
         i = first + step
-        _assemble(*constants, d_half[i], v_half[i], a_half[i], mh, ch, kh, fh, scratch)
+        pieces = max(piece_count[i], 1)
+        for p in range(pieces):
+            if piece_count[i] == 0:
+                length, mids, mid, ends, end = h, half, i, at, i + 1
+            else:
+                j = piece_first[i] + p
+                length, mids, mid, ends, end = piece_length[j], piece_mid, j, piece_end, j
+                if p > 0:  # x'' at the piece's start, after the jump
+                    _assemble(*c1, piece_start, j, m_, c_, k_, f_, scratch)
+                    _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
+            _assemble(*c1, mids, mid, m_, c_, k_, f_, scratch)
+            for c in range(6):
+                x2[c] = x[c] + 0.5 * length * xdot[c]
+                v2[c] = xdot[c] + 0.5 * length * acc[0, c]
+            _acceleration(m_, c_, k_, f_, equilibrium, x2, v2, acc, 1, rhs)
+            for c in range(6):
+                x3[c] = x[c] + 0.5 * length * v2[c]
+                v3[c] = xdot[c] + 0.5 * length * acc[1, c]
+            _acceleration(m_, c_, k_, f_, equilibrium, x3, v3, acc, 2, rhs)
+            for c in range(6):
+                x4[c] = x[c] + length * v3[c]
+                v4[c] = xdot[c] + length * acc[2, c]
+            _assemble(*c1, ends, end, m_, c_, k_, f_, scratch)
+            _acceleration(m_, c_, k_, f_, equilibrium, x4, v4, acc, 3, rhs)
+            for c in range(6):
+                x[c] = x[c] + length / 6 * (xdot[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
+                xdot[c] = xdot[c] + length / 6 * (
+                    acc[0, c] + 2 * acc[1, c] + 2 * acc[2, c] + acc[3, c]
+                )
+        if piece_count[i] != 0:  # the step ended on a left limit: x'' after the jump
+            _assemble(*c1, at, i + 1, m_, c_, k_, f_, scratch)
+        _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
         for c in range(6):
-            x2[c] = x[c] + 0.5 * h * xdot[c]
-            v2[c] = xdot[c] + 0.5 * h * k1v[c]
-        _acceleration(mh, ch, kh, fh, equilibrium, x2, v2, k2v, rhs)
-        for c in range(6):
-            x3[c] = x[c] + 0.5 * h * v2[c]
-            v3[c] = xdot[c] + 0.5 * h * k2v[c]
-        _acceleration(mh, ch, kh, fh, equilibrium, x3, v3, k3v, rhs)
-        for c in range(6):
-            x4[c] = x[c] + h * v3[c]
-            v4[c] = xdot[c] + h * k3v[c]
-        _assemble(*constants, d[i + 1], v[i + 1], a[i + 1], m0, c0, k0, f0, scratch)
-        _acceleration(m0, c0, k0, f0, equilibrium, x4, v4, k4v, rhs)
-        for c in range(6):
-            x[c] = x[c] + h / 6 * (xdot[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
-            xdot[c] = xdot[c] + h / 6 * (k1v[c] + 2 * k2v[c] + 2 * k3v[c] + k4v[c])
-        _acceleration(m0, c0, k0, f0, equilibrium, x, xdot, k1v, rhs)
-        for c in range(6):
-            out[step + 1, c], out[step + 1, 6 + c], out[step + 1, 12 + c] = x[c], xdot[c], k1v[c]
+            out[step + 1, c], out[step + 1, 6 + c], out[step + 1, 12 + c] = (
+                x[c], xdot[c], acc[0, c]
+            )  # fmt: skip

@@ -383,7 +383,10 @@ class IsolationTableTwin:
 
     def simulation(self, trajectory: StageTrajectory) -> TableSimulation:
         steps = int(round(self.duration(trajectory) / self.dt))
-        return self.model(trajectory).simulation(trajectory.evaluate, self.dt, steps)
+        # the knots: the stage acceleration jumps there, RK4 splits its step on them
+        return self.model(trajectory).simulation(
+            trajectory.evaluate, self.dt, steps, trajectory.time
+        )
 
     def stamp_ns(self, k: int) -> int:
         return int(round(k * self.dt_ns))
