@@ -7,7 +7,7 @@ import itertools
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +15,7 @@ from vib_twin.config import parse_overrides
 from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import Mode
 from vib_twin.systems import SYSTEMS, TwinSystem, get_system, load_values
-from vib_twin.systems.base import ReferenceMode
+from vib_twin.systems.base import BatchOfflineRun, OfflineBatch, ReferenceMode, TopicMessage
 
 SYSTEM_NAMES = [s.value for s in SYSTEMS]
 
@@ -102,10 +102,6 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from rclpy.serialization import serialize_message
-
-    from vib_twin.bag.writer import BagWriter, Storage
-
     system = get_system(args.system)
     extra: dict[str, Any] = {}
     if args.scenario:
@@ -116,18 +112,62 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         extra["duration"] = args.duration
     values = _values(system, args, extra)
     types = {spec.name: spec.msgtype for spec in system.topics()}
-    count = 0
-    run = system.offline_run(values)
-    # The first message comes after the whole simulation: bad input fails before any bag
-    # directory is created.
-    first = next(run)
     wanted = set(args.topics) if args.topics else set(types)
+    if isinstance(system, BatchOfflineRun):
+        # The whole simulation runs first: bad input fails before any bag directory exists.
+        batch = system.offline_batch(values)
+        _check_topics(system, wanted, types)
+        count = _write_batch(args, batch, types, wanted)
+    else:
+        count = _write_messages(args, system.offline_run(values), types, wanted, system)
+    print(f"wrote {args.out} ({count} messages)")
+    return 0
+
+
+def _check_topics(system: TwinSystem, wanted: set[str], types: dict[str, str]) -> None:
     unknown = wanted - set(types)
     if unknown:
         raise VibTwinError(
             f"--topics {sorted(unknown)}: not published by {system.name.value}; "
             f"valid: {sorted(types)}"
         )
+
+
+def _write_batch(
+    args: argparse.Namespace, batch: OfflineBatch, types: dict[str, str], wanted: set[str]
+) -> int:
+    """The bulk path: every topic's messages encoded at once, the bag written in chunks."""
+    from rclpy.serialization import serialize_message
+
+    from vib_twin.bag.batch import SerializedMessage, write_run
+    from vib_twin.bag.writer import Storage
+
+    leading = [
+        SerializedMessage(m.topic, m.stamp_ns, serialize_message(m.message))
+        for m in batch.leading
+        if m.topic in wanted
+    ]
+    samples = batch.samples.only(wanted)
+    return write_run(args.out, leading, samples, types, Storage(args.storage), args.compress)
+
+
+def _write_messages(
+    args: argparse.Namespace,
+    run: Iterator[TopicMessage],
+    types: dict[str, str],
+    wanted: set[str],
+    system: TwinSystem,
+) -> int:
+    """The per-message path: one message object serialized and written at a time."""
+    from rclpy.serialization import serialize_message
+
+    from vib_twin.bag.writer import BagWriter, Storage
+
+    # The first message comes after the whole simulation: bad input fails before any bag
+    # directory is created.
+    first = next(run)
+    _check_topics(system, wanted, types)
+    count = 0
     with BagWriter(args.out, Storage(args.storage), compress=args.compress) as writer:
         for item in itertools.chain([first], run):
             if item.topic not in wanted:
@@ -136,8 +176,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 writer.add_topic(item.topic, types[item.topic])
             writer.write(item.topic, item.stamp_ns, serialize_message(item.message))
             count += 1
-    print(f"wrote {args.out} ({count} messages)")
-    return 0
+    return count
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:

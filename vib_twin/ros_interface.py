@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import array
 import importlib
-from collections.abc import Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from numpy.typing import NDArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -152,3 +153,156 @@ def message_to_dict(msg: Any) -> Any:
     if isinstance(msg, np.generic):
         return msg.item()
     return msg
+
+
+# --- Whole runs as columns --------------------------------------------------------------
+# An offline run knows every sample before it writes the first message; the bag layer then
+# encodes a topic's messages all at once (vib_twin.bag.batch) instead of building one
+# message object per sample. ``message(k)`` builds message k with the builders above, so the
+# columns and the per-message path describe the very same messages (tested byte for byte).
+
+StampArray = NDArray[np.int64]
+
+
+def _check_rows(what: str, n: int, **arrays: FloatArray | None) -> None:
+    """Every array has one row per message (and 2-D ones a fixed width)."""
+    for name, values in arrays.items():
+        if values is None:
+            continue
+        if values.ndim != 2 or values.shape[0] != n:
+            raise VibTwinError(
+                f"{what}: {name} has shape {values.shape}; expected ({n}, width), one row per stamp"
+            )
+
+
+@dataclass(frozen=True)
+class ClockColumns:
+    """rosgraph_msgs/Clock at every stamp (message k = ``clock_message(stamp_ns[k])``)."""
+
+    msgtype: ClassVar[str] = "rosgraph_msgs/msg/Clock"
+    stamp_ns: StampArray
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def message(self, k: int) -> Clock:
+        return clock_message(int(self.stamp_ns[k]))
+
+
+@dataclass(frozen=True)
+class ImuColumns:
+    """sensor_msgs/Imu of one frame: row k of each array is message k (see ``imu_message``)."""
+
+    msgtype: ClassVar[str] = "sensor_msgs/msg/Imu"
+    stamp_ns: StampArray
+    frame_id: str
+    orientation_xyzw: FloatArray  # (N, 4)
+    angular_velocity: FloatArray  # (N, 3)
+    linear_acceleration: FloatArray  # (N, 3)
+    variances: tuple[float, float, float]  # orientation, angular velocity, linear acceleration
+
+    def __post_init__(self) -> None:
+        n = len(self)
+        _check_rows(
+            f"Imu columns of frame {self.frame_id!r}",
+            n,
+            orientation_xyzw=self.orientation_xyzw,
+            angular_velocity=self.angular_velocity,
+            linear_acceleration=self.linear_acceleration,
+        )
+        widths = (
+            self.orientation_xyzw.shape[1],
+            self.angular_velocity.shape[1],
+            self.linear_acceleration.shape[1],
+        )
+        if widths != (4, 3, 3):
+            raise VibTwinError(
+                f"Imu columns of frame {self.frame_id!r}: orientation, angular velocity and "
+                f"linear acceleration have {widths} columns; expected (4, 3, 3)"
+            )
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def message(self, k: int) -> Imu:
+        return imu_message(
+            int(self.stamp_ns[k]),
+            self.frame_id,
+            self.orientation_xyzw[k],
+            self.angular_velocity[k],
+            self.linear_acceleration[k],
+            self.variances,
+        )
+
+
+@dataclass(frozen=True)
+class JointStateColumns:
+    """sensor_msgs/JointState of fixed joints: row k of each array is message k (see
+    ``joint_state_message``); no ``effort`` means messages without effort."""
+
+    msgtype: ClassVar[str] = "sensor_msgs/msg/JointState"
+    stamp_ns: StampArray
+    names: tuple[str, ...]
+    position: FloatArray  # (N, joints)
+    velocity: FloatArray  # (N, joints)
+    effort: FloatArray | None = None  # (N, joints)
+    frame_id: str = ""
+
+    def __post_init__(self) -> None:
+        _check_rows(
+            f"JointState columns of {list(self.names)}",
+            len(self),
+            position=self.position,
+            velocity=self.velocity,
+            effort=self.effort,
+        )
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def message(self, k: int) -> JointState:
+        return joint_state_message(
+            int(self.stamp_ns[k]),
+            self.names,
+            self.position[k],
+            self.velocity[k],
+            None if self.effort is None else self.effort[k],
+            self.frame_id,
+        )
+
+
+MessageColumns = ClockColumns | ImuColumns | JointStateColumns
+
+
+@dataclass(frozen=True)
+class SampleColumns:
+    """Messages of several topics sampled together: sample k is message k of every topic,
+    in the order of ``topics``, all logged (bag time) at ``stamp_ns[k]``."""
+
+    stamp_ns: StampArray
+    topics: tuple[tuple[str, MessageColumns], ...]
+
+    def __post_init__(self) -> None:
+        n = len(self)
+        for topic, columns in self.topics:
+            if len(columns) != n:
+                raise VibTwinError(
+                    f"topic {topic}: {len(columns)} messages for {n} samples; one per sample"
+                )
+        names = [topic for topic, _ in self.topics]
+        if len(set(names)) != len(names):
+            raise VibTwinError(f"sample columns name a topic twice: {names}")
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def only(self, topics: Collection[str]) -> SampleColumns:
+        """The same samples with just these topics (in their order here)."""
+        return SampleColumns(self.stamp_ns, tuple(t for t in self.topics if t[0] in topics))
+
+    def messages(self) -> Iterator[tuple[int, str, Any]]:
+        """(log time ns, topic, message object) one at a time, in bag order."""
+        for k in range(len(self)):
+            ns = int(self.stamp_ns[k])
+            for topic, columns in self.topics:
+                yield ns, topic, columns.message(k)

@@ -6,12 +6,12 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.models.linear import Mode
-from vib_twin.ros_interface import TopicSpec
+from vib_twin.ros_interface import SampleColumns, TopicSpec
 
 
 class SystemName(StrEnum):
@@ -73,6 +73,29 @@ class TwinSystem(Protocol):
     def analyze(self, bag: Path, **options: float) -> dict[str, Any]: ...
 
     def summary(self, result: dict[str, Any]) -> str: ...
+
+
+@dataclass(frozen=True)
+class OfflineBatch:
+    """A whole offline run as columns: the ``leading`` messages (the latched configuration),
+    then the samples, every topic one message per sample. :meth:`messages` is the same run
+    one message at a time, in the order ``offline_run`` yields it."""
+
+    leading: tuple[TopicMessage, ...]
+    samples: SampleColumns
+
+    def messages(self) -> Iterator[TopicMessage]:
+        yield from self.leading
+        for ns, topic, message in self.samples.messages():
+            yield TopicMessage(ns, topic, message)
+
+
+@runtime_checkable
+class BatchOfflineRun(Protocol):
+    """A twin that also offers its offline run as columns; ``vib-twin simulate`` then writes
+    the bag from them in bulk (``vib_twin.bag.batch``) instead of message by message."""
+
+    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch: ...
 
 
 def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:

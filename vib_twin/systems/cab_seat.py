@@ -47,6 +47,10 @@ from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
     SENSOR_QOS,
+    ClockColumns,
+    ImuColumns,
+    JointStateColumns,
+    SampleColumns,
     TopicSpec,
     clock_message,
     config_message,
@@ -54,6 +58,7 @@ from vib_twin.ros_interface import (
     joint_state_message,
 )
 from vib_twin.systems.base import (
+    OfflineBatch,
     ReferenceMode,
     SweepPoint,
     SystemName,
@@ -423,6 +428,39 @@ class CabSeatTwin:
             (MOUNT_TOPIC, joint_state_message(ns, mounts, q, qdot)),
         ]
 
+    def sample_columns(self, motion: BaseMotion, response: CabSeatResponse) -> SampleColumns:
+        """The messages of every sample at once: message k of each topic is the one
+        ``sample_messages(k, ...)`` builds from row k (tested byte for byte)."""
+        n = motion.time.size
+        stamps = np.rint(np.arange(n) * self.dt_ns).astype(np.int64)  # = stamp_ns(k)
+        z, zdot, zddot = response.position, response.velocity, response.acceleration
+        roll, pitch = z[:, 1], z[:, 2]
+        variances = (
+            as_float(self.values, "imu.orientation_variance"),
+            as_float(self.values, "imu.angular_velocity_variance"),
+            as_float(self.values, "imu.linear_acceleration_variance"),
+        )
+        # the per-sample functions applied to whole columns: the same elementwise operations
+        quat = orientation_quaternion(roll, pitch)
+        gyro = body_angular_velocity(roll, zdot[:, 2], zdot[:, 1])
+        cab_f = imu_specific_force(zddot[:, 0], roll, pitch)
+        seat_f = imu_specific_force(zddot[:, 3], roll, pitch)
+        mounts = tuple(f"mount_{i + 1}" for i in range(motion.displacement.shape[1]))
+        seat_frame, cab_frame = str(self.values["seat_frame"]), str(self.values["cab_frame"])
+        return SampleColumns(
+            stamps,
+            (
+                (CLOCK_TOPIC, ClockColumns(stamps)),
+                (SEAT_IMU_TOPIC, ImuColumns(stamps, seat_frame, quat, gyro, seat_f, variances)),
+                (CAB_IMU_TOPIC, ImuColumns(stamps, cab_frame, quat, gyro, cab_f, variances)),
+                (JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, z, zdot)),
+                (
+                    MOUNT_TOPIC,
+                    JointStateColumns(stamps, mounts, motion.displacement, motion.velocity),
+                ),
+            ),
+        )
+
     def simulate(self) -> tuple[BaseMotion, CabSeatResponse]:
         motion = self.base_motion()
         return motion, self.model.simulate(motion.time, motion.displacement, motion.velocity)
@@ -559,6 +597,13 @@ class CabSeatSystem:
                 motion.velocity[k],
             ):
                 yield TopicMessage(ns, topic, msg)
+
+    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
+        """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
+        twin = CabSeatTwin(values)
+        motion, response = twin.simulate()
+        config = TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
+        return OfflineBatch((config,), twin.sample_columns(motion, response))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

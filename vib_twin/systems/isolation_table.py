@@ -47,6 +47,10 @@ from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
     SENSOR_QOS,
+    ClockColumns,
+    ImuColumns,
+    JointStateColumns,
+    SampleColumns,
     TopicSpec,
     clock_message,
     config_message,
@@ -55,6 +59,7 @@ from vib_twin.ros_interface import (
     stamp,
 )
 from vib_twin.systems.base import (
+    OfflineBatch,
     ReferenceMode,
     SweepPoint,
     SystemName,
@@ -356,6 +361,38 @@ def rpy_matrix(rpy: FloatArray) -> FloatArray:
     return result
 
 
+def rpy_quaternions(rpy: FloatArray) -> FloatArray:
+    """``rpy_quaternion`` of every row of ``rpy`` (N, 3) at once, (N, 4): the same
+    expressions elementwise, so the same bits."""
+    hr, hp, hy = (rpy[:, i] / 2 for i in range(3))
+    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
+    return np.stack(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
+        axis=-1,
+    )
+
+
+def rpy_matrices(rpy: FloatArray) -> FloatArray:
+    """``rpy_matrix`` of every row of ``rpy`` (N, 3) at once, (N, 3, 3): a stacked matmul
+    multiplies each 3x3 slice as the single-matrix product does (the bits are tested)."""
+    r, p, y = (rpy[:, i] for i in range(3))
+    zero, one = np.zeros_like(r), np.ones_like(r)
+
+    def matrix(rows: list[list[FloatArray]]) -> FloatArray:
+        return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+
+    rx = matrix([[one, zero, zero], [zero, np.cos(r), -np.sin(r)], [zero, np.sin(r), np.cos(r)]])
+    ry = matrix([[np.cos(p), zero, np.sin(p)], [zero, one, zero], [-np.sin(p), zero, np.cos(p)]])
+    rz = matrix([[np.cos(y), -np.sin(y), zero], [np.sin(y), np.cos(y), zero], [zero, zero, one]])
+    result: FloatArray = rz @ ry @ rx
+    return result
+
+
 class IsolationTableTwin:
     """One configured isolation-table twin."""
 
@@ -426,6 +463,44 @@ class IsolationTableTwin:
             (TABLE_JOINT_TOPIC, joint_state_message(ns, DOF_NAMES, x, v)),
         ]
 
+    def sample_columns(
+        self, x: FloatArray, v: FloatArray, a: FloatArray, trajectory: StageTrajectory
+    ) -> SampleColumns:
+        """Every sample's messages at once: message k of each topic is what
+        ``table_messages(k, x[k], v[k], a[k])`` and ``stage_message(k, trajectory)`` build."""
+        n = x.shape[0]
+        stamps = np.rint(np.arange(n) * self.dt_ns).astype(np.int64)  # = stamp_ns(k)
+        gravity = a[:, :3] + np.array([0.0, 0.0, STANDARD_GRAVITY])
+        rotation_t = rpy_matrices(x[:, 3:]).transpose(0, 2, 1)
+        specific_force = np.matmul(rotation_t, gravity[:, :, None])[:, :, 0]
+        variances = (
+            as_float(self.values, "imu.orientation_variance"),
+            as_float(self.values, "imu.angular_velocity_variance"),
+            as_float(self.values, "imu.linear_acceleration_variance"),
+        )
+        frame = str(self.values["table_frame"])
+        stage_q, stage_qd, _ = trajectory.evaluate(stamps * 1e-9)
+        imu = ImuColumns(
+            stamps,
+            frame,
+            rpy_quaternions(x[:, 3:]),
+            v[:, 3:],
+            specific_force,
+            variances,
+        )
+        return SampleColumns(
+            stamps,
+            (
+                (CLOCK_TOPIC, ClockColumns(stamps)),
+                (TABLE_IMU_TOPIC, imu),
+                (TABLE_JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, x, v)),
+                (
+                    STAGE_JOINT_TOPIC,
+                    JointStateColumns(stamps, trajectory.joint_names, stage_q, stage_qd),
+                ),
+            ),
+        )
+
     def stage_message(self, k: int, trajectory: StageTrajectory) -> Any:
         ns = self.stamp_ns(k)
         q, qd, _ = trajectory.evaluate(np.array([ns * 1e-9]))
@@ -478,6 +553,17 @@ class IsolationTableSystem:
             for topic, msg in twin.table_messages(k, x, v, a):
                 yield TopicMessage(ns, topic, msg)
             yield TopicMessage(ns, STAGE_JOINT_TOPIC, twin.stage_message(k, trajectory))
+
+    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
+        """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
+        twin = IsolationTableTwin(values)
+        trajectory = twin.planned_trajectory()
+        x, v, a = twin.simulation(trajectory).run()  # the same bits as step by step
+        leading = (
+            TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text())),
+            TopicMessage(0, TRAJECTORY_TOPIC, trajectory_message(trajectory)),
+        )
+        return OfflineBatch(leading, twin.sample_columns(x, v, a, trajectory))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
