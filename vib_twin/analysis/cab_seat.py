@@ -79,10 +79,8 @@ def analyze_bag(bag: Path) -> dict[str, Any]:
         "scenario": config.get("scenario", "unknown"),
         "topics": {},
     }
-    for topic, (msgtype, _) in sorted(info.items()):
-        if msgtype != "sensor_msgs/msg/Imu":
-            continue
-        series = reader.read_imu(bag, topic)
+    imu_topics = sorted(t for t, (msgtype, _) in info.items() if msgtype == reader.IMU)
+    for topic, series in reader.read_imus(bag, imu_topics).items():  # one pass over the bag
         fs = sample_rate(series.stamp_ns, topic)
         entry: dict[str, Any] = {
             "sample_rate_hz": fs,

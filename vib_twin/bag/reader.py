@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,6 +14,7 @@ from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import ReaderError
 
+from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.writer import typestore
 from vib_twin.models.linear import FloatArray
@@ -81,42 +82,175 @@ def _ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+CHUNK = 16_384  # raw messages decoded at once: bounds the raw bytes held in memory
+IMU = "sensor_msgs/msg/Imu"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+def raw_messages(bag: Path, wanted: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
+    """(topic, message type, CDR bytes) of the wanted topics in bag order, one pass."""
+    reader = _open(bag)
+    try:
+        conns = [c for c in reader.connections if c.topic in wanted]
+        missing = sorted(set(wanted) - {c.topic for c in conns})
+        if missing:
+            have = sorted({c.topic for c in reader.connections})
+            raise BagError(f"bag {bag} has no topic {missing[0]}; it has {have}")
+        for conn, _, raw in reader.messages(connections=conns):
+            yield conn.topic, conn.msgtype, raw
+    finally:
+        reader.close()
+
+
+class _TopicRows:
+    """One Imu or JointState topic's messages as rows of its CDR layout (:mod:`cdr`).
+
+    The layout (frame id, joint names, array lengths) is the first message's. A chunk of
+    messages that all have it (the same constant bytes; rmw_fastrtps may append alignment
+    bytes) is viewed as a structured array at once, with no per-message decoding; any other
+    chunk is decoded message by message into the same rows, so every valid bag reads.
+    """
+
+    def __init__(self, bag: Path, topic: str, msgtype: str) -> None:
+        if msgtype not in (IMU, JOINT_STATE):
+            raise BagError(f"bag {bag}: {topic} is {msgtype}, not {IMU} or {JOINT_STATE}")
+        self.bag, self.topic, self.msgtype = bag, topic, msgtype
+        self.cls = message_class(msgtype)
+        self.layout: CdrLayout | None = None
+        self.names: tuple[str, ...] = ()
+        self.pending: list[bytes] = []
+        self.chunks: list[NDArray[np.void]] = []
+        self.count = 0
+
+    def add(self, raw: bytes) -> None:
+        if self.layout is None:
+            self._take_layout(deserialize_message(raw, self.cls))
+        self.pending.append(raw)
+        if len(self.pending) >= CHUNK:
+            self._flush()
+
+    def rows(self) -> NDArray[np.void] | None:
+        """Every message, in bag order (None for a topic without messages)."""
+        self._flush()
+        return np.concatenate(self.chunks) if self.chunks else None
+
+    def _take_layout(self, m: Any) -> None:
+        if self.msgtype == IMU:
+            self.layout = imu_layout(m.header.frame_id)
+        else:
+            self.names = tuple(m.name)
+            self.layout = joint_state_layout(
+                self.names, len(m.position), len(m.velocity), len(m.effort), m.header.frame_id
+            )
+        varying = np.zeros(self.layout.size, dtype=np.bool_)
+        for name in self.layout.dtype.names or ():
+            field = self.layout.dtype.fields[name]  # type: ignore[index]
+            varying[field[1] : field[1] + field[0].itemsize] = True
+        self.constant = ~(varying | self.layout.padding)
+
+    def _flush(self) -> None:
+        if not self.pending or self.layout is None:
+            return
+        raws, self.pending = self.pending, []
+        size = self.layout.size
+        rows = None
+        if all(len(r) >= size for r in raws):
+            same_size = all(len(r) == size for r in raws)
+            joined = b"".join(raws) if same_size else b"".join(r[:size] for r in raws)
+            candidate = np.frombuffer(joined, dtype=self.layout.dtype)
+            constant = candidate.view(np.uint8).reshape(len(raws), size)[:, self.constant]
+            if np.all(constant == self.layout.template[self.constant]):
+                rows = candidate
+        self.chunks.append(rows if rows is not None else self._one_by_one(raws))
+        self.count += len(raws)
+
+    def _one_by_one(self, raws: list[bytes]) -> NDArray[np.void]:
+        if self.layout is None:
+            raise BagError(f"bag {self.bag}: {self.topic}: no layout before the first message")
+        rows = self.layout.empty(len(raws))
+        for i, raw in enumerate(raws):
+            m = deserialize_message(raw, self.cls)
+            rows[i]["sec"], rows[i]["nanosec"] = m.header.stamp.sec, m.header.stamp.nanosec
+            if self.msgtype == IMU:
+                o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
+                rows[i]["orientation"] = (o.x, o.y, o.z, o.w)
+                rows[i]["angular_velocity"] = (w.x, w.y, w.z)
+                rows[i]["linear_acceleration"] = (a.x, a.y, a.z)
+                continue
+            index = self.count + i
+            if tuple(m.name) != self.names:
+                raise BagError(
+                    f"bag {self.bag}: {self.topic} message {index} names {list(m.name)}, "
+                    f"not {self.names}"
+                )
+            for field in ("position", "velocity", "effort"):
+                values = np.asarray(getattr(m, field), dtype=float)
+                have = self.layout.dtype.fields.get(field)  # type: ignore[union-attr]
+                width = 0 if have is None else have[0].shape[0]
+                if values.size != width:
+                    raise BagError(
+                        f"bag {self.bag}: {self.topic} message {index} has {values.size} "
+                        f"{field} values, the first message {width}"
+                    )
+                if width:
+                    rows[i][field] = values
+        return rows
+
+
+def _stamps(rows: NDArray[np.void] | None) -> NDArray[np.int64]:
+    if rows is None:
+        return np.zeros(0, dtype=np.int64)
+    return rows["sec"].astype(np.int64) * 1_000_000_000 + rows["nanosec"].astype(np.int64)
+
+
+def _field(rows: NDArray[np.void] | None, name: str, width: int) -> FloatArray:
+    if rows is None or name not in (rows.dtype.names or ()):
+        return np.zeros((0 if rows is None else rows.size, width if rows is None else 0))
+    return np.array(rows[name], dtype=np.float64).reshape(rows.size, -1)
+
+
+def read_topic_rows(bag: Path, topics: Sequence[str]) -> dict[str, _TopicRows]:
+    """Several Imu/JointState topics in one pass over the bag."""
+    decoders: dict[str, _TopicRows] = {}
+    for topic, msgtype, raw in raw_messages(bag, topics):
+        decoder = decoders.get(topic)
+        if decoder is None:
+            decoder = decoders[topic] = _TopicRows(Path(bag), topic, msgtype)
+        decoder.add(bytes(raw))
+    return decoders
+
+
+def read_imus(bag: Path, topics: Sequence[str]) -> dict[str, ImuSeries]:
+    """Imu topics of a bag, read in one pass (vectorised decoding)."""
+    decoders = read_topic_rows(bag, topics)
+    out = {}
+    for topic in topics:
+        rows = decoders[topic].rows() if topic in decoders else None
+        out[topic] = ImuSeries(
+            _stamps(rows),
+            _field(rows, "orientation", 4),
+            _field(rows, "angular_velocity", 3),
+            _field(rows, "linear_acceleration", 3),
+        )
+    return out
+
+
 def read_imu(bag: Path, topic: str) -> ImuSeries:
-    stamps, ori, gyro, acc = [], [], [], []
-    for _, m in messages(bag, topic):
-        stamps.append(_ns(m.header.stamp))
-        o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
-        ori.append((o.x, o.y, o.z, o.w))
-        gyro.append((w.x, w.y, w.z))
-        acc.append((a.x, a.y, a.z))
-    return ImuSeries(
-        np.array(stamps, dtype=np.int64),
-        np.array(ori, dtype=float).reshape(-1, 4),
-        np.array(gyro, dtype=float).reshape(-1, 3),
-        np.array(acc, dtype=float).reshape(-1, 3),
-    )
+    return read_imus(bag, [topic])[topic]
 
 
 def read_joint_states(bag: Path, topic: str) -> JointStateSeries:
     """Every message of a JointState topic; the joints must stay the same throughout."""
-    stamps, pos, vel, eff = [], [], [], []
-    names: tuple[str, ...] | None = None
-    for i, (_, m) in enumerate(messages(bag, topic)):
-        if names is None:
-            names = tuple(m.name)
-        elif tuple(m.name) != names:
-            raise BagError(f"bag {bag}: {topic} message {i} names {list(m.name)}, not {names}")
-        stamps.append(_ns(m.header.stamp))
-        pos.append(np.asarray(m.position, dtype=float))
-        vel.append(np.asarray(m.velocity, dtype=float))
-        eff.append(np.asarray(m.effort, dtype=float))
-    n = len(stamps)
+    decoder = read_topic_rows(bag, [topic]).get(topic)
+    rows = decoder.rows() if decoder is not None else None
+    n = 0 if rows is None else rows.size
+    empty = np.zeros((n, 0)) if n else np.zeros((0, 0))
     return JointStateSeries(
-        np.array(stamps, dtype=np.int64),
-        names or (),
-        np.array(pos, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
-        np.array(vel, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
-        np.array(eff, dtype=float).reshape(n, -1) if n else np.zeros((0, 0)),
+        _stamps(rows),
+        decoder.names if decoder is not None else (),
+        _field(rows, "position", 0) if n else empty,
+        _field(rows, "velocity", 0) if n else empty,
+        _field(rows, "effort", 0) if n else empty,
     )
 
 

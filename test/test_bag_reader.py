@@ -1,0 +1,77 @@
+"""The bag reader's vectorised decoding against rclpy's message-by-message route."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+
+from vib_twin.bag import reader
+from vib_twin.bag.errors import BagError
+from vib_twin.bag.writer import BagWriter
+from vib_twin.ros_interface import imu_message, joint_state_message
+
+
+def _imu(ns: int, frame: str, k: float) -> bytes:
+    quat = np.array([0.0, np.sin(k / 10), 0.0, np.cos(k / 10)])
+    msg = imu_message(ns, frame, quat, np.array([k, -k, 2 * k]), np.array([0.1, 0.2, 9.8 + k]),
+                      (1e-6, 1e-6, 1e-4))  # fmt: skip
+    return bytes(serialize_message(msg))
+
+
+def _write(bag: Path, messages: list[tuple[str, str, int, bytes]]) -> None:
+    with BagWriter(bag) as writer:
+        for topic, msgtype, ns, data in messages:
+            if not writer.has_topic(topic):
+                writer.add_topic(topic, msgtype)
+            writer.write(topic, ns, data)
+
+
+def test_imu_frames_changing_mid_topic_still_read_exactly(tmp_path: Path) -> None:
+    # rclpy serialises with uninitialised padding and a frame change moves every offset:
+    # the chunk is not one layout, and the reader decodes it message by message
+    frames = ["seat_link"] * 5 + ["a_much_longer_frame_name"] * 5 + ["x"] * 3
+    bag = tmp_path / "imu"
+    _write(bag, [("/imu", reader.IMU, 1_000 * i, _imu(1_000 * i, f, i)) for i, f in
+                 enumerate(frames)])  # fmt: skip
+    series = reader.read_imu(bag, "/imu")
+    k = np.arange(len(frames), dtype=float)
+    np.testing.assert_array_equal(series.stamp_ns, 1_000 * np.arange(len(frames)))
+    np.testing.assert_array_equal(series.angular_velocity, np.column_stack([k, -k, 2 * k]))
+    np.testing.assert_array_equal(series.linear_acceleration[:, 2], 9.8 + k)
+    np.testing.assert_array_equal(series.orientation[:, 3], np.cos(k / 10))
+
+
+def test_joint_names_changing_mid_topic_are_refused_with_the_message_index(
+    tmp_path: Path,
+) -> None:
+    msgs = []
+    for i in range(6):
+        names = ("a", "b") if i < 4 else ("a", "c")
+        msg = joint_state_message(i, names, np.array([i, -i], float), np.array([0.0, 1.0]))
+        msgs.append(("/js", reader.JOINT_STATE, i, bytes(serialize_message(msg))))
+    bag = tmp_path / "js"
+    _write(bag, msgs)
+    with pytest.raises(BagError, match=r"/js message 4 names \['a', 'c'\]"):
+        reader.read_joint_states(bag, "/js")
+
+
+def test_one_pass_read_of_several_topics_equals_reading_each(tmp_path: Path) -> None:
+    bag = tmp_path / "two"
+    msgs = []
+    for i in range(40_000):  # more than one decoding chunk
+        msgs.append(("/a", reader.IMU, 2 * i, _imu(2 * i, "a", i * 1e-3)))
+        if i % 3 == 0:
+            msgs.append(("/b", reader.IMU, 2 * i + 1, _imu(2 * i + 1, "bee", -i * 1e-3)))
+    _write(bag, msgs)
+    both = reader.read_imus(bag, ["/a", "/b"])
+    for topic, n in (("/a", 40_000), ("/b", 13_334)):
+        alone = reader.read_imu(bag, topic)
+        assert both[topic].stamp_ns.size == n
+        for field in ("stamp_ns", "orientation", "angular_velocity", "linear_acceleration"):
+            np.testing.assert_array_equal(getattr(both[topic], field), getattr(alone, field))
+    # and the values are the ones written, sample by sample
+    k = np.arange(40_000) * 1e-3
+    np.testing.assert_array_equal(both["/a"].angular_velocity[:, 0], k)
