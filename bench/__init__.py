@@ -2,3 +2,5 @@
 
 ``vib-twin bench [--quick] [--json FILE]``; see :mod:`bench.commands`.
 """
+
+import vib_twin  # noqa: F401  (first: it sets one BLAS thread before numpy loads)
