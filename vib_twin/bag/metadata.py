@@ -127,7 +127,8 @@ def write(bag: Path, files: list[FileMeta], storage: str) -> Path:
     """Write (atomically: temporary file, then rename) ``bag/metadata.yaml``."""
     target = Path(bag) / METADATA_FILE
     tmp = target.with_suffix(".yaml.tmp")
-    tmp.write_text(yaml.safe_dump(document(files, storage), sort_keys=False), "utf8")
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: same text, ~10x faster
+    tmp.write_text(yaml.dump(document(files, storage), Dumper=dumper, sort_keys=False), "utf8")
     tmp.replace(target)
     return target
 
