@@ -119,7 +119,7 @@ class _TopicRows:
         self.layout: CdrLayout | None = None
         self.names: tuple[str, ...] = ()
         self.pending: list[bytes] = []
-        self.chunks: list[NDArray[np.void]] = []
+        self.chunks: list[dict[str, NDArray[Any]]] = []  # per chunk: stamps + value fields
         self.count = 0
 
     def add(self, raw: bytes) -> None:
@@ -129,10 +129,12 @@ class _TopicRows:
         if len(self.pending) >= CHUNK:
             self._flush()
 
-    def rows(self) -> NDArray[np.void] | None:
-        """Every message, in bag order (None for a topic without messages)."""
+    def column(self, name: str) -> NDArray[Any] | None:
+        """One column over every message in bag order: ``stamp_ns`` (int64) or a value
+        field (N, width); None when the topic has no message or no such field."""
         self._flush()
-        return np.concatenate(self.chunks) if self.chunks else None
+        parts = [chunk[name] for chunk in self.chunks if name in chunk]
+        return np.concatenate(parts) if parts and len(parts) == len(self.chunks) else None
 
     def _take_layout(self, m: Any) -> None:
         if self.msgtype == IMU:
@@ -161,7 +163,14 @@ class _TopicRows:
             constant = candidate.view(np.uint8).reshape(len(raws), size)[:, self.constant]
             if np.all(constant == self.layout.template[self.constant]):
                 rows = candidate
-        self.chunks.append(rows if rows is not None else self._one_by_one(raws))
+        if rows is None:
+            rows = self._one_by_one(raws)
+        # keep the stamps and values only: a row also holds covariances, strings, padding
+        columns: dict[str, NDArray[Any]] = {"stamp_ns": _stamps(rows)}
+        for name in rows.dtype.names or ():
+            if name not in ("sec", "nanosec") and not name.endswith("_covariance"):
+                columns[name] = np.array(rows[name], dtype=np.float64).reshape(rows.size, -1)
+        self.chunks.append(columns)
         self.count += len(raws)
 
     def _one_by_one(self, raws: list[bytes]) -> NDArray[np.void]:
@@ -197,16 +206,22 @@ class _TopicRows:
         return rows
 
 
-def _stamps(rows: NDArray[np.void] | None) -> NDArray[np.int64]:
-    if rows is None:
-        return np.zeros(0, dtype=np.int64)
-    return rows["sec"].astype(np.int64) * 1_000_000_000 + rows["nanosec"].astype(np.int64)
+def _stamps(rows: NDArray[np.void]) -> NDArray[np.int64]:
+    stamps: NDArray[np.int64] = rows["sec"].astype(np.int64) * 1_000_000_000
+    return stamps + rows["nanosec"].astype(np.int64)
 
 
-def _field(rows: NDArray[np.void] | None, name: str, width: int) -> FloatArray:
-    if rows is None or name not in (rows.dtype.names or ()):
-        return np.zeros((0 if rows is None else rows.size, width if rows is None else 0))
-    return np.array(rows[name], dtype=np.float64).reshape(rows.size, -1)
+def _column(decoder: _TopicRows | None, name: str, width: int) -> NDArray[Any]:
+    """A decoded column, or an empty one of ``width`` (stamps: 1-D) for a topic without
+    messages; a JointState field its messages do not carry is (N, 0)."""
+    if name == "stamp_ns":
+        stamps = None if decoder is None else decoder.column(name)
+        return np.zeros(0, dtype=np.int64) if stamps is None else stamps
+    values = None if decoder is None else decoder.column(name)
+    if values is not None:
+        return values
+    n = 0 if decoder is None else decoder.count
+    return np.zeros((n, width if n == 0 else 0))
 
 
 def read_topic_rows(bag: Path, topics: Sequence[str]) -> dict[str, _TopicRows]:
@@ -223,16 +238,15 @@ def read_topic_rows(bag: Path, topics: Sequence[str]) -> dict[str, _TopicRows]:
 def read_imus(bag: Path, topics: Sequence[str]) -> dict[str, ImuSeries]:
     """Imu topics of a bag, read in one pass (vectorised decoding)."""
     decoders = read_topic_rows(bag, topics)
-    out = {}
-    for topic in topics:
-        rows = decoders[topic].rows() if topic in decoders else None
-        out[topic] = ImuSeries(
-            _stamps(rows),
-            _field(rows, "orientation", 4),
-            _field(rows, "angular_velocity", 3),
-            _field(rows, "linear_acceleration", 3),
+    return {
+        topic: ImuSeries(
+            _column(decoders.get(topic), "stamp_ns", 0),
+            _column(decoders.get(topic), "orientation", 4),
+            _column(decoders.get(topic), "angular_velocity", 3),
+            _column(decoders.get(topic), "linear_acceleration", 3),
         )
-    return out
+        for topic in topics
+    }
 
 
 def read_imu(bag: Path, topic: str) -> ImuSeries:
@@ -242,15 +256,12 @@ def read_imu(bag: Path, topic: str) -> ImuSeries:
 def read_joint_states(bag: Path, topic: str) -> JointStateSeries:
     """Every message of a JointState topic; the joints must stay the same throughout."""
     decoder = read_topic_rows(bag, [topic]).get(topic)
-    rows = decoder.rows() if decoder is not None else None
-    n = 0 if rows is None else rows.size
-    empty = np.zeros((n, 0)) if n else np.zeros((0, 0))
     return JointStateSeries(
-        _stamps(rows),
+        _column(decoder, "stamp_ns", 0),
         decoder.names if decoder is not None else (),
-        _field(rows, "position", 0) if n else empty,
-        _field(rows, "velocity", 0) if n else empty,
-        _field(rows, "effort", 0) if n else empty,
+        _column(decoder, "position", 0),
+        _column(decoder, "velocity", 0),
+        _column(decoder, "effort", 0),
     )
 
 
