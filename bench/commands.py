@@ -22,6 +22,8 @@ from typing import Any
 
 from bench import bagfigs, live, offline, sweeps
 from bench.figures import Check, Figure, failed
+from bench.jitter import figure_specs as live_jitter_specs
+from bench.jitter import jitter_figures
 from bench.machine import machine_info
 from bench.sizes import Sizes, sizes_for
 
@@ -98,6 +100,11 @@ GROUPS: tuple[Group, ...] = (
         "sweep",
         _offline(lambda sizes: [sweeps.sweep_figure(sizes)]),
         (("sweep_process_pool_speedup", "points/s", 1.7, Check.RATIO_AT_LEAST),),
+    ),
+    Group(
+        "live jitter",  # every 1 kHz sim node, 60 s (quick 10 s), recorded: bench/jitter.py
+        jitter_figures,
+        live_jitter_specs(),
     ),
     # Not yet measured (see the issue): live jitter (cab_seat_sim at real-time factor 1,
     # publish-time deviation) and the Dask cluster; add Group(...) entries here.

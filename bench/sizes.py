@@ -27,8 +27,10 @@ class Sizes:
     lockstep_duration_s: float
     pingpong_round_trips: int
     analyze_duration_s: float  # simulated seconds in the analysed cab bag
-    sweep_points: int  # points of the mount-stiffness sweep (up to 8)
+    sweep_points: int  # points of the mount-stiffness sweep (geometric over 0.5-8 MN/m)
     sweep_duration_s: float  # simulated seconds per point
+    live_jitter_duration_s: float  # each 1 kHz sim node at real-time factor 1, recorded
+    live_floor_duration_s: float  # the bare deadline loop (the machine's timing floor)
 
 
 FULL = Sizes(
@@ -45,8 +47,10 @@ FULL = Sizes(
     lockstep_duration_s=4.0,
     pingpong_round_trips=40_000,
     analyze_duration_s=120.0,
-    sweep_points=8,
+    sweep_points=32,
     sweep_duration_s=40.0,
+    live_jitter_duration_s=60.0,
+    live_floor_duration_s=20.0,
 )
 QUICK = replace(
     FULL,
@@ -59,8 +63,10 @@ QUICK = replace(
     lockstep_duration_s=1.0,
     pingpong_round_trips=10_000,
     analyze_duration_s=20.0,
-    sweep_points=4,
+    sweep_points=16,
     sweep_duration_s=20.0,
+    live_jitter_duration_s=10.0,
+    live_floor_duration_s=5.0,
 )
 TINY = replace(
     QUICK,
@@ -79,6 +85,8 @@ TINY = replace(
     analyze_duration_s=1.0,
     sweep_points=2,
     sweep_duration_s=1.0,
+    live_jitter_duration_s=1.0,
+    live_floor_duration_s=0.5,
 )
 
 

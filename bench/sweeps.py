@@ -5,18 +5,20 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from bench.figures import Check, Figure, figure
 from bench.sizes import Sizes
 from vib_twin.sweep import run_sweep
 from vib_twin.systems import get_system, load_values
 
-STIFFNESSES = (0.5e6, 1e6, 1.7e6, 2.5e6, 3.7e6, 5e6, 6.5e6, 8e6)  # N/m, the paper's range
+MOUNT_STIFFNESS_RANGE = (0.5e6, 8e6)  # N/m: the paper's range of mount stiffness
 
 
 def sweep_figure(sizes: Sizes) -> Figure:
     """Points per wall second of ``--backend process`` (every core) over ``serial``, the
     same points of the ISO 8608 class C road, timed in this process (no CLI start-up)."""
-    points = list(STIFFNESSES[: sizes.sweep_points])
+    points = np.geomspace(*MOUNT_STIFFNESS_RANGE, sizes.sweep_points).tolist()
     values = load_values(
         get_system("cab_seat"),
         None,

@@ -71,3 +71,34 @@ def test_verdict_is_computed_never_given() -> None:
     assert not figure("x", 300.0, "MB", 300.0, Check.VALUE_BELOW).met
     assert not is_met(Check.VALUE_AT_LEAST, math.nan, None, 1.0)
     assert not is_met(Check.RATIO_AT_LEAST, 1.0, None, 0.5)
+
+
+def test_live_timing_definitions() -> None:
+    """bench/jitter.py's late / jitter / loss on a synthetic stream (no live run)."""
+    import numpy as np
+
+    from bench.jitter import PERIOD_NS, Stream, timing
+    from bench.procs import BenchError
+
+    stamps = np.delete(np.arange(10) * PERIOD_NS, 5)  # sample 5 lost
+    times = stamps + 50_000  # a constant latency is no lateness
+    times[3] += 2_000_000  # sample 3 two periods late
+    t = timing({"/a": Stream(stamps, times)}, expected=10)
+    assert (t.lost, t.late, t.measured) == (1, 1, 9)
+    assert t.lateness_max_ms == pytest.approx(2.0)
+    assert t.jitter_max_ms == pytest.approx(2.0)  # 3 - 2 and 4 - 3; never across the gap
+    assert timing({"/a": Stream(stamps, stamps)}, 10).jitter_max_ms == 0.0
+    twice = np.concatenate([stamps, stamps])
+    with pytest.raises(BenchError, match="another graph"):
+        timing({"/a": Stream(twice, twice)}, 10)
+
+
+def test_publish_timing_of_the_deadline_loop() -> None:
+    from vib_twin.nodes.common import PublishTiming
+
+    timing = PublishTiming(1e6)
+    for k, lateness in enumerate([0, 20_000, 1_500_000, 0]):
+        timing.record(k * 1_000_000 + lateness, k * 1_000_000)
+    assert (timing.count, timing.late, timing.max_lateness_ns) == (4, 1, 1_500_000)
+    assert timing.max_jitter_ns == pytest.approx(1_500_000)
+    assert timing.summary().startswith("publish timing: 4 samples, 1 late")

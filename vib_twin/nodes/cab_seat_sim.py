@@ -2,7 +2,11 @@
 
 Publishes /seat/imu, /cab/imu, /cab/joint_states, /cab/mounts and /clock stamped with
 simulation time (sample k at k / rate_hz), plus the run description on /vib_twin/config,
-and exits when the scenario ends.
+and exits when the scenario ends. At a real-time factor > 0, sample k goes out at its
+deadline k / (rate_hz x real_time_factor) after the start (``run_on_deadlines``: the model
+is stepped and the messages built ahead, the node's threads on SCHED_FIFO when the system
+allows it, ``VIB_TWIN_REALTIME_PRIORITY``=0 turns that off), and a ``publish timing`` line
+at the end tells how late the samples went out; 0 publishes as fast as possible.
 
 With ``-p base_excitation:=mount_imu`` the base motion comes instead from the mount
 accelerometers on ``mount_imu_topics`` (``sensor_msgs/Imu``, live or replayed from a field
@@ -34,6 +38,7 @@ from vib_twin.nodes.common import (
     log,
     make_executor,
     run_main,
+    run_on_deadlines,
     run_paced,
     wait_for_subscribers,
 )
@@ -207,15 +212,22 @@ class CabSeatSimNode(_CabSeatNode):
     def sample_count(self) -> int:
         return int(self.motion.time.size)
 
+    def prepare(self, k: int) -> list[tuple[Any, Any]]:
+        """Step the model to sample ``k`` (in order) and build its messages."""
+        q, qdot = self.motion.displacement, self.motion.velocity
+        if k > 0:
+            self.stepper.advance(q[k])
+        z, zdot, zddot = self.stepper.outputs(q[k], qdot[k])
+        return [
+            (self.publishers_by_topic[topic], msg)
+            for topic, msg in self.twin.sample_messages(k, z, zdot, zddot, q[k], qdot[k])
+        ]
+
     def publish_until(self, k_end: int) -> None:
         """Publish samples up to (not including) ``k_end``, stepping the model."""
-        q, qdot = self.motion.displacement, self.motion.velocity
         for k in range(self.next_sample, min(k_end, self.sample_count)):
-            if k > 0:
-                self.stepper.advance(q[k])
-            z, zdot, zddot = self.stepper.outputs(q[k], qdot[k])
-            for topic, msg in self.twin.sample_messages(k, z, zdot, zddot, q[k], qdot[k]):
-                self.publishers_by_topic[topic].publish(msg)
+            for publisher, msg in self.prepare(k):
+                publisher.publish(msg)
             self.next_sample = k + 1
 
 
@@ -234,7 +246,11 @@ def _run(stop: StopFlag) -> int:
             stop,
         )
         rtf = as_float(node.values, "real_time_factor")
-        run_paced(node, executor, stop, node.motion.dt, rtf)
+        timing = None
+        if rtf > 0.0:
+            timing = run_on_deadlines(node, executor, stop, node.motion.dt, rtf)
+        else:
+            run_paced(node, executor, stop, node.motion.dt, rtf)
         # On a signal, exit within a second; at a scenario's end, make sure it all arrived.
         delivered = all_acked(node.data_publishers(), 0.3 if stop.requested else 5.0)
         if stop.requested:
@@ -246,6 +262,8 @@ def _run(stop: StopFlag) -> int:
                 f"scenario done: {node.sample_count} samples"
                 + ("" if delivered else " (some subscribers did not acknowledge all samples)")
             )
+        if timing is not None:
+            log(node).info(timing.summary())
         return 0
     finally:
         executor.shutdown(timeout_sec=0.5)

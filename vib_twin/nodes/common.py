@@ -1,7 +1,10 @@
-"""What every vib_twin node shares: start-up, clean stop on signals, parameters."""
+"""What every vib_twin node shares: start-up, clean stop on signals, parameters, pacing."""
 
 from __future__ import annotations
 
+import ctypes
+import gc
+import os
 import signal
 import sys
 import time
@@ -204,6 +207,202 @@ def run_paced(
         else:
             sim.publish_until(sim.next_sample + BURST)
             executor.spin_once(timeout_sec=0.0)
+
+
+class DeadlineSimulation(PacedSimulation, Protocol):
+    """What :func:`run_on_deadlines` drives: sample k's messages can be built ahead."""
+
+    def prepare(self, k: int) -> list[tuple[Any, Any]]:
+        """Step the model to sample ``k`` and return its (publisher, message) pairs."""
+        ...
+
+
+class PublishTiming:
+    """Publish instants against their deadlines, kept as histograms (bounded memory).
+
+    Lateness = publish instant - deadline; period jitter = |interval between consecutive
+    publishes - nominal period|; both on the monotonic clock, binned at 10 us up to 100 ms
+    (the maxima are exact). A sample is late when published more than ``late_after_ns``
+    (default: one period) after its deadline.
+    """
+
+    BIN_NS = 10_000
+    BINS = 10_000
+
+    def __init__(self, period_ns: float, late_after_ns: float | None = None) -> None:
+        self.period_ns = period_ns
+        self.late_after_ns = period_ns if late_after_ns is None else late_after_ns
+        self.count = 0
+        self.late = 0
+        self.max_lateness_ns = 0
+        self.max_jitter_ns = 0.0
+        self.lateness_bins = [0] * (self.BINS + 1)
+        self.jitter_bins = [0] * (self.BINS + 1)
+        self._last_ns: int | None = None
+        self.scheduling = "normal scheduling"
+
+    def record(self, sent_ns: int, due_ns: int) -> None:
+        lateness = max(0, sent_ns - due_ns)
+        self.count += 1
+        if lateness > self.late_after_ns:
+            self.late += 1
+        self.max_lateness_ns = max(self.max_lateness_ns, lateness)
+        self.lateness_bins[min(lateness // self.BIN_NS, self.BINS)] += 1
+        if self._last_ns is not None:
+            jitter = abs(sent_ns - self._last_ns - self.period_ns)
+            self.max_jitter_ns = max(self.max_jitter_ns, jitter)
+            self.jitter_bins[min(int(jitter // self.BIN_NS), self.BINS)] += 1
+        self._last_ns = sent_ns
+
+    def _percentile_ns(self, bins: list[int], q: float, exact_max: float) -> float:
+        """Upper edge of the bin holding the q-quantile (never above the exact max)."""
+        total = sum(bins)
+        if total == 0:
+            return 0.0
+        wanted = q * total
+        seen = 0
+        for i, n in enumerate(bins):
+            seen += n
+            if seen >= wanted:
+                return min(float((i + 1) * self.BIN_NS), float(exact_max))
+        return float(exact_max)
+
+    def summary(self) -> str:
+        """One line, parsed by the benchmark (``bench/jitter.py``)."""
+        p99_late = self._percentile_ns(self.lateness_bins, 0.99, self.max_lateness_ns)
+        p99_jit = self._percentile_ns(self.jitter_bins, 0.99, self.max_jitter_ns)
+        percent = 100.0 * self.late / max(self.count, 1)
+        return (
+            f"publish timing: {self.count} samples, {self.late} late (> "
+            f"{self.late_after_ns * 1e-6:g} ms after the deadline, {percent:.3g} %), lateness "
+            f"p99 {p99_late * 1e-6:.3f} ms max {self.max_lateness_ns * 1e-6:.3f} ms, period "
+            f"jitter p99 {p99_jit * 1e-6:.3f} ms max {self.max_jitter_ns * 1e-6:.3f} ms; "
+            f"{self.scheduling}"
+        )
+
+
+SERVICE_PERIOD_NS = 100_000_000  # an executor turn (parameter services) every 0.1 s ...
+SERVICE_SLACK_NS = 600_000  # ... when this long is left to the next deadline (a turn: ~0.3 ms)
+LONGEST_SLEEP_S = 0.05  # a slow schedule still sees a stop request this soon
+PR_SET_TIMERSLACK = 29
+
+
+def fine_timer_slack() -> None:
+    """Wake from sleeps within ~1 us of the deadline, not Linux's default 50 us slack."""
+    if sys.platform != "linux":
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, 1000, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
+REALTIME_ENV = "VIB_TWIN_REALTIME_PRIORITY"
+DEFAULT_REALTIME_PRIORITY = 10
+
+
+def _set_policy(policy: int, priority: int) -> int:
+    """Every thread of this process to ``policy``; the count set (PermissionError if none)."""
+    done = 0
+    for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
+        try:
+            os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            done += 1
+        except ProcessLookupError:  # the thread ended meanwhile
+            continue
+    return done
+
+
+def request_realtime() -> str:
+    """SCHED_FIFO for every thread of the process, if allowed; says what it got.
+
+    All threads, not only the publishing loop: the loop shares mutexes with the
+    middleware's threads (a writer's history, acknowledgements), and one of them preempted
+    while holding one would stall the loop (priority inversion: with the loop alone at
+    SCHED_FIFO, publishes blocked on a mutex for milliseconds were measured).
+    Priority ``VIB_TWIN_REALTIME_PRIORITY`` (default 10, just above normal tasks; 0 = off).
+    Without CAP_SYS_NICE or an rtprio limit the run goes on at normal priority.
+    """
+    text = os.environ.get(REALTIME_ENV, str(DEFAULT_REALTIME_PRIORITY))
+    try:
+        priority = int(text)
+    except ValueError:
+        return f"normal scheduling ({REALTIME_ENV}={text!r} is not an integer)"
+    if priority <= 0:
+        return f"normal scheduling ({REALTIME_ENV}={priority})"
+    if not sys.platform.startswith("linux"):
+        return "normal scheduling (SCHED_FIFO is used on Linux only)"
+    priority = min(priority, os.sched_get_priority_max(os.SCHED_FIFO))
+    try:
+        threads = _set_policy(os.SCHED_FIFO, priority)
+    except PermissionError as exc:
+        release_realtime()
+        return f"normal scheduling (SCHED_FIFO not permitted: {exc.strerror})"
+    except OSError as exc:
+        release_realtime()
+        return f"normal scheduling (SCHED_FIFO failed: {exc})"
+    return f"SCHED_FIFO priority {priority}, {threads} threads"
+
+
+def release_realtime() -> None:
+    """Back to normal scheduling (every thread)."""
+    if sys.platform.startswith("linux"):
+        try:
+            _set_policy(os.SCHED_OTHER, 0)
+        except OSError:
+            pass
+
+
+def run_on_deadlines(
+    sim: DeadlineSimulation, executor: Any, stop: StopFlag, dt: float, real_time_factor: float
+) -> PublishTiming:
+    """Publish sample k at its deadline, start + k dt / ``real_time_factor`` (monotonic).
+
+    A dedicated loop, not an rclpy timer or an executor wait: sample k's messages are built
+    (the model stepped) right after k - 1 went out, then the loop sleeps until k's deadline
+    and only publishes. The deadlines are absolute, so a late sample is sent at once and
+    the ones after it catch up without drift; stamps stay k dt whatever the scheduling.
+    The executor gets a turn (parameter services) every 0.1 s when there is time for it.
+    Objects alive at the start are frozen out of the cyclic garbage collector, so no full
+    collection scans them mid-run (measured: a full pass over the ~160,000 objects of a
+    started node takes ~130 ms). The node's threads ask for SCHED_FIFO for the run
+    (:func:`request_realtime`), so normal-priority processes do not preempt the loop.
+    """
+    period_ns = dt * 1e9 / real_time_factor
+    timing = PublishTiming(period_ns)
+    k = sim.next_sample
+    if k >= sim.sample_count or stop.requested:
+        return timing
+    fine_timer_slack()
+    timing.scheduling = request_realtime()
+    gc.freeze()  # (no gc.collect() first: it is the very pass that takes ~130 ms)
+    try:
+        batch = sim.prepare(k)
+        start = time.monotonic_ns() - round(k * period_ns)
+        next_service = start + SERVICE_PERIOD_NS
+        while not stop.requested:
+            due = start + round(k * period_ns)
+            now = time.monotonic_ns()
+            if now < due:
+                wait = due - now
+                if now >= next_service and wait > SERVICE_SLACK_NS:
+                    executor.spin_once(timeout_sec=0.0)
+                    next_service = now + SERVICE_PERIOD_NS
+                else:
+                    time.sleep(min(wait * 1e-9, LONGEST_SLEEP_S))
+                continue
+            for publisher, msg in batch:
+                publisher.publish(msg)
+            timing.record(now, due)
+            k += 1
+            sim.next_sample = k
+            if k >= sim.sample_count:
+                break
+            batch = sim.prepare(k)
+    finally:
+        gc.unfreeze()
+        release_realtime()
+    return timing
 
 
 def run_main(body: Callable[[StopFlag], int], args: Sequence[str] | None = None) -> int:

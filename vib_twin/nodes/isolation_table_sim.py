@@ -4,6 +4,8 @@ Takes the stage motion from ``/xy_stage/trajectory`` (transient-local) and evalu
 its own integration times, so the result does not depend on message timing; publishes
 ``/table/imu``, ``/table/joint_states`` and ``/clock`` (it is the clock), plus the run
 description on ``/vib_twin/config``; exits when the move plus the settling time is done.
+Paced like ``cab_seat_sim``: at a real-time factor > 0 on a deadline schedule
+(``run_on_deadlines``, SCHED_FIFO when allowed) with a ``publish timing`` line at the end.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from vib_twin.nodes.common import (
     log,
     make_executor,
     run_main,
+    run_on_deadlines,
     run_paced,
     wait_for_subscribers,
 )
@@ -80,13 +83,20 @@ class IsolationTableSimNode(Node):
             f"{self.sample_count} samples at {as_float(self.values, 'rate_hz'):g} Hz"
         )
 
+    def prepare(self, k: int) -> list[tuple[Any, Any]]:
+        """Integrate to sample ``k`` (in order) and build its messages."""
+        if k > 0:
+            self.sim.advance()
+        x, v, a = self.sim.outputs()
+        return [
+            (self.publishers_by_topic[topic], msg)
+            for topic, msg in self.twin.table_messages(k, x, v, a)
+        ]
+
     def publish_until(self, k_end: int) -> None:
         for k in range(self.next_sample, min(k_end, self.sample_count)):
-            if k > 0:
-                self.sim.advance()
-            x, v, a = self.sim.outputs()
-            for topic, msg in self.twin.table_messages(k, x, v, a):
-                self.publishers_by_topic[topic].publish(msg)
+            for publisher, msg in self.prepare(k):
+                publisher.publish(msg)
             self.next_sample = k + 1
 
     def data_publishers(self) -> list[Any]:
@@ -125,7 +135,11 @@ def _run(stop: StopFlag) -> int:
             stop,
         )
         rtf = as_float(node.values, "real_time_factor")
-        run_paced(node, executor, stop, node.sim.dt, rtf)
+        timing = None
+        if rtf > 0.0:
+            timing = run_on_deadlines(node, executor, stop, node.sim.dt, rtf)
+        else:
+            run_paced(node, executor, stop, node.sim.dt, rtf)
         all_acked(node.data_publishers(), 0.3 if stop.requested else 5.0)
         log(node).info(
             f"{stop.signal_name}: stopped at sample {node.next_sample}/{node.sample_count}"
@@ -133,6 +147,8 @@ def _run(stop: StopFlag) -> int:
             else f"scenario done: {node.sample_count} samples ({STAGE_JOINT_TOPIC} comes from "
             "stage_trajectory)"
         )
+        if timing is not None:
+            log(node).info(timing.summary())
         return 0
     finally:
         executor.shutdown(timeout_sec=0.5)

@@ -7,12 +7,15 @@
   k / rate_hz of simulation time, following ``/clock``. Samples the node missed (it joined
   late, or several ticks came at once) are filled in, so the stream has no gaps.
 
-Runs until SIGINT/SIGTERM.
+Runs until SIGINT/SIGTERM. ``/clock`` is taken straight from its subscription (an executor
+turn per 1 kHz tick cost ~0.3 ms of CPU, a third of the period), the executor is spun only
+every 0.1 s for the parameter services.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -22,7 +25,15 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from vib_twin.config import as_float
-from vib_twin.nodes.common import StopFlag, all_acked, declare_schema, log, make_executor, run_main
+from vib_twin.nodes.common import (
+    DirectSubscription,
+    StopFlag,
+    all_acked,
+    declare_schema,
+    log,
+    make_executor,
+    run_main,
+)
 from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, joint_state_message, stamp_ns
 from vib_twin.systems.isolation_table import (
     STAGE_JOINT_TOPIC,
@@ -32,6 +43,8 @@ from vib_twin.systems.isolation_table import (
     trajectory_from_message,
     trajectory_message,
 )
+
+SERVICE_PERIOD = 0.1  # s between executor turns
 
 
 class StageTrajectoryNode(Node):
@@ -47,7 +60,9 @@ class StageTrajectoryNode(Node):
             JointTrajectory, TRAJECTORY_TOPIC, LATCHED_QOS
         )
         self.setpoint_publisher = self.create_publisher(JointState, STAGE_JOINT_TOPIC, SENSOR_QOS)
-        self.create_subscription(Clock, "/clock", self.on_clock, SENSOR_QOS)
+        self.clock = DirectSubscription(
+            self, self.create_subscription(Clock, "/clock", self.on_clock, SENSOR_QOS)
+        )
         self.trajectory_publisher.publish(self.message)
         log(self).info(
             f"scenario {scenario.name}: {len(self.message.points)} points, move ends at "
@@ -73,8 +88,17 @@ def _run(stop: StopFlag) -> int:
     node = StageTrajectoryNode()
     executor = make_executor(node)
     try:
+        last_spin = 0.0
         while not stop.requested:
-            executor.spin_once(timeout_sec=0.05)
+            msg = node.clock.take()
+            if msg is not None:
+                node.on_clock(msg)
+            now = time.monotonic()
+            if now - last_spin > SERVICE_PERIOD:
+                executor.spin_once(timeout_sec=0.0)  # parameter services (and /clock)
+                last_spin = now
+            if msg is None:
+                node.clock.wait(0.05)
         all_acked([node.setpoint_publisher], 1.0)
         return 0
     finally:
