@@ -70,7 +70,9 @@ GROUPS: tuple[Group, ...] = (
         _offline(offline.reflexion_figures),
         (
             ("reflexion_yaw_test_offline_speed", SPEED, 2.0, Check.VALUE_AT_LEAST),
+            ("reflexion_yaw_test_vs_solve_ivp", SPEED, 10.0, Check.RATIO_AT_LEAST),
             ("reflexion_free_response_offline_speed", SPEED, 5.0, Check.VALUE_AT_LEAST),
+            ("reflexion_free_response_vs_solve_ivp", SPEED, 10.0, Check.RATIO_AT_LEAST),
         ),
     ),
     Group(

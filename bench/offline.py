@@ -8,17 +8,22 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from bench.figures import Check, Figure, figure
-from bench.ivp import matched_solve_ivp
+from bench.ivp import ACCURACY_FLOOR, LADDER, _state_scale, matched_solve_ivp, relative_error
+from bench.procs import BenchError
 from bench.sizes import Sizes
 from vib_twin.config import as_float
+from vib_twin.models.joint_rig import RigIntegrator, RigState
 from vib_twin.models.linear import FloatArray
+from vib_twin.models.reflexion_joint import COMPILED_RTOL, N_DOF, OUTPUT_STEP
 from vib_twin.systems import get_system, load_values
 from vib_twin.systems.cab_seat import CabSeatTwin
 from vib_twin.systems.isolation_table import IsolationTableTwin
 from vib_twin.systems.reflexion_joint import (
     CONTROLLER_NODE,
+    JOINT_TOPIC,
     ReflexionJointTwin,
     controller_from,
     yaw_test_run,
@@ -168,39 +173,153 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
     values = load_values(system, None, {"scenario": "yaw_test", "duration": sizes.yaw_duration_s})
     prefix = f"{CONTROLLER_NODE}."
     reference_rate = as_float(values, prefix + "reference_rate")
+    twin = ReflexionJointTwin(values)
+    twin.rig()  # loads the compiled kernels (numba's on-disk cache) before any timing
+    result: dict[str, Any] = {}
 
     def yaw() -> None:
-        twin = ReflexionJointTwin(values)
-        for _ in yaw_test_run(twin, controller_from(values, prefix), reference_rate):
-            pass
+        run_twin = ReflexionJointTwin(values)
+        controller = controller_from(values, prefix)
+        positions = []  # X, x_G, phi at 1 kHz; every message is built, then dropped
+        for item in yaw_test_run(run_twin, controller, reference_rate):
+            if item.topic == JOINT_TOPIC:
+                position = item.message.position
+                positions.append((position[0], position[3], position[4]))
+        result["yaw"] = positions
 
     wall = best_wall(sizes.repeats, yaw)
+    ours = sizes.yaw_duration_s / wall
     yaw_figure = figure(
         "reflexion_yaw_test_offline_speed",
-        sizes.yaw_duration_s / wall,
+        ours,
         "sim s / wall s",
         2.0,
         Check.VALUE_AT_LEAST,
         note=f"yaw_test_run over {sizes.yaw_duration_s:g} s (10 kHz control, 10 RK4 "
-        f"substeps), messages built, best of {sizes.repeats}: {wall:.3f} s",
+        f"substeps, compiled), messages built, best of {sizes.repeats}: {wall:.3f} s",
+    )
+    # The same closed loop by plain solve_ivp: one RK45 call per control period with the
+    # command held (the natural solve_ivp form of a sampled PD), the RHS the compiled
+    # closed-form accelerations. Accuracy at 1 kHz against the same loop by our RK4 at 400
+    # substeps (h = 0.25 us; 10-200 substeps converge to it, to ~2e-7 relative at 100+):
+    # the slider rests on the stop's kink (x_Gd = the stop), where a DOP853 rtol 1e-12
+    # reference of the clipped law takes ~4M RHS calls per control period.
+    positions = np.array(result["yaw"])
+    controller = controller_from(values, prefix)
+    period = twin.control_ns * 1e-9
+    every = twin.joint_decimation
+
+    def closed_loop(advance: Callable[[RigState, float, float, int], RigState]) -> FloatArray:
+        rig = twin.rig()
+        out = [rig.state]
+        for k in range(twin.steps):
+            fx, fz = controller.command(twin.stamp_ns(k) * 1e-9, rig.actuator_state())
+            rig.state = advance(rig.state, fx, fz, k)
+            if (k + 1) % every == 0:
+                out.append(rig.state)
+        return np.array(out)
+
+    # like for like: the baseline integrates and runs the PD, builds no message; so is ours
+    ours_integrator = twin.rig().integrator
+    looped: dict[str, FloatArray] = {}
+
+    def ours_loop() -> None:
+        looped["states"] = closed_loop(
+            lambda state, fx, fz, k: ours_integrator.advance(state, fx, fz)
+        )
+
+    loop_wall = best_wall(sizes.repeats, ours_loop)
+    if not np.array_equal(looped["states"][:, :3], positions):
+        raise BenchError("the closed loop without messages is not yaw_test_run's")
+    fine = RigIntegrator(twin.rig().dynamics, period, 400)
+    reference = closed_loop(lambda state, fx, fz, k: fine.advance(state, fx, fz))
+    ours_error = relative_error(positions, reference[:, :3])
+    threshold = max(ours_error, ACCURACY_FLOOR)
+    scale = _state_scale(np.abs(reference).max(axis=0), 3)
+    accelerations = twin.rig().dynamics.accelerations
+
+    def baseline(rtol: float) -> tuple[FloatArray, float, int]:
+        calls = 0
+
+        def per_period(state: RigState, fx: float, fz: float, k: int) -> RigState:
+            nonlocal calls
+
+            def rhs(t: float, y: FloatArray) -> FloatArray:
+                x, xg, phi, xd, xgd, phid = (float(v) for v in y)
+                acc = accelerations(x, xg, phi, xd, xgd, phid, fx, fz)
+                out: FloatArray = np.array([xd, xgd, phid, *acc])
+                return out
+
+            span = (k * period, (k + 1) * period)
+            sol = solve_ivp(rhs, span, state, method="RK45", rtol=rtol, atol=rtol * 1e-3 * scale)
+            calls += int(sol.nfev)
+            x, xg, phi, xd, xgd, phid = (float(v) for v in sol.y[:, -1])
+            return (x, xg, phi, xd, xgd, phid)
+
+        start = time.perf_counter()
+        states = closed_loop(per_period)
+        return states, time.perf_counter() - start, calls
+
+    for rtol in LADDER:
+        states, baseline_wall, calls = baseline(rtol)
+        baseline_error = relative_error(states[:, :3], reference[:, :3])
+        if baseline_error <= threshold:
+            break
+    else:
+        raise BenchError(f"no RK45 tolerance down to {LADDER[-1]:g} reached {threshold:.1e}")
+    baseline_speed = sizes.yaw_duration_s / baseline_wall
+    yaw_versus = figure(
+        "reflexion_yaw_test_vs_solve_ivp",
+        sizes.yaw_duration_s / loop_wall,
+        "sim s / wall s",
+        10.0,
+        Check.RATIO_AT_LEAST,
+        baseline=baseline_speed,
+        baseline_label="solve_ivp RK45 per control period of the rig's closed loop",
+        note=f"ours: the same loop by the compiled RK4 (10 substeps) and the PD, no messages "
+        f"(bit for bit yaw_test_run's states; with every message built {ours:.2f} sim s/s, "
+        f"{ours / baseline_speed:.1f}x); RK45 rtol={rtol:g} (loosest of the ladder with error "
+        f"<= {threshold:.1e}; error {baseline_error:.1e}, ours {ours_error:.1e} vs our RK4 at "
+        f"400 substeps) over {sizes.yaw_duration_s:g} s, {twin.steps} solve_ivp calls, "
+        f"{calls} RHS calls of the compiled RigDynamics.accelerations",
     )
     free_values = load_values(
         system, None, {"scenario": "free_response", "duration": sizes.free_duration_s}
     )
-    twin = ReflexionJointTwin(free_values)
-    x0 = twin.initial_state()
+    free_twin = ReflexionJointTwin(free_values)
+    model = free_twin.model
+    x0 = free_twin.initial_state()
+    steps = int(round(sizes.free_duration_s / OUTPUT_STEP))
+    free_times = np.arange(steps + 1, dtype=np.float64) * OUTPUT_STEP
+    model.simulate((0.0, free_times[1]), x0)  # the kernels loaded, as for the rig
 
     def free() -> None:
-        twin.model.simulate((0.0, sizes.free_duration_s), x0)
+        result["free"] = model.simulate((0.0, float(free_times[-1])), x0, t_eval=free_times)
 
-    free_wall = best_wall(1, free)
+    free_wall = best_wall(sizes.repeats, free)
+    run = result["free"]
+    free_ours = sizes.free_duration_s / free_wall
     free_figure = figure(
         "reflexion_free_response_offline_speed",
-        sizes.free_duration_s / free_wall,
+        free_ours,
         "sim s / wall s",
         5.0,
         Check.VALUE_AT_LEAST,
-        note=f"ReflexionJointModel.simulate (Radau, rtol 1e-6) of free_response over "
-        f"{sizes.free_duration_s:g} s: {free_wall:.2f} s",
+        note=f"ReflexionJointModel.simulate (compiled DOP853, rtol {COMPILED_RTOL:g}, contact "
+        f"switches located) of free_response over {sizes.free_duration_s:g} s at 10 kHz, "
+        f"best of {sizes.repeats}: {free_wall * 1e3:.1f} ms, {run.rhs_evaluations} RHS calls",
     )
-    return [yaw_figure, free_figure]
+    free_matched = matched_solve_ivp(
+        model.compiled_rhs(), free_times, x0, run.state[:, :N_DOF], N_DOF
+    )
+    free_versus = figure(
+        "reflexion_free_response_vs_solve_ivp",
+        free_ours,
+        "sim s / wall s",
+        10.0,
+        Check.RATIO_AT_LEAST,
+        baseline=free_matched.speed,
+        baseline_label="solve_ivp of the 7-DOF eq. 1 (clipped end-stop law)",
+        note=free_matched.describe() + "; RHS: the compiled kernel ours steps",
+    )
+    return [yaw_figure, yaw_versus, free_figure, free_versus]

@@ -4,9 +4,11 @@
     python -m bench.pingpong ping ROUND_TRIPS    # prints "pingpong: N round trips in T s (R/s)"
 
 The same messages as the lockstep (``sensor_msgs/JointState`` of the actuator state one
-way, ``geometry_msgs/WrenchStamped`` stamped alike back), the same QoS (SENSOR_QOS) and the
-same way of reading (a wait set on the one subscription, as ``DirectSubscription``), with no
-model and no controller: what the middleware alone allows per round trip.
+way, ``geometry_msgs/WrenchStamped`` stamped alike back), built the same way (one message
+object each side, refilled per round trip: ``ActuatorStateMessage``, ``WrenchMessage``), the
+same QoS (SENSOR_QOS) and the same way of reading (a wait set on the one subscription, as
+``DirectSubscription``), with no model and no controller: what the middleware alone allows
+per round trip.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from sensor_msgs.msg import JointState
 
 from vib_twin.nodes.common import DirectSubscription, StopFlag, make_executor, run_main
 from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
-from vib_twin.systems.reflexion_joint import actuator_state_message, wrench_message
+from vib_twin.systems.reflexion_joint import ActuatorStateMessage, WrenchMessage
 
 STATE_TOPIC = "/bench/actuator_state"
 WRENCH_TOPIC = "/bench/actuator_wrench"
@@ -51,10 +53,11 @@ def _ping(stop: StopFlag, round_trips: int) -> int:
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.02)
         measured = (0.0, 0.0, 0.0, 0.0)
+        state = ActuatorStateMessage()
         start = time.perf_counter()
         for k in range(round_trips):
             ns = k * STEP_NS
-            publisher.publish(actuator_state_message(ns, measured))
+            publisher.publish(state.fill(ns, measured))
             reply_deadline = time.monotonic() + 5.0
             while True:
                 msg = replies.take()
@@ -83,10 +86,11 @@ def _pong(stop: StopFlag) -> int:
     publisher = node.create_publisher(WrenchStamped, WRENCH_TOPIC, SENSOR_QOS)
     answered = 0
     last = time.monotonic()
+    wrench = WrenchMessage()
 
     def answer(msg: Any) -> None:
         nonlocal answered, last
-        publisher.publish(wrench_message(stamp_ns(msg.header.stamp), (0.0, 0.0, 0.0)))
+        publisher.publish(wrench.fill(stamp_ns(msg.header.stamp), 0.0, 0.0))
         answered += 1
         last = time.monotonic()
 

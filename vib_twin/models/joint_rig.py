@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vib_twin.models.compiled import kernel
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.reflexion_joint import DOF_NAMES, N_DOF, ReflexionJointModel
@@ -85,7 +86,10 @@ class RigDynamics:
     the seal acts on X only, the pressure on X and phi only (A51 = pi R^2 (1 - c)/2 at
     theta = 0, no 0/0 left), and the held coordinates need
     lambda_Y = (m1 + m2) g, lambda_theta = m1 g x_G, lambda_psi = 0 and a dynamic lambda_Z.
-    Pure float arithmetic: ~20x cheaper than the general route, which the loop cannot afford.
+    Pure float arithmetic, compiled (``kernel``): the methods here and the RK4 substeps of
+    :class:`RigIntegrator` run the same machine code (~40 ns per evaluation inside the RK4
+    kernel, ~0.6 us called from Python; 2.7 us in Python before), bit for bit the float
+    operations of the Python version it replaced.
     """
 
     def __init__(self, model: ReflexionJointModel) -> None:
@@ -121,25 +125,26 @@ class RigDynamics:
         self.step_force = p.internal_pressure * p.slider_step_area  # p3 A_S
         self.lo, self.hi = p.d + p.stroke_min, p.d + p.stroke_max
         self.k_w, self.c_w = p.contact_stiffness, p.contact_damping
+        constants = np.zeros(_N_CONSTANTS)
+        constants[[_M1, _M2, _ITY, _KAX, _CAX, _E]] = (
+            self.m1, self.m2, self.i_ty, self.k_ax, self.c_ax, self.e
+        )  # fmt: skip
+        constants[[_R2, _S2T2, _S2T1, _C2T1, _P1, _P2, _P3]] = (
+            r2, s2t2, self.s2t1, self.c2t1, self.p1, self.p2, self.p3
+        )  # fmt: skip
+        constants[[_PBZ, _MOMENT, _STEP, _LO, _HI, _KW, _CW]] = (
+            self.pbz_per_sin, self.moment_per_sc, self.step_force, self.lo, self.hi,
+            self.k_w, self.c_w,
+        )  # fmt: skip
+        self.constants: FloatArray = constants  # what the kernels read
 
     def pressure_x_z(self, phi: float) -> tuple[float, float, float]:
         """(P_Bx, P_Bz, pressure moment numerators about yaw) at theta = 0."""
-        c, s = math.cos(phi), math.sin(phi)
-        r2 = self.r2
-        a51 = r2 * (1.0 - c) / 2.0
-        a53 = r2 * (self.s2t2 * c - self.s2t1)
-        a52 = r2 * self.c2t1 - a51 - a53
-        a61 = r2 * (1.0 - self.s2t2 * c) - a51
-        pbx = self.p1 * (a51 - a61) + self.p2 * (a52 - a51) + self.p3 * a53
-        return pbx, self.pbz_per_sin * s, self.moment_per_sc * s * c
+        return _pressure_x_z(self.constants, phi)
 
     def contact_force(self, xg: float, xgd: float) -> float:
         """The push-only end-stop law of ``ReflexionJointModel.contact_force``."""
-        if xg > self.hi:
-            return max(self.k_w * (xg - self.hi) + self.c_w * xgd, 0.0)
-        if xg < self.lo:
-            return min(self.k_w * (xg - self.lo) + self.c_w * xgd, 0.0)
-        return 0.0
+        return _contact_force(self.constants, xg, xgd)
 
     def accelerations(
         self,
@@ -153,29 +158,7 @@ class RigDynamics:
         fz: float,
     ) -> tuple[float, float, float]:
         """X'', x_G'', phi'' under the actuator forces F_X, F_Z at E (N)."""
-        m1 = self.m1
-        c, s = math.cos(phi), math.sin(phi)
-        pbx, pbz, moment = self.pressure_x_z(phi)
-        r0 = (
-            m1 * (2.0 * xgd * phid * s + xg * phid * phid * c)
-            - self.c_ax * xd
-            - self.k_ax * x
-            + pbx * c
-            + pbz * s
-            + self.step_force * c
-            + fx
-        )
-        r1 = m1 * xg * phid * phid - self.contact_force(xg, xgd) + self.step_force + c * fx - s * fz
-        r2 = (
-            -2.0 * m1 * xg * xgd * phid
-            + (pbz * c - pbx * s) * x
-            + moment
-            - (xg + self.e) * (s * fx + c * fz)
-        )
-        # M_ff = [[a, b, f], [b, m1, 0], [f, 0, j]]: eliminate rows 2 and 3 into row 1
-        a, b, f, j = m1 + self.m2, m1 * c, -m1 * xg * s, m1 * xg * xg + self.i_ty
-        acc_x = (r0 - b * r1 / m1 - f * r2 / j) / (a - b * b / m1 - f * f / j)
-        return acc_x, (r1 - b * acc_x) / m1, (r2 - f * acc_x) / j
+        return _accelerations(self.constants, x, xg, phi, xd, xgd, phid, fx, fz)
 
     def constraint_forces(
         self,
@@ -188,13 +171,129 @@ class RigDynamics:
         fz: float,
     ) -> tuple[float, float, float, float]:
         """lambda for ball_y (N), ball_z (N), pitch (N m), roll (N m) given the free motion."""
-        m1 = self.m1
-        c, s = math.cos(phi), math.sin(phi)
-        pbx, pbz, _ = self.pressure_x_z(phi)
-        v_z = m1 * (-2.0 * xgd * phid * c + xg * phid * phid * s)
-        p_z = -pbx * s + pbz * c - self.step_force * s
-        lam_z = -m1 * s * acc_xg - m1 * xg * c * acc_phi + v_z - p_z - fz
+        lam_z = _constraint_z(self.constants, xg, phi, xgd, phid, acc_xg, acc_phi, fz)
         return self.weight, lam_z, self.slider_weight * xg, 0.0
+
+
+# Layout of RigDynamics.constants, the one argument that carries the model into the kernels.
+_M1, _M2, _ITY, _KAX, _CAX, _E, _R2, _S2T2, _S2T1, _C2T1 = range(10)
+_P1, _P2, _P3, _PBZ, _MOMENT, _STEP, _LO, _HI, _KW, _CW = range(10, 20)
+_N_CONSTANTS = 20
+
+
+@kernel
+def _pressure_x_z(k: FloatArray, phi: float) -> tuple[float, float, float]:
+    c, s = math.cos(phi), math.sin(phi)
+    r2 = k[_R2]
+    a51 = r2 * (1.0 - c) / 2.0
+    a53 = r2 * (k[_S2T2] * c - k[_S2T1])
+    a52 = r2 * k[_C2T1] - a51 - a53
+    a61 = r2 * (1.0 - k[_S2T2] * c) - a51
+    pbx = k[_P1] * (a51 - a61) + k[_P2] * (a52 - a51) + k[_P3] * a53
+    return pbx, k[_PBZ] * s, k[_MOMENT] * s * c
+
+
+@kernel
+def _contact_force(k: FloatArray, xg: float, xgd: float) -> float:
+    if xg > k[_HI]:
+        return float(max(k[_KW] * (xg - k[_HI]) + k[_CW] * xgd, 0.0))
+    if xg < k[_LO]:
+        return float(min(k[_KW] * (xg - k[_LO]) + k[_CW] * xgd, 0.0))
+    return 0.0
+
+
+@kernel
+def _accelerations(
+    k: FloatArray,
+    x: float,
+    xg: float,
+    phi: float,
+    xd: float,
+    xgd: float,
+    phid: float,
+    fx: float,
+    fz: float,
+) -> tuple[float, float, float]:
+    m1 = k[_M1]
+    c, s = math.cos(phi), math.sin(phi)
+    pbx, pbz, moment = _pressure_x_z(k, phi)
+    step_force = k[_STEP]
+    r0 = (
+        m1 * (2.0 * xgd * phid * s + xg * phid * phid * c)
+        - k[_CAX] * xd
+        - k[_KAX] * x
+        + pbx * c
+        + pbz * s
+        + step_force * c
+        + fx
+    )
+    r1 = m1 * xg * phid * phid - _contact_force(k, xg, xgd) + step_force + c * fx - s * fz
+    r2 = (
+        -2.0 * m1 * xg * xgd * phid
+        + (pbz * c - pbx * s) * x
+        + moment
+        - (xg + k[_E]) * (s * fx + c * fz)
+    )
+    # M_ff = [[a, b, f], [b, m1, 0], [f, 0, j]]: eliminate rows 2 and 3 into row 1
+    a, b, f, j = m1 + k[_M2], m1 * c, -m1 * xg * s, m1 * xg * xg + k[_ITY]
+    acc_x = (r0 - b * r1 / m1 - f * r2 / j) / (a - b * b / m1 - f * f / j)
+    return acc_x, (r1 - b * acc_x) / m1, (r2 - f * acc_x) / j
+
+
+@kernel
+def _constraint_z(
+    k: FloatArray,
+    xg: float,
+    phi: float,
+    xgd: float,
+    phid: float,
+    acc_xg: float,
+    acc_phi: float,
+    fz: float,
+) -> float:
+    m1 = k[_M1]
+    c, s = math.cos(phi), math.sin(phi)
+    pbx, pbz, _ = _pressure_x_z(k, phi)
+    v_z = m1 * (-2.0 * xgd * phid * c + xg * phid * phid * s)
+    p_z = -pbx * s + pbz * c - k[_STEP] * s
+    return float(-m1 * s * acc_xg - m1 * xg * c * acc_phi + v_z - p_z - fz)
+
+
+@kernel
+def _rk4_period(
+    k: FloatArray,
+    x: float,
+    xg: float,
+    ph: float,
+    xd: float,
+    xgd: float,
+    phd: float,
+    fx: float,
+    fz: float,
+    h: float,
+    substeps: int,
+) -> tuple[float, float, float, float, float, float]:
+    """``substeps`` classical RK4 steps of size h under the held forces (F_X, F_Z)."""
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(substeps):
+        a1 = _accelerations(k, x, xg, ph, xd, xgd, phd, fx, fz)
+        b0, b1, b2 = x + h2 * xd, xg + h2 * xgd, ph + h2 * phd
+        bd0, bd1, bd2 = xd + h2 * a1[0], xgd + h2 * a1[1], phd + h2 * a1[2]
+        a2 = _accelerations(k, b0, b1, b2, bd0, bd1, bd2, fx, fz)
+        c0, c1, c2 = x + h2 * bd0, xg + h2 * bd1, ph + h2 * bd2
+        cd0, cd1, cd2 = xd + h2 * a2[0], xgd + h2 * a2[1], phd + h2 * a2[2]
+        a3 = _accelerations(k, c0, c1, c2, cd0, cd1, cd2, fx, fz)
+        e0, e1, e2 = x + h * cd0, xg + h * cd1, ph + h * cd2
+        ed0, ed1, ed2 = xd + h * a3[0], xgd + h * a3[1], phd + h * a3[2]
+        a4 = _accelerations(k, e0, e1, e2, ed0, ed1, ed2, fx, fz)
+        x += h6 * (xd + 2.0 * bd0 + 2.0 * cd0 + ed0)
+        xg += h6 * (xgd + 2.0 * bd1 + 2.0 * cd1 + ed1)
+        ph += h6 * (phd + 2.0 * bd2 + 2.0 * cd2 + ed2)
+        xd += h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
+        xgd += h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
+        phd += h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
+    return x, xg, ph, xd, xgd, phd
 
 
 RigState = tuple[float, float, float, float, float, float]  # X, x_G, phi and their rates
@@ -206,8 +305,9 @@ class RigIntegrator:
     Why explicit with substeps (the convergence and cost study in the module docstring):
     the resting end-stop contact has real eigenvalues down to ~ -2.4e5 1/s on the rig, so
     RK4 needs steps below 2.78 / 2.4e5 = 1.2e-5 s; at 1e-4 s control periods that is 10
-    substeps of a 2.7 us right-hand side, ~0.1 ms per period, deterministic (a fixed
-    sequence of float operations: a live run repeats an offline run bit for bit).
+    substeps, 40 right-hand sides: 1.7 us per period compiled (``kernel``), ~0.1 ms in
+    Python before. Deterministic: a fixed sequence of IEEE operations without fast-math, so
+    one period per call (the live node) and a whole run (offline) give the same bits.
     """
 
     def __init__(self, dynamics: RigDynamics, period: float, substeps: int) -> None:
@@ -218,32 +318,14 @@ class RigIntegrator:
         self.dynamics = dynamics
         self.period = period
         self.substeps = substeps
+        self.step = period / substeps
 
     def advance(self, state: RigState, fx: float, fz: float) -> RigState:
         """The state one control period later under the forces F_X, F_Z (N) at E."""
-        acc = self.dynamics.accelerations
-        h = self.period / self.substeps
         x, xg, ph, xd, xgd, phd = state
-        for _ in range(self.substeps):
-            a1 = acc(x, xg, ph, xd, xgd, phd, fx, fz)
-            h2 = 0.5 * h
-            b = (x + h2 * xd, xg + h2 * xgd, ph + h2 * phd)
-            bd = (xd + h2 * a1[0], xgd + h2 * a1[1], phd + h2 * a1[2])
-            a2 = acc(*b, *bd, fx, fz)
-            c = (x + h2 * bd[0], xg + h2 * bd[1], ph + h2 * bd[2])
-            cd = (xd + h2 * a2[0], xgd + h2 * a2[1], phd + h2 * a2[2])
-            a3 = acc(*c, *cd, fx, fz)
-            e = (x + h * cd[0], xg + h * cd[1], ph + h * cd[2])
-            ed = (xd + h * a3[0], xgd + h * a3[1], phd + h * a3[2])
-            a4 = acc(*e, *ed, fx, fz)
-            h6 = h / 6.0
-            x += h6 * (xd + 2.0 * bd[0] + 2.0 * cd[0] + ed[0])
-            xg += h6 * (xgd + 2.0 * bd[1] + 2.0 * cd[1] + ed[1])
-            ph += h6 * (phd + 2.0 * bd[2] + 2.0 * cd[2] + ed[2])
-            xd += h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0])
-            xgd += h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
-            phd += h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
-        return (x, xg, ph, xd, xgd, phd)
+        return _rk4_period(
+            self.dynamics.constants, x, xg, ph, xd, xgd, phd, fx, fz, self.step, self.substeps
+        )
 
 
 @dataclass(frozen=True)
@@ -272,6 +354,9 @@ class RigSimulation:
             raise ModelError(f"initial rig state {initial!r}: need 6 finite values")
         self.state: RigState = tuple(float(v) for v in initial)  # type: ignore[assignment]
         self.step_index = 0
+        # Load (or compile) the kernels now, not inside a lockstep loop's first period.
+        self.integrator.advance(self.state, 0.0, 0.0)
+        self.dynamics.constraint_forces(*self.state[1:3], *self.state[4:6], 0.0, 0.0, 0.0)
 
     def actuator_state(self) -> tuple[float, float, float, float]:
         """X_E, Z_E, X_E', Z_E' (eq. 3 with theta = 0): what the actuator sensors measure."""

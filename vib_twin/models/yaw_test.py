@@ -111,8 +111,8 @@ class PdPositionLaw:
         fz = self.proportional_gain * (desired[1] - measured[1]) + self.derivative_gain * (
             desired[3] - measured[3]
         )
-        limit = self.force_limit
-        return float(np.clip(fx, -limit, limit)), float(np.clip(fz, -limit, limit))
+        limit = self.force_limit  # min/max: np.clip's value, ~2 us cheaper per call
+        return float(min(max(fx, -limit), limit)), float(min(max(fz, -limit), limit))
 
 
 def sampled_pd_spectral_radius(

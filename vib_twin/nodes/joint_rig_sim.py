@@ -1,13 +1,16 @@
 """``joint_rig_sim``: the pipe joint on its durability rig (seed 002 §5), live; the clock.
 
-Lockstep (default): at each control period t_k it publishes ``/clock`` and the measured
-``/rig/actuator_state`` stamped t_k, waits for the ``/rig/actuator_wrench`` command stamped
-t_k, publishes ``/rig/joint_states`` and ``/rig/constraint_efforts`` (at
-``joint_state_rate``), and integrates to t_k+1 holding the command. No command within
-``command_timeout``: it stops with an error naming the step (exit status 2), the data sent
-so far complete. Free-running (``-p lockstep:=false``): steps on the wall clock with the
-latest command and stops with an error once the state leaves ``max_yaw``/``max_ball_x``
-(a sampled PD with delay is unstable at these gains), never publishing a non-finite value.
+Lockstep (default): at each control period t_k it publishes the measured
+``/rig/actuator_state`` stamped t_k and ``/clock``, waits for the ``/rig/actuator_wrench``
+command stamped t_k, integrates to t_k+1 holding the command (compiled RK4, ~2 us) and
+publishes ``/rig/joint_states`` and ``/rig/constraint_efforts`` of t_k (at
+``joint_state_rate``) right after the state of t_k+1: everything but the state and the
+command is off the round trip's critical path, done while the controller computes. No
+command within ``command_timeout``: it stops with an error naming the step (exit status 2),
+the data sent so far complete. Free-running (``-p lockstep:=false``): steps on the wall
+clock with the latest command and stops with an error once the state leaves
+``max_yaw``/``max_ball_x`` (a sampled PD with delay is unstable at these gains), never
+publishing a non-finite value.
 
 Bad commands (non-finite, with F_Y or moments, for another step) are ignored with a
 throttled warning; the rig never integrates them.
@@ -24,6 +27,7 @@ from rclpy.node import Node
 
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
+from vib_twin.models.joint_rig import RigOutputs
 from vib_twin.nodes.common import (
     DirectSubscription,
     StopFlag,
@@ -50,8 +54,8 @@ from vib_twin.systems.reflexion_joint import (
     JOINT_TOPIC,
     REFERENCE_TOPIC,
     RIG_SCHEMA,
+    ActuatorStateMessage,
     ReflexionJointTwin,
-    actuator_state_message,
     command_from_message,
     rig_messages,
 )
@@ -80,6 +84,10 @@ class JointRigNode(Node):
             if spec.name in OWN_TOPICS
         }
         self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+        self.state_publisher = self.publishers_by_topic[ACTUATOR_STATE_TOPIC]
+        self.clock_publisher = self.publishers_by_topic[CLOCK_TOPIC]
+        self.state_message = ActuatorStateMessage()
+        self.command_timeout = as_float(self.values, "command_timeout")
         self.command: tuple[int, float, float] | None = None  # (stamp ns, F_X, F_Z)
         self.rejected = 0
         self.commands = DirectSubscription(
@@ -100,18 +108,30 @@ class JointRigNode(Node):
             return
         self.command = (stamp_ns(msg.header.stamp), fx, fz)
 
-    def publish(self, topic: str, msg: Any) -> None:
-        self.publishers_by_topic[topic].publish(msg)
-
     def publish_state(self, k: int) -> None:
-        ns = self.twin.stamp_ns(k)
-        self.publish(CLOCK_TOPIC, clock_message(ns))
-        self.publish(ACTUATOR_STATE_TOPIC, actuator_state_message(ns, self.rig.actuator_state()))
+        """The measured state at t_k first (the controller starts on it), then ``/clock``.
 
-    def publish_outputs(self, k: int, fx: float, fz: float) -> None:
-        if k % self.twin.joint_decimation == 0:
-            for topic, msg in rig_messages(self.twin.stamp_ns(k), self.rig.outputs(fx, fz)):
-                self.publish(topic, msg)
+        ``/clock`` and the outputs are built and sent only while someone subscribes (a
+        count is ~1 us; a volatile write that no reader has matched reaches nobody anyway):
+        ~10 us a step off the rig's CPU, which the round trip shares on a small machine."""
+        ns = self.twin.stamp_ns(k)
+        self.state_publisher.publish(self.state_message.fill(ns, self.rig.actuator_state()))
+        if self.clock_publisher.get_subscription_count():
+            self.clock_publisher.publish(clock_message(ns))
+
+    def outputs_due(self, k: int, fx: float, fz: float) -> tuple[int, RigOutputs] | None:
+        """What the rig reports at t_k under the command, at ``joint_state_rate``."""
+        if k % self.twin.joint_decimation:
+            return None
+        return k, self.rig.outputs(fx, fz)
+
+    def publish_outputs(self, due: tuple[int, RigOutputs] | None) -> None:
+        if due is None:
+            return
+        for topic, msg in rig_messages(self.twin.stamp_ns(due[0]), due[1]):
+            publisher = self.publishers_by_topic[topic]
+            if publisher.get_subscription_count():
+                publisher.publish(msg)
 
     def data_publishers(self) -> list[Any]:
         return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
@@ -151,7 +171,7 @@ def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
 def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag) -> bool:
     """Spin until the command stamped t_k arrives; False on a stop request."""
     ns = node.twin.stamp_ns(k)
-    timeout = as_float(node.values, "command_timeout")
+    timeout = node.command_timeout
     deadline = time.monotonic() + timeout
     if k % SERVICE_EVERY == 0:
         executor.spin_once(timeout_sec=0.0)  # parameter services, graph events
@@ -175,15 +195,19 @@ def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag)
 
 def _lockstep(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
     steps = node.twin.steps
+    due: tuple[int, RigOutputs] | None = None  # the outputs of t_k-1, sent after state t_k
     for k in range(steps + 1):
         node.publish_state(k)
+        node.publish_outputs(due)  # before waiting: a stopped run has sent all it computed
+        due = None
         if not _wait_for_command(node, k, executor, stop):
             return
         assert node.command is not None
         _, fx, fz = node.command
-        node.publish_outputs(k, fx, fz)
+        due = node.outputs_due(k, fx, fz)
         if k < steps:
             node.rig.advance(fx, fz)
+    node.publish_outputs(due)
 
 
 def _free_running(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
@@ -200,7 +224,7 @@ def _free_running(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
         while k < due:
             assert node.command is not None
             _, fx, fz = node.command
-            node.publish_outputs(k, fx, fz)
+            node.publish_outputs(node.outputs_due(k, fx, fz))
             node.rig.advance(fx, fz)
             k += 1
             while (msg := node.commands.take()) is not None:

@@ -40,6 +40,7 @@ from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
 from vib_twin.models.linear import FloatArray, Mode
 from vib_twin.models.reflexion_joint import (
     N_DOF,
+    HarmonicForce,
     ReflexionJointModel,
     ReflexionJointParameters,
     paper_parameters,
@@ -307,6 +308,23 @@ def actuator_state_message(ns: int, measured: tuple[float, float, float, float])
     return joint_state_message(ns, ACTUATOR_NAMES, measured[:2], measured[2:], frame_id=FRAME)
 
 
+class ActuatorStateMessage:
+    """One ``actuator_state_message`` object refilled every control period, for the live
+    rig (rclpy serialises a message when it is published, so one object serves every step;
+    a new message costs ~5 us, a refill < 1 us, on the lockstep's critical path)."""
+
+    def __init__(self) -> None:
+        self.msg = actuator_state_message(0, (0.0, 0.0, 0.0, 0.0))
+
+    def fill(self, ns: int, measured: tuple[float, float, float, float]) -> Any:
+        """The message of ``actuator_state_message(ns, measured)``, field for field."""
+        t = self.msg.header.stamp
+        t.sec, t.nanosec = divmod(int(ns), 1_000_000_000)
+        self.msg.position = measured[:2]
+        self.msg.velocity = measured[2:]
+        return self.msg
+
+
 def measured_from_message(msg: Any) -> tuple[float, float, float, float]:
     """(X_E, Z_E, X_E', Z_E') from /rig/actuator_state; ValueError names what is wrong."""
     names = tuple(msg.name)
@@ -337,6 +355,22 @@ def wrench_message(ns: int, force: Values) -> WrenchStamped:
     f.x, f.y, f.z = (float(v) for v in force[:3])
     m.x, m.y, m.z = (float(v) for v in force[3:6])
     return msg
+
+
+class WrenchMessage:
+    """One planar ``wrench_message`` object refilled per command, for the live controller
+    (see :class:`ActuatorStateMessage`; a new message costs ~7 us, a refill ~0.5 us)."""
+
+    def __init__(self) -> None:
+        self.msg = wrench_message(0, (0.0, 0.0, 0.0))
+
+    def fill(self, ns: int, fx: float, fz: float) -> WrenchStamped:
+        """The message of ``wrench_message(ns, (fx, 0.0, fz))``, field for field."""
+        t = self.msg.header.stamp
+        t.sec, t.nanosec = divmod(int(ns), 1_000_000_000)
+        force = self.msg.wrench.force
+        force.x, force.z = float(fx), float(fz)
+        return self.msg
 
 
 def command_from_message(msg: Any) -> tuple[float, float]:
@@ -444,29 +478,22 @@ def yaw_test_run(
 
 
 def free_run(twin: ReflexionJointTwin) -> Iterator[TopicMessage]:
-    """The unconstrained 7-DOF joint (free or forced) by the model's Radau integration."""
+    """The unconstrained 7-DOF joint (free or forced) by the model's compiled DOP853."""
     scenario = twin.scenario
     rate = as_float(twin.values, "output_rate")
     out_ns = round(1e9 / rate)
     n = int(round(twin.duration * 1e9 / out_ns))
-    amplitude = np.array(scenario.force_at_e)
-    omega = 2 * math.pi * scenario.force_frequency
-    forced = scenario.kind == "forced"
-
-    def force(t: float, state: FloatArray) -> FloatArray:
-        result: FloatArray = amplitude * math.sin(omega * t)
-        return result
-
+    force = None
+    if scenario.kind == "forced":
+        force = HarmonicForce(scenario.force_at_e, scenario.force_frequency)
     times = np.arange(n + 1, dtype=np.float64) * (out_ns * 1e-9)
-    result = twin.model.simulate(
-        (0.0, times[-1]), twin.initial_state(), force if forced else None, t_eval=times
-    )
+    result = twin.model.simulate((0.0, times[-1]), twin.initial_state(), force, t_eval=times)
     for k, t in enumerate(times):
         ns = k * out_ns
         q, qd = result.state[k, :N_DOF], result.state[k, N_DOF:]
         yield TopicMessage(ns, JOINT_TOPIC, joint_state_message(ns, JOINT_NAMES, q, qd))
-        if forced:
-            yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, force(t, q)))
+        if force is not None:
+            yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, force(t)))
 
 
 class ReflexionJointSystem:
