@@ -19,6 +19,9 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   "$VENV/bin/python" -m pip install --quiet --no-deps -e "$ROOT"
   echo "$WANT" > "$STAMP"
 fi
+# Compile the numba kernels into their on-disk cache now (~20 s once after a clone; ~2 s to
+# check after), not inside the first node or test that steps a twin.
+"$VENV/bin/python" "$ROOT/scripts/warm_kernels.py"
 # Headless Chromium (Debian's package) for test/test_report.py, which opens the HTML report
 # in a browser. Installed only when missing, and only as root or with password-less sudo;
 # otherwise say how, and that test will fail saying the same.
