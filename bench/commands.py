@@ -2,8 +2,9 @@
 
 Each group of figures runs in turn (the offline ones in this process, the others as child
 processes in a private ROS domain, killed at the end whatever happens); a group that fails
-reports its figures as NaN, not met, with the error, and the run goes on. Live jitter and
-the sweep figures are not here yet: add their groups to :data:`GROUPS`.
+reports its figures as NaN, not met, with the error, and the run goes on. The offline,
+simulate-to-bag, analysis and sweep figures are timed in this process (no interpreter start
+in the figure); the live ones time child processes over DDS.
 """
 
 from __future__ import annotations
@@ -108,8 +109,6 @@ GROUPS: tuple[Group, ...] = (
         jitter_figures,
         live_jitter_specs(),
     ),
-    # Not yet measured (see the issue): live jitter (cab_seat_sim at real-time factor 1,
-    # publish-time deviation) and the Dask cluster; add Group(...) entries here.
 )
 FIGURE_NAMES = tuple(spec[0] for group in GROUPS for spec in group.specs)
 

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from bench.figures import Check, Figure, figure
+from bench.procs import BenchError
 from bench.sizes import Sizes
 from vib_twin.sweep import run_sweep
 from vib_twin.systems import get_system, load_values
@@ -26,12 +27,15 @@ def sweep_figure(sizes: Sizes) -> Figure:
     )
     timings = {}
     results = {}
-    for backend in ("serial", "process"):
+    for backend in ("serial", "process", "dask"):  # dask: a local cluster of `cores` workers
         started = time.perf_counter()
         results[backend] = run_sweep("cab_seat", values, "mount_stiffness", points, backend)
         timings[backend] = time.perf_counter() - started
-    same = [p.metrics for p in results["serial"]] == [p.metrics for p in results["process"]]
+    serial = [p.metrics for p in results["serial"]]
+    same = {b: [p.metrics for p in results[b]] == serial for b in ("process", "dask")}
     cores = os.cpu_count() or 1
+    if not all(same.values()):
+        raise BenchError(f"sweep results differ from the serial sweep: {same}")
     return figure(
         "sweep_process_pool_speedup",
         len(points) / timings["process"],
@@ -40,6 +44,8 @@ def sweep_figure(sizes: Sizes) -> Figure:
         Check.RATIO_AT_LEAST,
         baseline=len(points) / timings["serial"],
         baseline_label="the same sweep, serial",
-        note=f"{len(points)} points of {sizes.sweep_duration_s:g} s on {cores} cores; "
-        f"results {'identical' if same else 'DIFFER'} to the serial sweep",
+        note=f"{len(points)} points of {sizes.sweep_duration_s:g} s on {cores} cores (pool "
+        "start included); results identical to the serial sweep. --backend dask on a local "
+        f"cluster of {cores} workers (cluster start included): "
+        f"{len(points) / timings['dask']:.2f} points/s, results identical",
     )
