@@ -13,12 +13,17 @@ much data unwritten; ``vib-twin bag reindex`` recovers the rest.
 
 from __future__ import annotations
 
+import struct
 import sys
 import time
+from collections import defaultdict
+from collections.abc import Sequence
 from enum import StrEnum
+from io import BytesIO
+from itertools import chain
 from pathlib import Path, PosixPath
 from types import TracebackType
-from typing import Any
+from typing import Any, cast
 
 import yaml
 from rosbags.interfaces import Connection
@@ -29,7 +34,14 @@ from rosbags.rosbag2 import (
     Writer,
     WriterError,
 )
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import (
+    McapWriter,
+    PendingChunk,
+    write_record,
+    write_string,
+    write_uint32,
+    write_uint64,
+)
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -45,6 +57,13 @@ from vib_twin.bag.errors import BagError
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
 TYPESTORE_NAME = Stores.ROS2_JAZZY
 MCAP_MAGIC = b"\x89MCAP\x30\r\n"
+# an MCAP message record's head: opcode 0x05, content length, channel id, sequence, log
+# time, publish time (rosbags writes both times as the log time, sequence 0)
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_INDEX_HEAD = struct.Struct("<BQHI")  # message index: opcode 0x07, length, channel, bytes
+_INDEX_OFFSET = struct.Struct("<HQ")  # a chunk index's channel id and message index offset
+_CHUNK_BYTES = 2**20  # rosbags closes a chunk once it holds more than this
+_NO_LIMIT = 2**64
 
 
 def typestore() -> Typestore:
@@ -89,6 +108,111 @@ class _NamedMcapWriter(McapWriter):
     def size(self) -> int:
         """Bytes in the file so far plus the pending (uncompressed) chunk."""
         return self.bio.tell() + self.chunk.bio.tell()
+
+    def close_chunk(self) -> None:
+        """rosbags' ``close_chunk`` (0.11.9), the same bytes, with each channel's message
+        index packed in one call instead of two calls per message (a third of the write
+        cost per message on the batch path)."""
+        pending = self.chunk
+        rec = BytesIO()
+        write_uint64(rec, pending.message_start_time)
+        write_uint64(rec, pending.message_end_time)
+        write_uint64(rec, pending.bio.tell())
+        write_uint32(rec, 0)
+        compressed = self.compressor(pending.bio.getvalue())
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        rec.write(compressed)
+        chunk_start = self.bio.tell()
+        write_record(self.bio, 0x06, rec)
+        chunk_end = self.bio.tell()
+        offsets: list[tuple[int, int]] = []
+        for cid, msgs in pending.msgs.items():
+            offsets.append((cid, self.bio.tell()))
+            size = 16 * len(msgs)
+            self.bio.write(_INDEX_HEAD.pack(0x07, size + 6, cid, size))
+            self.bio.write(struct.pack(f"<{2 * len(msgs)}Q", *chain.from_iterable(msgs)))
+        rec = BytesIO()
+        write_uint64(rec, pending.message_start_time)
+        write_uint64(rec, pending.message_end_time)
+        write_uint64(rec, chunk_start)
+        write_uint64(rec, chunk_end - chunk_start)
+        write_uint32(rec, len(offsets) * 10)
+        for cid, offset in offsets:
+            rec.write(_INDEX_OFFSET.pack(cid, offset))
+        write_uint64(rec, self.bio.tell() - chunk_end)
+        write_string(rec, self.compression)
+        write_uint64(rec, len(compressed))
+        write_uint64(rec, pending.bio.tell())
+        self.chunks.append(rec)
+        self.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+    def write_run(
+        self,
+        connection: Connection,
+        stamps: Sequence[int],
+        datas: Sequence[bytes],
+        start: int,
+        max_duration_ns: int | None,
+        max_size: int,
+        close_full: bool = True,
+    ) -> int:
+        """Write messages ``start``, ``start + 1`` ... of one connection; the index after the
+        last one written.
+
+        The records, chunking (a chunk closes once it holds more than 1 MiB), message
+        indexes and statistics of rosbags' ``write`` per message, with the bookkeeping done
+        once per run. Message ``start`` is always written; a later one ends the run before
+        it when it would stretch the file's messages over ``max_duration_ns`` or comes when
+        the file (:attr:`size`) has ``max_size`` bytes (the caller splits the bag there).
+        Without ``close_full`` a full chunk stays open (the caller closes it).
+        """
+        chunk_bytes = _CHUNK_BYTES if close_full else _NO_LIMIT
+        cid = connection.id
+        pack = _MESSAGE_HEAD.pack
+        end = len(stamps)
+        lo, hi = self.message_start_time, self.message_end_time  # the file's so far
+        span = max_duration_ns
+        k = start
+        while k < end:
+            chunk = self.chunk
+            bio = chunk.bio
+            write = bio.write
+            index = chunk.msgs[cid]
+            offset = bio.tell()
+            base = self.bio.tell()
+            first = k
+            while k < end:
+                stamp = stamps[k]
+                if k > start:
+                    if base + offset >= max_size:
+                        break
+                    if span is not None and (stamp - lo >= span or hi - stamp >= span):
+                        break
+                if span is not None:
+                    lo, hi = min(lo, stamp), max(hi, stamp)
+                data = datas[k]
+                size = len(data)
+                write(pack(5, size + 22, cid, 0, stamp, stamp))
+                write(data)
+                index.append((stamp, offset))
+                offset += size + 31
+                k += 1
+                if offset > chunk_bytes:
+                    break
+            if k == first:
+                break
+            run_lo, run_hi = min(stamps[first:k]), max(stamps[first:k])
+            chunk.message_start_time = min(run_lo, chunk.message_start_time)
+            chunk.message_end_time = max(run_hi, chunk.message_end_time)
+            self.message_start_time = min(run_lo, self.message_start_time)
+            self.message_end_time = max(run_hi, self.message_end_time)
+            self.channel_stats[cid] += k - first
+            if offset > chunk_bytes:
+                self.close_chunk()
+            elif k < end:
+                break  # a limit: the caller splits
+        return k
 
 
 class _NamedSqlite3Writer(Sqlite3Writer):
@@ -264,10 +388,17 @@ class BagWriter:
         return self._file_payload
 
     def _should_split(self, timestamp_ns: int) -> bool:
+        """Whether the message must open a new file: the current one has messages, and
+        this one would stretch them over ``max_duration_ns`` (from the earliest to the
+        latest stamp, whatever order they come in: the recorder writes topic by topic) or
+        the file has ``max_size_bytes`` already."""
         if self._file_start_ns is None:
             return False
         if self.max_duration_ns is not None:
-            if timestamp_ns - self._file_start_ns >= self.max_duration_ns:
+            assert self._file is not None
+            lo = min(self._file.min_timestamp, timestamp_ns)
+            hi = max(self._file.max_timestamp, timestamp_ns)
+            if hi - lo >= self.max_duration_ns:
                 return True
         return self.max_size_bytes is not None and self._file_size() >= self.max_size_bytes
 
@@ -284,6 +415,65 @@ class BagWriter:
         self.counts[topic] += 1
         if self.flush_interval_s is not None:
             self.tick()
+
+    def write_batch(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
+        """Write several messages of one topic, in order: the bag :meth:`write` makes of
+        them one by one (the same bytes: records, chunks, splits, counts, metadata), at a
+        fraction of the cost per message on MCAP (sqlite3: :meth:`write` per message).
+        Flushes (like :meth:`write`) are checked once per batch."""
+        self._write_topic(topic, stamps, datas, close_full=True)
+        if self.flush_interval_s is not None:
+            self.tick()
+
+    def write_pass(self, batches: Sequence[tuple[str, Sequence[int], Sequence[bytes]]]) -> None:
+        """Write one pass of a recorder, a batch per topic, as :meth:`write_batch` each,
+        except that a full MCAP chunk (> 1 MiB) is closed only after the whole pass: the
+        file then only ever holds whole passes, so one cut short by SIGKILL has every topic
+        up to about the same moment (a chunk may grow past 1 MiB by one pass)."""
+        for topic, stamps, datas in batches:
+            self._write_topic(topic, stamps, datas, close_full=False)
+        storage = None if self._file is None else self._file.storage
+        if isinstance(storage, _NamedMcapWriter) and storage.chunk.bio.tell() > _CHUNK_BYTES:
+            storage.close_chunk()
+        if self.flush_interval_s is not None:
+            self.tick()
+
+    def _write_topic(
+        self, topic: str, stamps: Sequence[int], datas: Sequence[bytes], close_full: bool
+    ) -> None:
+        end = len(stamps)
+        if len(datas) != end:
+            raise BagError(f"topic {topic}: {end} stamps for {len(datas)} messages")
+        if not end:
+            return
+        assert self._file is not None
+        if not isinstance(self._file.storage, _NamedMcapWriter):
+            for stamp, data in zip(stamps, datas, strict=True):
+                self.write(topic, stamp, data)
+            return
+        max_size = _NO_LIMIT if self.max_size_bytes is None else self.max_size_bytes
+        k = 0
+        while k < end:
+            if self.split and self._should_split(int(stamps[k])):
+                self._finish_file()
+                self._start_file()
+            file = self._file
+            assert file is not None
+            storage = cast(_NamedMcapWriter, file.storage)
+            if self._file_start_ns is None:
+                self._file_start_ns = int(stamps[k])
+            connection = self._connections[topic]
+            done = storage.write_run(
+                connection, stamps, datas, k, self.max_duration_ns, max_size, close_full
+            )
+            count = done - k
+            run = stamps[k:done] if count < end else stamps
+            file.counts[connection.id] += count
+            file.min_timestamp = min(file.min_timestamp, min(run))
+            file.max_timestamp = max(file.max_timestamp, max(run))
+            self._file_payload += sum(map(len, datas[k:done])) + 31 * count
+            self.counts[topic] += count
+            k = done
 
     def tick(self) -> None:
         """Flush if the last flush is older than ``flush_interval_s`` (call when idle too)."""

@@ -15,25 +15,37 @@ messages are dropped and a warning gives the counts per topic. ``--max-duration`
 ``--max-size`` split the bag into ``NAME_0.mcap``, ``NAME_1.mcap`` ... like rosbag2.
 MCAP chunks reach the file every ``--flush-interval`` s (0.5), so after a SIGKILL
 ``vib-twin bag reindex`` recovers all but about the last half second.
+
+The hot path works in passes: one pass takes every queued message of every topic straight
+from the subscription handles (no executor turn, no callback per message) and hands them
+to the writer thread in one cache operation; the writer writes the pass with
+:meth:`~vib_twin.bag.writer.BagWriter.write_pass` (each topic's run at about a third of the
+cost of rosbags' write per message; chunks close between passes, so a SIGKILLed bag holds
+every topic up to about the same moment). Idle, the recorder sleeps on a wait set of its
+subscriptions alone; at tens of kHz, after a pass that found a few dozen messages it lets
+two milliseconds of messages gather, so the fixed cost of a pass is shared by many.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
-from vib_twin.bag.cache import CacheStats, WriteCache
+from vib_twin.bag.cache import CacheStats
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import StopFlag, log, make_executor, run_main
-from vib_twin.ros_interface import message_class
 
 DISCOVERY_PERIOD = 0.1  # s between graph scans for new topics
 EXCLUDED_FROM_ALL = ("/rosout", "/parameter_events")
@@ -42,18 +54,174 @@ DEFAULT_CACHE_BYTES = 100 * 1024 * 1024  # rosbag2's default max cache size
 DEFAULT_CACHE_MESSAGES = 100_000
 DEFAULT_FLUSH_INTERVAL = 0.5  # s: the most recorded data a SIGKILL can take with it
 DROP_WARNING_PERIOD = 1.0  # s between warnings while messages are being dropped
+TAKE_BATCH = 1000  # messages of one topic per pass at most, so every topic gets its turn
+IDLE_WAIT = 0.02  # s the recorder sleeps on its subscriptions when nothing is queued
+# After a pass that found GATHER_FROM to GATHER_BELOW messages, let GATHER_S more arrive
+# before the next: every pass and every batch costs a fixed overhead (a take that finds
+# nothing per topic, a cache operation, a writer wake-up, a write call per topic), so at
+# tens of kHz passes of a few messages each cost several times the messages themselves
+# (measured at 20-40 kHz: 18-30 us of CPU a message without, 5-7 us with). It adds latency
+# only (the middleware queues thousands per topic meanwhile), never lowers throughput: a
+# pass of n messages then a pause keeps up with R msg/s as long as R x (cost of one
+# message) < 1. Smaller passes (a sample of a twin at 1 kHz: 5 messages) are taken as they
+# come, as before: gathering there saves little, and with a SCHED_FIFO publisher on a
+# loaded 2-core machine it coincided with 0.1-0.7 s stalls of the middleware's delivery.
+GATHER_FROM = 16
+GATHER_BELOW = 256
+GATHER_S = 0.002
+WRITER_IDLE_WAIT = 0.1  # s the writer thread waits for a batch before it flushes chunks
+
+# (topic, receive stamps in ns, serialized messages) of one topic, in arrival order
+Batch = tuple[str, list[int], list[bytes]]
+
+
+def message_class(msgtype: str) -> Any:
+    """The Python class of ``pkg/msg/Name`` (here, not from :mod:`vib_twin.ros_interface`,
+    which imports the models: the recorder starts ~0.3 s sooner without them)."""
+    package, _, name = msgtype.replace("/msg/", "/").partition("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise VibTwinError(
+            f"message type '{msgtype}' is not available in this ROS 2 installation"
+        ) from None
+
+
+class BatchCache:
+    """The bounded write cache: passes (a batch of messages per topic) from the taking
+    thread to one writer thread, which writes each with :meth:`BagWriter.write_pass` (and
+    flushes chunks when idle). A message that would take the cache past ``max_messages``
+    or ``max_bytes`` is dropped and counted per topic (rosbag2 drops too when its cache is full);
+    :meth:`close` writes everything still queued and returns."""
+
+    def __init__(
+        self,
+        writer: BagWriter,
+        max_messages: int,
+        max_bytes: int,
+        on_drop: Callable[[str, CacheStats], None] | None = None,
+    ) -> None:
+        if max_messages <= 0 or max_bytes <= 0:
+            raise ValueError(f"cache bounds must be > 0: {max_messages=}, {max_bytes=}")
+        self.writer = writer
+        self.max_messages = max_messages
+        self.max_bytes = max_bytes
+        self.stats = CacheStats()
+        self._on_drop = on_drop
+        self._queue: list[list[Batch]] = []  # passes, oldest first
+        self._messages = 0
+        self._bytes = 0
+        self._cond = threading.Condition()
+        self._writer_lock = threading.Lock()
+        self._closing = False
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
+        self._thread.start()
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        with self._writer_lock:
+            self.writer.add_topic(topic, msgtype)
+
+    def put(self, batch: list[Batch]) -> int:
+        """Queue a pass of batches; the number of messages dropped (cache full)."""
+        dropped_topics: list[str] = []
+        dropped = 0
+        kept: list[Batch] = []
+        with self._cond:
+            room = self.max_messages - self._messages
+            room_bytes = self.max_bytes - self._bytes
+            for topic, stamps, datas in batch:
+                count, size = len(stamps), sum(map(len, datas))
+                if count > room or size > room_bytes:
+                    stamps, datas = self._fit(topic, stamps, datas, room, room_bytes)
+                    dropped += count - len(stamps)
+                    count, size = len(stamps), sum(map(len, datas))
+                    dropped_topics.append(topic)
+                    if not count:
+                        continue
+                kept.append((topic, stamps, datas))
+                room -= count
+                room_bytes -= size
+            if kept:
+                self._queue.append(kept)
+            self._messages = self.max_messages - room
+            self._bytes = self.max_bytes - room_bytes
+            self.stats.peak_messages = max(self.stats.peak_messages, self._messages)
+            self.stats.peak_bytes = max(self.stats.peak_bytes, self._bytes)
+            self._cond.notify()
+        if dropped_topics and self._on_drop is not None:
+            for topic in dropped_topics:
+                self._on_drop(topic, self.stats)
+        return dropped
+
+    def _fit(
+        self, topic: str, stamps: list[int], datas: list[bytes], room: int, room_bytes: int
+    ) -> tuple[list[int], list[bytes]]:
+        """The messages that still fit, in order, each checked as it comes; the rest are
+        counted as dropped."""
+        kept_stamps: list[int] = []
+        kept_datas: list[bytes] = []
+        for stamp, data in zip(stamps, datas, strict=True):
+            if room > 0 and len(data) <= room_bytes:
+                kept_stamps.append(stamp)
+                kept_datas.append(data)
+                room -= 1
+                room_bytes -= len(data)
+        dropped = len(stamps) - len(kept_stamps)
+        self.stats.dropped[topic] = self.stats.dropped.get(topic, 0) + dropped
+        return kept_stamps, kept_datas
+
+    @property
+    def error(self) -> BaseException | None:
+        """The exception that stopped the writer thread, if any."""
+        return self._error
+
+    @property
+    def queued(self) -> int:
+        with self._cond:
+            return self._messages
+
+    def _run(self) -> None:
+        try:
+            while True:
+                with self._cond:
+                    if not self._queue and not self._closing:
+                        self._cond.wait(WRITER_IDLE_WAIT)
+                    passes, self._queue = self._queue, []
+                    self._messages = self._bytes = 0
+                    closing = self._closing
+                with self._writer_lock:
+                    for one_pass in passes:
+                        self.writer.write_pass(one_pass)
+                    self.writer.tick()
+                if closing and not passes:
+                    return
+        except BaseException as exc:  # surfaced by close(); the recorder reports it
+            self._error = exc
+
+    def close(self) -> None:
+        """Write what is queued, stop the thread; re-raise a write error if one happened."""
+        with self._cond:
+            self._closing = True
+            self._cond.notify()
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
 
 
 class BagRecorderNode(Node):
     """Subscribes to the requested topics and writes every message to the bag."""
 
-    def __init__(self, cache: WriteCache, topics: list[str], record_all: bool) -> None:
+    def __init__(self, cache: BatchCache, topics: list[str], record_all: bool) -> None:
         super().__init__("bag_recorder")
         self.cache = cache
         self.wanted = set(topics)
         self.record_all = record_all
         self.received = 0
         self._recording: dict[str, Any] = {}
+        # what a pass takes from: (topic, handle, its take_message, message type)
+        self._takes: list[tuple[str, Any, Any, Any]] = []
+        self._wait_set: Any = None
 
     def discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -82,35 +250,63 @@ class BagRecorderNode(Node):
         self.cache.add_topic(topic, msgtype)
 
         def on_message(data: bytes, info: Any) -> None:
-            # Same receive clock as drain(), so each topic's bag times stay monotonic.
-            self.cache.put(topic, int(info["received_timestamp"]), data)
+            # an executor turn took it (services are spun now and then): same path
+            self.cache.put([(topic, [int(info["received_timestamp"])], [data])])
             self.received += 1
 
-        self._recording[topic] = self.create_subscription(
+        sub = self.create_subscription(
             message_class(msgtype), topic, cast(Any, on_message), qos, raw=True
         )
+        self._recording[topic] = sub
+        handle = sub.handle
+        self._takes.append((topic, handle, handle.take_message, sub.msg_type))
+        self._wait_set = None  # rebuilt with the new subscription
         log(self).info(f"recording {topic} [{msgtype}]")
 
     def drain(self) -> int:
-        """Take every message already queued, topic by topic, without the executor.
+        """Take every message already queued, topic by topic, without the executor, and
+        hand them to the writer thread in one cache operation.
 
         An executor turn costs a wait-set rebuild per message; taking straight from the
         subscription handles (what the executor does inside) is several times faster, so
         the recorder keeps up with the twins' kHz streams. Bag time is the middleware's
         receive time, as rosbag2 records.
         """
+        batch: list[Batch] = []
         taken = 0
-        for topic, sub in self._recording.items():
-            while True:
-                with sub.handle:
-                    item = sub.handle.take_message(sub.msg_type, True)
-                if item is None:
-                    break
-                data, info = item
-                self.cache.put(topic, int(info["received_timestamp"]), data)
-                taken += 1
-        self.received += taken
+        for topic, handle, take, msg_type in self._takes:
+            stamps: list[int] = []
+            datas: list[bytes] = []
+            with handle:
+                for _ in range(TAKE_BATCH):
+                    item = take(msg_type, True)
+                    if item is None:
+                        break
+                    data, info = item
+                    stamps.append(info["received_timestamp"])
+                    datas.append(data)
+            if stamps:
+                batch.append((topic, stamps, datas))
+                taken += len(stamps)
+        if batch:
+            self.cache.put(batch)
+            self.received += taken
         return taken
+
+    def wait(self, timeout_s: float) -> None:
+        """Sleep until a subscription has a message or ``timeout_s`` passed (a wait set of
+        the subscriptions alone: microseconds, where an executor turn costs ~0.3 ms)."""
+        if not self._takes:
+            time.sleep(timeout_s)
+            return
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(self._takes), 0, 0, 0, 0, 0, self.context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for _, handle, _, _ in self._takes:
+            with handle:
+                wait_set.add_subscription(handle)
+        wait_set.wait(int(timeout_s * 1e9))
 
     @property
     def missing(self) -> list[str]:
@@ -207,7 +403,7 @@ def _run(stop: StopFlag) -> int:
         flush_interval_s=args.flush_interval,
     ).open()
     warn = DropWarning()
-    cache = WriteCache(writer, args.max_cache_messages, args.max_cache_size, on_drop=warn)
+    cache = BatchCache(writer, args.max_cache_messages, args.max_cache_size, on_drop=warn)
     node = BagRecorderNode(cache, args.topics, args.all)
     warn.node = node
     executor = make_executor(node)
@@ -217,16 +413,20 @@ def _run(stop: StopFlag) -> int:
             now = time.monotonic()
             if now - last_scan > DISCOVERY_PERIOD:
                 node.discover()
+                executor.spin_once(timeout_sec=0.0)  # the node's services
                 last_scan = now
                 if cache.error is not None:
                     break
-            if node.drain() == 0:
-                executor.spin_once(timeout_sec=0.02)  # sleep until something arrives
+            taken = node.drain()
+            if taken == 0:
+                node.wait(IDLE_WAIT)  # sleep until something arrives
+            elif GATHER_FROM <= taken < GATHER_BELOW:
+                time.sleep(GATHER_S)
         # Take what the middleware already holds; bounded so a flood cannot block exit.
         deadline = time.monotonic() + 0.4  # exit within a second of the signal
         while time.monotonic() < deadline:
             if node.drain() == 0:
-                executor.spin_once(timeout_sec=0.05)
+                node.wait(0.05)
                 if node.drain() == 0:
                     break
     finally:
