@@ -17,9 +17,8 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
-from vib_twin.bag.cache import CacheStats
+from vib_twin.bag.cache import BatchCache, CacheStats
 from vib_twin.bag.writer import BagWriter, Storage
-from vib_twin.nodes.bag_recorder import BatchCache
 from vib_twin.ros_interface import stamp
 
 TYPES = {

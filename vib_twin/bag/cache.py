@@ -1,22 +1,23 @@
 """A bounded write cache: a queue between receiving messages and writing them.
 
-The receiving thread ``put``s serialized messages; one writer thread takes them in batches
-and writes them to the :class:`~vib_twin.bag.writer.BagWriter` (and flushes its chunks when
-idle). When the cache holds ``max_messages`` or ``max_bytes``, new messages are dropped and
-counted per topic (rosbag2 drops too when its cache is full); :meth:`close` writes
-everything still queued and returns.
+The receiving thread ``put``s a pass (a batch of serialized messages per topic); one writer
+thread writes the passes to the :class:`~vib_twin.bag.writer.BagWriter` (and flushes its
+chunks when idle). When the cache holds ``max_messages`` or ``max_bytes``, new messages
+are dropped and counted per topic (rosbag2 drops too when its cache is full);
+:meth:`close` writes everything still queued and returns.
 """
 
 from __future__ import annotations
 
 import threading
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vib_twin.bag.writer import BagWriter
 
 IDLE_WAIT_S = 0.1  # the writer thread's wait for new messages before it flushes chunks
+
+Batch = tuple[str, list[int], list[bytes]]  # topic, receive stamps (ns), serialized messages
 
 
 @dataclass
@@ -30,8 +31,12 @@ class CacheStats:
         return sum(self.dropped.values())
 
 
-class WriteCache:
-    """Thread-safe bounded queue in front of a BagWriter; the writer's only user."""
+class BatchCache:
+    """The bounded write cache: passes (a batch of messages per topic) from the taking
+    thread to one writer thread, which writes each with :meth:`BagWriter.write_pass` (and
+    flushes chunks when idle). A message that would take the cache past ``max_messages``
+    or ``max_bytes`` is dropped and counted per topic (rosbag2 drops too when its cache is full);
+    :meth:`close` writes everything still queued and returns."""
 
     def __init__(
         self,
@@ -47,7 +52,8 @@ class WriteCache:
         self.max_bytes = max_bytes
         self.stats = CacheStats()
         self._on_drop = on_drop
-        self._queue: deque[tuple[str, int, bytes]] = deque()
+        self._queue: list[list[Batch]] = []  # passes, oldest first
+        self._messages = 0
         self._bytes = 0
         self._cond = threading.Condition()
         self._writer_lock = threading.Lock()
@@ -60,23 +66,54 @@ class WriteCache:
         with self._writer_lock:
             self.writer.add_topic(topic, msgtype)
 
-    def put(self, topic: str, timestamp_ns: int, data: bytes) -> bool:
-        """Queue one message; False (and counted) when the cache is full."""
-        size = len(data)
+    def put(self, batch: list[Batch]) -> int:
+        """Queue a pass of batches; the number of messages dropped (cache full)."""
+        dropped_topics: list[str] = []
+        dropped = 0
+        kept: list[Batch] = []
         with self._cond:
-            if len(self._queue) >= self.max_messages or self._bytes + size > self.max_bytes:
-                self.stats.dropped[topic] = self.stats.dropped.get(topic, 0) + 1
-                dropped = True
-            else:
-                self._queue.append((topic, timestamp_ns, data))
-                self._bytes += size
-                self.stats.peak_messages = max(self.stats.peak_messages, len(self._queue))
-                self.stats.peak_bytes = max(self.stats.peak_bytes, self._bytes)
-                self._cond.notify()
-                dropped = False
-        if dropped and self._on_drop is not None:
-            self._on_drop(topic, self.stats)
-        return not dropped
+            room = self.max_messages - self._messages
+            room_bytes = self.max_bytes - self._bytes
+            for topic, stamps, datas in batch:
+                count, size = len(stamps), sum(map(len, datas))
+                if count > room or size > room_bytes:
+                    stamps, datas = self._fit(topic, stamps, datas, room, room_bytes)
+                    dropped += count - len(stamps)
+                    count, size = len(stamps), sum(map(len, datas))
+                    dropped_topics.append(topic)
+                    if not count:
+                        continue
+                kept.append((topic, stamps, datas))
+                room -= count
+                room_bytes -= size
+            if kept:
+                self._queue.append(kept)
+            self._messages = self.max_messages - room
+            self._bytes = self.max_bytes - room_bytes
+            self.stats.peak_messages = max(self.stats.peak_messages, self._messages)
+            self.stats.peak_bytes = max(self.stats.peak_bytes, self._bytes)
+            self._cond.notify()
+        if dropped_topics and self._on_drop is not None:
+            for topic in dropped_topics:
+                self._on_drop(topic, self.stats)
+        return dropped
+
+    def _fit(
+        self, topic: str, stamps: list[int], datas: list[bytes], room: int, room_bytes: int
+    ) -> tuple[list[int], list[bytes]]:
+        """The messages that still fit, in order, each checked as it comes; the rest are
+        counted as dropped."""
+        kept_stamps: list[int] = []
+        kept_datas: list[bytes] = []
+        for stamp, data in zip(stamps, datas, strict=True):
+            if room > 0 and len(data) <= room_bytes:
+                kept_stamps.append(stamp)
+                kept_datas.append(data)
+                room -= 1
+                room_bytes -= len(data)
+        dropped = len(stamps) - len(kept_stamps)
+        self.stats.dropped[topic] = self.stats.dropped.get(topic, 0) + dropped
+        return kept_stamps, kept_datas
 
     @property
     def error(self) -> BaseException | None:
@@ -86,7 +123,7 @@ class WriteCache:
     @property
     def queued(self) -> int:
         with self._cond:
-            return len(self._queue)
+            return self._messages
 
     def _run(self) -> None:
         try:
@@ -94,15 +131,14 @@ class WriteCache:
                 with self._cond:
                     if not self._queue and not self._closing:
                         self._cond.wait(IDLE_WAIT_S)
-                    batch = list(self._queue)
-                    self._queue.clear()
-                    self._bytes = 0
+                    passes, self._queue = self._queue, []
+                    self._messages = self._bytes = 0
                     closing = self._closing
                 with self._writer_lock:
-                    for topic, stamp, data in batch:
-                        self.writer.write(topic, stamp, data)
+                    for one_pass in passes:
+                        self.writer.write_pass(one_pass)
                     self.writer.tick()
-                if closing and not batch:
+                if closing and not passes:
                     return
         except BaseException as exc:  # surfaced by close(); the recorder reports it
             self._error = exc

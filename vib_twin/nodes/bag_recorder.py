@@ -31,9 +31,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, cast
 
@@ -42,7 +40,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
-from vib_twin.bag.cache import CacheStats
+from vib_twin.bag.cache import Batch, BatchCache, CacheStats
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import StopFlag, log, make_executor, run_main
@@ -69,10 +67,6 @@ IDLE_WAIT = 0.02  # s the recorder sleeps on its subscriptions when nothing is q
 GATHER_FROM = 16
 GATHER_BELOW = 256
 GATHER_S = 0.002
-WRITER_IDLE_WAIT = 0.1  # s the writer thread waits for a batch before it flushes chunks
-
-# (topic, receive stamps in ns, serialized messages) of one topic, in arrival order
-Batch = tuple[str, list[int], list[bytes]]
 
 
 def message_class(msgtype: str) -> Any:
@@ -85,128 +79,6 @@ def message_class(msgtype: str) -> Any:
         raise VibTwinError(
             f"message type '{msgtype}' is not available in this ROS 2 installation"
         ) from None
-
-
-class BatchCache:
-    """The bounded write cache: passes (a batch of messages per topic) from the taking
-    thread to one writer thread, which writes each with :meth:`BagWriter.write_pass` (and
-    flushes chunks when idle). A message that would take the cache past ``max_messages``
-    or ``max_bytes`` is dropped and counted per topic (rosbag2 drops too when its cache is full);
-    :meth:`close` writes everything still queued and returns."""
-
-    def __init__(
-        self,
-        writer: BagWriter,
-        max_messages: int,
-        max_bytes: int,
-        on_drop: Callable[[str, CacheStats], None] | None = None,
-    ) -> None:
-        if max_messages <= 0 or max_bytes <= 0:
-            raise ValueError(f"cache bounds must be > 0: {max_messages=}, {max_bytes=}")
-        self.writer = writer
-        self.max_messages = max_messages
-        self.max_bytes = max_bytes
-        self.stats = CacheStats()
-        self._on_drop = on_drop
-        self._queue: list[list[Batch]] = []  # passes, oldest first
-        self._messages = 0
-        self._bytes = 0
-        self._cond = threading.Condition()
-        self._writer_lock = threading.Lock()
-        self._closing = False
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
-        self._thread.start()
-
-    def add_topic(self, topic: str, msgtype: str) -> None:
-        with self._writer_lock:
-            self.writer.add_topic(topic, msgtype)
-
-    def put(self, batch: list[Batch]) -> int:
-        """Queue a pass of batches; the number of messages dropped (cache full)."""
-        dropped_topics: list[str] = []
-        dropped = 0
-        kept: list[Batch] = []
-        with self._cond:
-            room = self.max_messages - self._messages
-            room_bytes = self.max_bytes - self._bytes
-            for topic, stamps, datas in batch:
-                count, size = len(stamps), sum(map(len, datas))
-                if count > room or size > room_bytes:
-                    stamps, datas = self._fit(topic, stamps, datas, room, room_bytes)
-                    dropped += count - len(stamps)
-                    count, size = len(stamps), sum(map(len, datas))
-                    dropped_topics.append(topic)
-                    if not count:
-                        continue
-                kept.append((topic, stamps, datas))
-                room -= count
-                room_bytes -= size
-            if kept:
-                self._queue.append(kept)
-            self._messages = self.max_messages - room
-            self._bytes = self.max_bytes - room_bytes
-            self.stats.peak_messages = max(self.stats.peak_messages, self._messages)
-            self.stats.peak_bytes = max(self.stats.peak_bytes, self._bytes)
-            self._cond.notify()
-        if dropped_topics and self._on_drop is not None:
-            for topic in dropped_topics:
-                self._on_drop(topic, self.stats)
-        return dropped
-
-    def _fit(
-        self, topic: str, stamps: list[int], datas: list[bytes], room: int, room_bytes: int
-    ) -> tuple[list[int], list[bytes]]:
-        """The messages that still fit, in order, each checked as it comes; the rest are
-        counted as dropped."""
-        kept_stamps: list[int] = []
-        kept_datas: list[bytes] = []
-        for stamp, data in zip(stamps, datas, strict=True):
-            if room > 0 and len(data) <= room_bytes:
-                kept_stamps.append(stamp)
-                kept_datas.append(data)
-                room -= 1
-                room_bytes -= len(data)
-        dropped = len(stamps) - len(kept_stamps)
-        self.stats.dropped[topic] = self.stats.dropped.get(topic, 0) + dropped
-        return kept_stamps, kept_datas
-
-    @property
-    def error(self) -> BaseException | None:
-        """The exception that stopped the writer thread, if any."""
-        return self._error
-
-    @property
-    def queued(self) -> int:
-        with self._cond:
-            return self._messages
-
-    def _run(self) -> None:
-        try:
-            while True:
-                with self._cond:
-                    if not self._queue and not self._closing:
-                        self._cond.wait(WRITER_IDLE_WAIT)
-                    passes, self._queue = self._queue, []
-                    self._messages = self._bytes = 0
-                    closing = self._closing
-                with self._writer_lock:
-                    for one_pass in passes:
-                        self.writer.write_pass(one_pass)
-                    self.writer.tick()
-                if closing and not passes:
-                    return
-        except BaseException as exc:  # surfaced by close(); the recorder reports it
-            self._error = exc
-
-    def close(self) -> None:
-        """Write what is queued, stop the thread; re-raise a write error if one happened."""
-        with self._cond:
-            self._closing = True
-            self._cond.notify()
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
 
 
 class BagRecorderNode(Node):
