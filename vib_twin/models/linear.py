@@ -162,16 +162,30 @@ class DiscreteBaseExcitedSystem:
         recursion = self._recursion
         if recursion is None or q.shape[0] < 2:
             return self.outputs(self.run_stepwise(x0, q), q, qdot)
-        n = self.n_dof
-        velocity_of_q, acc_of_x, acc_of_q, acc_of_qdot = self._output_maps
-        folded = np.hstack([recursion.out_of, recursion.out_of @ acc_of_x])  # (2r, 3n)
-        combined = recursion.modal_history(x0, q) @ folded  # [z, w, x Ax] per sample
-        z = combined[:, :n]
-        of_q = q @ np.hstack([velocity_of_q, acc_of_q])
-        zdot = combined[:, n : 2 * n] + of_q[:, :n]
-        zddot = combined[:, 2 * n :] + of_q[:, n:] + qdot @ acc_of_qdot
+        modal = recursion.modal_history(x0, q)
+        of_modal, velocity_of_q, acc_of_q, acc_of_qdot = self._response_maps
+        # each output its own contiguous product, the base terms added in place: strided
+        # column blocks of one wide product cost more than the products themselves
+        z = modal @ of_modal[0]
+        zdot = modal @ of_modal[1]
+        zdot += q @ velocity_of_q
+        zddot = modal @ of_modal[2]
+        zddot += q @ acc_of_q
+        zddot += qdot @ acc_of_qdot
         z[0], zdot[0], zddot[0] = self.outputs(x0, q[0], qdot[0])  # exact initial state
         return z, zdot, zddot
+
+    @cached_property
+    def _response_maps(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Modal coordinates -> z, w, x Ax (3, 2r, n), and the base maps of z', z''."""
+        velocity_of_q, acc_of_x, acc_of_q, acc_of_qdot = self._output_maps
+        n = self.n_dof
+        recursion = self._recursion
+        if recursion is None:
+            raise ModelError("no modal form: the response is stepped, not projected")
+        back = recursion.out_of  # (2r, 2n): modal -> [z, w]
+        of_modal = np.stack([back[:, :n], back[:, n:], back @ acc_of_x])
+        return np.ascontiguousarray(of_modal), velocity_of_q, acc_of_q, acc_of_qdot
 
     def run(self, x0: FloatArray, q: FloatArray) -> FloatArray:
         """States at every sample of the base displacement history ``q`` (N, m).
@@ -251,11 +265,14 @@ class ModalRecursion:
         states[0] = x0
         return states
 
-    def modal_history(self, x0: FloatArray, q: FloatArray) -> FloatArray:
+    def modal_history(
+        self, x0: FloatArray, q: FloatArray, out: FloatArray | None = None
+    ) -> FloatArray:
         """Modal coordinates (N, 2r) as interleaved (re, im), row 0 from ``x0``; states are
-        ``modal_history @ out_of`` (and any linear output of the state is one more product)."""
+        ``modal_history @ out_of`` (and any linear output of the state is one more product).
+        ``out``: an (N, 2r) array (a column block of a wider one) to fill instead."""
         drive = q @ self.into  # (N, 2 * 2r): the q[k] and q[k+1] parts of u[k]
-        modal = np.empty((q.shape[0], self.into.shape[1] // 2))
+        modal = np.empty((q.shape[0], self.into.shape[1] // 2)) if out is None else out
         modal[0] = (self.left @ x0).view(np.float64)
         _modal_recursion(self.eigenvalues, drive, modal.view(np.complex128))
         return modal
