@@ -63,7 +63,7 @@ def cab_seat_figures(sizes: Sizes) -> list[Figure]:
         motion = result["motion"]
         result["response"] = model.simulate(motion.time, motion.displacement, motion.velocity)
 
-    repeats = max(sizes.repeats, 20)  # a run takes ~1 ms: best of many steadies the figure
+    repeats = max(sizes.repeats, 50)  # a run takes ~1 ms: best of many steadies the figure
     road_wall = best_wall(repeats, excitation)
     wall = best_wall(repeats, run)
     motion, response = result["motion"], result["response"]

@@ -23,7 +23,7 @@ class Sizes:
     yaw_duration_s: float
     free_duration_s: float
     simulate_duration_s: float  # 0 = the whole scenario
-    recorder_duration_s: float  # cab_seat_sim run recorded (5 messages per ms)
+    recorder_duration_s: float  # recorder load: duration x 30,000 pre-serialized cab messages
     lockstep_duration_s: float
     pingpong_round_trips: int
     analyze_duration_s: float  # simulated seconds in the analysed cab bag
