@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import io
+import re
 import shutil
 import statistics
+import sys
 import time
 from pathlib import Path
 
 from mcap.reader import make_reader
 
 from bench.figures import Check, Figure, figure
+from bench.peak_rss import PEAK_LINE
 from bench.procs import BenchError, executable, run_once
 from bench.sizes import Sizes
 
@@ -107,8 +110,15 @@ def analyze_figures(sizes: Sizes, work: Path) -> list[Figure]:
     read_s, count = sequential_read_s(bag)  # also warms the page cache for both
     read_s, count = sequential_read_s(bag)
     done = run_once(
-        work, "analyze", [executable("vib-twin"), "analyze", str(bag), "--json"], 3600.0
-    )
+        work,
+        "analyze",
+        [sys.executable, "-m", "bench.peak_rss", executable("vib-twin"), "analyze", str(bag),
+         "--json"],
+        3600.0,
+    )  # fmt: skip
+    peak = re.search(rf"{PEAK_LINE} (\d+)", done.stderr)
+    if peak is None:
+        raise BenchError(f"analyze: no '{PEAK_LINE}' line: {done.stderr[-300:]}")
     throughput = figure(
         "analyze_vs_sequential_read",
         size_mb / done.wall_s,
@@ -123,11 +133,11 @@ def analyze_figures(sizes: Sizes, work: Path) -> list[Figure]:
     )
     memory = figure(
         "analyze_peak_memory_mb",
-        done.peak_rss_mb,
+        int(peak.group(1)) / 1024.0,
         "MB",
         300.0,
         Check.VALUE_BELOW,
-        note=f"peak RSS (wait4 ru_maxrss) of vib-twin analyze on the {size_mb:.1f} MB bag; "
-        "the issue asks for 1 GB bags: --analyze-seconds sets the size",
+        note=f"peak RSS (wait4 ru_maxrss, through bench.peak_rss) of vib-twin analyze on the "
+        f"{size_mb:.1f} MB bag ({sizes.analyze_duration_s:g} s; the full run: 1 GB)",
     )
     return [throughput, memory]

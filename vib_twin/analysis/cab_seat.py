@@ -79,8 +79,10 @@ def analyze_bag(bag: Path) -> dict[str, Any]:
         "scenario": config.get("scenario", "unknown"),
         "topics": {},
     }
-    imu_topics = sorted(t for t, (msgtype, _) in info.items() if msgtype == reader.IMU)
-    for topic, series in reader.read_imus(bag, imu_topics).items():  # one pass over the bag
+    # one topic at a time (a pass over the bag each): the memory of one topic's series, not
+    # of all of them, which keeps a 1 GB bag's analysis under 300 MB
+    for topic in sorted(t for t, (msgtype, _) in info.items() if msgtype == reader.IMU):
+        series = reader.read_imu(bag, topic)
         fs = sample_rate(series.stamp_ns, topic)
         entry: dict[str, Any] = {
             "sample_rate_hz": fs,
