@@ -42,8 +42,8 @@ from vib_twin.nodes.bag_recorder import (
     GATHER_S,
     IDLE_WAIT,
     QUEUE_DEPTH,
-    TAKE_BATCH,
     message_class,
+    take_queued,
 )
 from vib_twin.nodes.common import StopFlag, all_acked, make_executor, run_main
 
@@ -180,16 +180,7 @@ def _take(stop: StopFlag, args: argparse.Namespace) -> int:
             now = time.perf_counter()
             cpu_now = _take_cpu() if not taken else cpu_first
             for handle, take, msg_type in takes:
-                stamps: list[int] = []
-                datas: list[bytes] = []
-                with handle:
-                    for _ in range(TAKE_BATCH):
-                        item = take(msg_type, True)
-                        if item is None:
-                            break
-                        data, info = item
-                        stamps.append(info["received_timestamp"])
-                        datas.append(data)
+                stamps, datas = take_queued(handle, take, msg_type)
                 if stamps:
                     got += len(stamps)
                     first_received = min(stamps[0], first_received or stamps[0])

@@ -81,6 +81,22 @@ def message_class(msgtype: str) -> Any:
         ) from None
 
 
+def take_queued(handle: Any, take: Any, msg_type: Any) -> tuple[list[int], list[bytes]]:
+    """Up to TAKE_BATCH messages queued on one subscription handle, serialized, with their
+    middleware receive times (ns)."""
+    stamps: list[int] = []
+    datas: list[bytes] = []
+    with handle:
+        for _ in range(TAKE_BATCH):
+            item = take(msg_type, True)
+            if item is None:
+                break
+            data, info = item
+            stamps.append(info["received_timestamp"])
+            datas.append(data)
+    return stamps, datas
+
+
 class BagRecorderNode(Node):
     """Subscribes to the requested topics and writes every message to the bag."""
 
@@ -147,16 +163,7 @@ class BagRecorderNode(Node):
         batch: list[Batch] = []
         taken = 0
         for topic, handle, take, msg_type in self._takes:
-            stamps: list[int] = []
-            datas: list[bytes] = []
-            with handle:
-                for _ in range(TAKE_BATCH):
-                    item = take(msg_type, True)
-                    if item is None:
-                        break
-                    data, info = item
-                    stamps.append(info["received_timestamp"])
-                    datas.append(data)
+            stamps, datas = take_queued(handle, take, msg_type)
             if stamps:
                 batch.append((topic, stamps, datas))
                 taken += len(stamps)
