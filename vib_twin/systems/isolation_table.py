@@ -339,31 +339,20 @@ def trajectory_from_message(msg: Any) -> StageTrajectory:
 
 
 def rpy_quaternion(rpy: FloatArray) -> FloatArray:
-    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    hr, hp, hy = (float(a) / 2 for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
-    return np.array(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
-    )
+    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll): one row of :func:`rpy_quaternions`
+    (the live node's sample and the offline batch go through the same expressions)."""
+    result: FloatArray = rpy_quaternions(np.asarray(rpy, dtype=float)[None, :])[0]
+    return result
 
 
 def rpy_matrix(rpy: FloatArray) -> FloatArray:
-    r, p, y = (float(a) for a in rpy)
-    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
-    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
-    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    result: FloatArray = rz @ ry @ rx
+    """R = Rz(yaw) Ry(pitch) Rx(roll): one slice of :func:`rpy_matrices`."""
+    result: FloatArray = rpy_matrices(np.asarray(rpy, dtype=float)[None, :])[0]
     return result
 
 
 def rpy_quaternions(rpy: FloatArray) -> FloatArray:
-    """``rpy_quaternion`` of every row of ``rpy`` (N, 3) at once, (N, 4): the same
-    expressions elementwise, so the same bits."""
+    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll) for every row of ``rpy`` (N, 3): (N, 4)."""
     hr, hp, hy = (rpy[:, i] / 2 for i in range(3))
     cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
     return np.stack(
@@ -378,8 +367,7 @@ def rpy_quaternions(rpy: FloatArray) -> FloatArray:
 
 
 def rpy_matrices(rpy: FloatArray) -> FloatArray:
-    """``rpy_matrix`` of every row of ``rpy`` (N, 3) at once, (N, 3, 3): a stacked matmul
-    multiplies each 3x3 slice as the single-matrix product does (the bits are tested)."""
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for every row of ``rpy`` (N, 3): (N, 3, 3)."""
     r, p, y = (rpy[:, i] for i in range(3))
     zero, one = np.zeros_like(r), np.ones_like(r)
 
