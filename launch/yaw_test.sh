@@ -2,8 +2,8 @@
 # launch/yaw_test.sh [OUT_BAG_DIR]
 # The durability rig's yaw test (seed 002 §5) in lockstep: the recorder, the yaw-test
 # controller and the rig twin; ends when the test is done, stops everything and prints the
-# bag path (the only line on stdout). Exit status: the first process that failed (the rig's
-# if the controller died: it stops after command_timeout with a complete bag).
+# bag path (the only line on stdout). Exit status: non-zero if any process failed; stderr
+# names which (a dead controller: the rig stops after command_timeout with a complete bag).
 # Extra parameters: VIB_TWIN_RIG_ARGS / VIB_TWIN_CONTROLLER_ARGS (e.g. "-p duration:=2.5").
 set -uo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -24,14 +24,26 @@ vt_exe joint_rig_sim --ros-args --params-file "$PARAMS" -p wait_for_subscribers:
   ${VIB_TWIN_RIG_ARGS:-} || { vt_stop_all; exit 127; }
 REC=${LAUNCH_PIDS[0]}; CTRL=${LAUNCH_PIDS[1]}; RIG=${LAUNCH_PIDS[2]}
 wait "$RIG"; STATUS=$?
+# Did the controller end before the rig? (then it is why the rig stopped)
+CTRL_GONE=0; kill -0 "$CTRL" 2>/dev/null || CTRL_GONE=1
 kill -INT "$CTRL" 2>/dev/null; wait "$CTRL"; CTRL_STATUS=$?
 kill -INT "$REC" 2>/dev/null; wait "$REC"; REC_STATUS=$?
-if [ "$STATUS" -ne 0 ]; then
-  echo "launch: joint_rig_sim failed with status $STATUS" >&2
+how() {  # how STATUS -> "status 2" or "killed by signal 9 (KILL)"
+  if [ "$1" -gt 128 ]; then echo "killed by signal $(($1 - 128)) ($(kill -l "$(($1 - 128))"))"
+  else echo "status $1"; fi
+}
+if [ "$CTRL_GONE" -eq 1 ] && [ "$CTRL_STATUS" -ne 0 ]; then
+  echo "launch: yaw_controller failed ($(how "$CTRL_STATUS")) during the test;" \
+    "joint_rig_sim stopped with $(how "$STATUS")" >&2
+  [ "$STATUS" -eq 0 ] && STATUS=$CTRL_STATUS
+elif [ "$STATUS" -ne 0 ]; then
+  echo "launch: joint_rig_sim failed ($(how "$STATUS"))" >&2
 elif [ "$CTRL_STATUS" -ne 0 ]; then
-  echo "launch: yaw_controller failed with status $CTRL_STATUS" >&2; STATUS=$CTRL_STATUS
-elif [ "$REC_STATUS" -ne 0 ]; then
-  echo "launch: bag_recorder failed with status $REC_STATUS" >&2; STATUS=$REC_STATUS
+  echo "launch: yaw_controller failed ($(how "$CTRL_STATUS"))" >&2; STATUS=$CTRL_STATUS
+fi
+if [ "$REC_STATUS" -ne 0 ]; then
+  echo "launch: bag_recorder failed ($(how "$REC_STATUS"))" >&2
+  [ "$STATUS" -eq 0 ] && STATUS=$REC_STATUS
 fi
 echo "$OUT"
 exit "$STATUS"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -99,36 +101,101 @@ def _start(ros_env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
     return subprocess.Popen(list(cmd), env=ros_env, stderr=subprocess.PIPE, text=True)
 
 
+def _child(parent: int, name: str) -> int:
+    """The pid of ``parent``'s child process running the console script ``name``."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(fields[1]) == parent and any(Path(a.decode()).name == name for a in cmdline):
+            return int(stat.parent.name)
+    raise AssertionError(f"no {name} process under the launcher {parent}")
+
+
 def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
-    tmp_path: Path, ros_env: dict[str, str]
+    tmp_path: Path, ros_env: dict[str, str], repo_root: Path
 ) -> None:
     out = tmp_path / "lost"
-    rec = _start(ros_env, exe("bag_recorder"), "-o", str(out), *TOPICS)
-    ctrl = _start(ros_env, exe("yaw_controller"))
-    rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
-                 "-p", "command_timeout:=1.0")  # fmt: skip
-    lines = StderrLines(rig)
+    launcher = subprocess.Popen(
+        ["bash", str(repo_root / "launch" / "yaw_test.sh"), str(out)],
+        env={**ros_env, "VIB_TWIN_RIG_ARGS": "-p command_timeout:=1.0"},
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=repo_root,
+    )  # fmt: skip
+    lines = StderrLines(launcher)
     try:
         lines.wait_for("steps of 100000 ns, lockstep", timeout=60)  # the test has started
         time.sleep(1.0)
-        assert rig.poll() is None, lines.text()
-        ctrl.kill()  # the controller dies without a word
-        ctrl.wait()
+        assert launcher.poll() is None, lines.text()
+        os.kill(_child(launcher.pid, "yaw_controller"), signal.SIGKILL)  # dies without a word
         t0 = time.monotonic()
-        rig.wait(timeout=10)
+        launcher.wait(timeout=20)
         stopped_after = time.monotonic() - t0
         stderr = lines.text()
     finally:
-        stop(rig, ctrl)
-        stop(rec)
-    assert rig.returncode == 2, stderr
-    assert stopped_after < 4.0  # the 1 s timeout plus the final acknowledgement wait
+        stop(launcher)
+    assert launcher.returncode == 2, stderr  # the rig's status
+    assert stopped_after < 10.0  # the 1 s timeout, the acknowledgement wait, the shutdown
     assert "error: no command on /rig/actuator_wrench for step" in stderr
     assert "command_timeout = 1 s" in stderr
+    # the launcher names the process that failed, and how
+    assert "launch: yaw_controller failed (killed by signal 9 (KILL)) during the test" in stderr
+    assert "joint_rig_sim stopped with status 2" in stderr
+    assert launcher.stdout is not None and launcher.stdout.read().strip() == str(out)
     counts = _bag_is_complete(out)
     # every command the controller sent is in the bag, and the state it never answered
     assert 500 < counts["/rig/actuator_wrench"] < 40001
     assert counts["/rig/actuator_state"] == counts["/rig/actuator_wrench"] + 1
+
+
+def test_rig_loss_lets_the_controller_exit_cleanly(ros_env: dict[str, str]) -> None:
+    ctrl = _start(ros_env, exe("yaw_controller"), "--ros-args", "-p", "idle_timeout:=1.0")
+    rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "duration:=60.0")
+    lines = StderrLines(ctrl)
+    rig_lines = StderrLines(rig)
+    try:
+        rig_lines.wait_for("steps of 100000 ns, lockstep", timeout=60)
+        time.sleep(0.5)
+        rig.kill()  # the rig dies mid-test
+        rig.wait()
+        ctrl.wait(timeout=20)
+    finally:
+        stop(ctrl, rig)
+    assert ctrl.returncode == 0, lines.text()
+    assert "the rig has stopped; exiting" in lines.text()
+
+
+PARAMETER_CHANGE = """
+import sys, rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+rclpy.init()
+node = Node("parameter_probe")
+client = AsyncParameterClient(node, "yaw_controller")
+assert client.wait_for_services(timeout_sec=20.0), "no parameter services"
+future = client.set_parameters([Parameter("proportional_gain", value=-5.0)])
+rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+for result in future.result().results:
+    print(result.successful, result.reason)
+"""
+
+
+def test_parameter_changes_at_run_time_are_refused(ros_env: dict[str, str]) -> None:
+    ctrl = _start(ros_env, exe("yaw_controller"))
+    try:
+        probe = subprocess.run([sys.executable, "-c", PARAMETER_CHANGE], env=ros_env,
+                               capture_output=True, text=True, timeout=60)  # fmt: skip
+        assert ctrl.poll() is None  # still running, with its parameters unchanged
+    finally:
+        stop(ctrl)
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.split(None, 1) == [
+        "False",
+        "proportional_gain: parameters are fixed for a run; restart the node to change them\n",
+    ]
+    assert ctrl.returncode == 0
 
 
 ROGUE = """
