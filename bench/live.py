@@ -4,7 +4,6 @@ lockstep against a bare ping-pong. Each run in its own private ROS domain."""
 from __future__ import annotations
 
 import os
-import random
 import re
 import shutil
 import sys
@@ -118,11 +117,9 @@ class LoadRun:
 
 
 def _load_children(work: Path) -> Children:
-    """Children in a private domain above the 1..100 the other figures and the tests draw
-    from: a foreign publisher of the cab topics would corrupt the counts."""
-    children = Children(work)
-    children.env["ROS_DOMAIN_ID"] = str(random.randint(101, 200))
-    return children
+    """Children in a free private domain (a foreign publisher of the cab topics would
+    corrupt the counts)."""
+    return Children(work)
 
 
 def _source_bag(work: Path) -> Path:

@@ -1,6 +1,7 @@
 """Child processes of the benchmark: a private ROS domain each run, always reaped.
 
-Every child gets ``ROS_DOMAIN_ID`` (random 1..100) and localhost-only discovery, runs in
+Every child gets a free ``ROS_DOMAIN_ID`` (vib_twin.ros_domain, reserved while the
+:class:`Children` context lasts) and localhost-only discovery, runs in
 its own process group, and is stopped (SIGINT, then SIGKILL) when the :class:`Children`
 context ends, whatever happened inside. Peak memory comes from ``wait4``'s rusage of that
 one child (``ru_maxrss``), so it is the child's own high-water mark.
@@ -9,7 +10,6 @@ one child (``ru_maxrss``), so it is the child's own high-water mark.
 from __future__ import annotations
 
 import os
-import random
 import shutil
 import signal
 import subprocess
@@ -18,6 +18,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
+
+from vib_twin.ros_domain import release_domain, reserve_free_domain
 
 BIN = Path(sys.executable).parent
 
@@ -33,10 +35,10 @@ def executable(name: str) -> str:
     return path
 
 
-def ros_env(domain_id: int | None = None) -> dict[str, str]:
+def ros_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["PATH"] = f"{BIN}{os.pathsep}{env.get('PATH', '')}"
-    env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else random.randint(1, 100))
+    env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     return env
@@ -135,7 +137,8 @@ class Children:
 
     def __init__(self, log_dir: Path) -> None:
         self.log_dir = log_dir
-        self.env = ros_env()
+        self.domain = reserve_free_domain()  # no other run, test or bench figure shares it
+        self.env = ros_env(self.domain)
         self.children: list[Child] = []
 
     def start(self, label: str, argv: list[str]) -> Child:
@@ -154,6 +157,7 @@ class Children:
     ) -> None:
         for child in reversed(self.children):
             child.stop()
+        release_domain(self.domain)  # a long bench would otherwise hold all 101
 
 
 def run_once(log_dir: Path, label: str, argv: list[str], timeout_s: float) -> Finished:

@@ -3,6 +3,8 @@
 # Starts the recorder and the cab-seat twin, waits for the scenario to end, stops
 # everything and prints the bag path (the only line on stdout). Ctrl-C stops the run
 # early and still leaves a complete bag and no process behind.
+# A free private ROS domain per run unless ROS_DOMAIN_ID is set (common.sh; its number
+# is the first line on stderr).
 set -uo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 source "$HERE/common.sh"

@@ -1,6 +1,8 @@
 # Shared by the launch scripts: find executables, start/stop processes, clean Ctrl-C.
 # Executables: the console scripts on PATH (repo .venv, pip install) or `ros2 run vib_twin`
 # after a colcon build on a ROS 2 machine.
+# Isolation: localhost-only discovery and, unless ROS_DOMAIN_ID is set, a private ROS domain
+# per run (vt_ros_domain below), so two experiments, or a test and a robot, never cross-talk.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 LAUNCH_PIDS=()
 LAUNCH_NAMES=()
@@ -36,3 +38,29 @@ vt_stop_all() {  # SIGINT every child still running, wait up to 5 s, then SIGKIL
     wait "$pid" 2>/dev/null || true
   done
 }
+
+vt_python() {  # the Python of the installed executables: the one beside them (a venv), else
+  local dir  # python3 on PATH (a colcon install: setup.bash puts vib_twin on PYTHONPATH)
+  dir="$(dirname "$(command -v bag_recorder 2>/dev/null || echo ./none)")"
+  if [ -x "$dir/python3" ]; then echo "$dir/python3"; else echo python3; fi
+}
+
+vt_ros_domain() {  # exports ROS_DOMAIN_ID: as given, else a free domain reserved for this run
+  local given="${ROS_DOMAIN_ID:-}" domain status python
+  python="$(vt_python)"
+  # the reservation lasts while this script ($$) lives; vib_twin/ros_domain.py says how
+  domain="$(ROS_DOMAIN_ID="$given" "$python" -m vib_twin.ros_domain --owner $$)"; status=$?
+  if [ "$status" -ne 0 ]; then  # 2: it said why in one line
+    [ "$status" -eq 2 ] || echo "launch: '$python -m vib_twin.ros_domain' failed with" \
+      "status $status; set ROS_DOMAIN_ID to choose a ROS domain" >&2
+    exit 2
+  fi
+  export ROS_DOMAIN_ID="$domain"
+  if [ -n "${given// /}" ]; then
+    echo "launch: ROS domain $domain (from ROS_DOMAIN_ID)" >&2
+  else
+    echo "launch: ROS domain $domain (private; set ROS_DOMAIN_ID to join another graph)" >&2
+  fi
+}
+
+vt_ros_domain

@@ -3,6 +3,8 @@
 # Starts the recorder, the XY-stage trajectory node and the isolation-table twin; ends when
 # the move plus the scenario's settling time is done, stops everything and prints the bag
 # path (the only line on stdout). Ctrl-C leaves a complete bag and no process behind.
+# A free private ROS domain per run unless ROS_DOMAIN_ID is set (common.sh; its number
+# is the first line on stderr).
 set -uo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 source "$HERE/common.sh"

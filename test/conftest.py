@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import os
-import random
 import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+
+from vib_twin.ros_domain import release_domain, reserve_free_domain
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -26,18 +28,22 @@ def repo_root() -> Path:
 
 
 @pytest.fixture(scope="session")
-def ros_env() -> dict[str, str]:
+def ros_env() -> Iterator[dict[str, str]]:
     """Environment for child processes: our executables first, an isolated DDS domain.
 
-    A random domain and localhost-only discovery keep a test run from talking to another
-    run or to a robot on the network.
+    A free ROS domain reserved for this test session (vib_twin.ros_domain: no DDS port of it
+    bound on this host, no other run holding it; a user's ROS_DOMAIN_ID is ignored) and
+    localhost-only discovery keep a test run from talking to another run, to another test
+    session or to a robot on the network.
     """
     env = dict(os.environ)
     env["PATH"] = f"{BIN}{os.pathsep}{env.get('PATH', '')}"
-    env["ROS_DOMAIN_ID"] = str(random.Random(os.getpid()).randint(1, 100))
+    domain = reserve_free_domain()
+    env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
-    return env
+    yield env
+    release_domain(domain)
 
 
 def assert_same_numbers(got: Any, want: Any, what: str, scale: float = 1e-12) -> None:

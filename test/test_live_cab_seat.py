@@ -208,10 +208,15 @@ def test_ctrl_c_of_launcher_leaves_complete_bag_and_no_process(
         start_new_session=True,
         cwd=repo_root,
     )
-    time.sleep(5.0)
+    lines = StderrLines(proc)
+    lines.wait_for("recording /seat/imu", timeout=60)  # however long start-up takes
+    time.sleep(1.0)  # part-way through the 16 s scenario
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole group
     t0 = time.monotonic()
-    stdout, stderr = proc.communicate(timeout=20)
+    proc.wait(timeout=20)
+    stderr = lines.text()
+    assert proc.stdout is not None
+    stdout = proc.stdout.read()
     assert time.monotonic() - t0 < 6.0, stderr
     assert proc.returncode == 130
     assert stdout.strip().splitlines()[-1] == str(out)
