@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from vib_twin.bag import metadata
 from vib_twin.bag.encode import encode, fill, layout_of, template
-from vib_twin.bag.errors import BagError
+from vib_twin.bag.errors import BagError, BagWriteError
 from vib_twin.bag.mcap_file import (
     CHUNK_SIZE,
     LOG_TIME_OFFSET,
@@ -34,7 +34,15 @@ from vib_twin.bag.mcap_file import (
     RecordBlock,
     message_head,
 )
-from vib_twin.bag.writer import EXTENSIONS, BagWriter, Storage, typestore
+from vib_twin.bag.writer import (
+    EXTENSIONS,
+    BagWriter,
+    Storage,
+    check_output,
+    new_bag_directory,
+    no_space,
+    typestore,
+)
 from vib_twin.ros_interface import SampleColumns
 
 
@@ -128,19 +136,20 @@ def write_run(
     msgtypes: Mapping[str, str],
     storage: Storage = Storage.MCAP,
     compress: bool = False,
+    *,
+    overwrite: bool = False,
 ) -> int:
-    """Write ``leading`` then every sample into the new bag ``path``; the message count."""
+    """Write ``leading`` then every sample into the new bag ``path``; the message count.
+
+    An existing ``path`` is refused unless ``overwrite`` and it is a bag directory, which
+    is then removed once the new bag's file has been created."""
     _check(leading, samples, msgtypes)
     if storage is not Storage.MCAP:
-        return _write_per_message(path, leading, samples, msgtypes, storage, compress)
+        return _write_per_message(path, leading, samples, msgtypes, storage, compress, overwrite)
     path = Path(path)
-    if path.exists():
-        raise BagError(f"output bag {path} already exists; choose another path or remove it")
-    try:
-        path.mkdir(parents=True)
-    except OSError as exc:
-        raise BagError(f"cannot create bag {path}: {exc}") from None
-    writer = McapBulkWriter(path / f"{path.name}{EXTENSIONS[Storage.MCAP]}", compress)
+    check_output(path, overwrite)
+    with new_bag_directory(path, overwrite):
+        writer = McapBulkWriter(path / f"{path.name}{EXTENSIONS[Storage.MCAP]}", compress)
     try:
         channels: dict[str, int] = {}
         for message in leading:
@@ -161,12 +170,28 @@ def write_run(
                 take = min(len(samples) - k, writer.rows_to_fill_chunk(records.row_size))
                 writer.write_block(records.block(k, k + take, buffer))
                 k += take
+        described = writer.close()
+        metadata.write(path, [described], Storage.MCAP.value)
+    except OSError as exc:
+        writer.abort()
+        raise _write_failed(path, writer.path, exc, sum(writer.counts.values())) from exc
     except BaseException:
         writer.abort()
         raise
-    described = writer.close()
-    metadata.write(path, [described], Storage.MCAP.value)
     return described.message_count
+
+
+def _write_failed(bag: Path, file: Path, exc: OSError, written: int) -> BagWriteError:
+    """An offline run is made again in seconds: say so, and how to keep what was written."""
+    what = "no space left writing" if no_space(exc) else "cannot write"
+    error = str(exc) if exc.filename is None else f"[Errno {exc.errno}] {exc.strerror}"
+    return BagWriteError(
+        f"bag {bag}: {what} {file} ({error}): writing stopped after {written} messages; the "
+        f"bag is incomplete (no {metadata.METADATA_FILE}): free space and run again, or run "
+        f"`vib-twin bag reindex {bag}` to keep its complete chunks",
+        0,
+        written,
+    )
 
 
 def _write_per_message(
@@ -176,9 +201,10 @@ def _write_per_message(
     msgtypes: Mapping[str, str],
     storage: Storage,
     compress: bool,
+    overwrite: bool,
 ) -> int:
     count = 0
-    with BagWriter(path, storage, compress=compress) as writer:
+    with BagWriter(path, storage, compress=compress, overwrite=overwrite) as writer:
         for message in leading:
             writer.add_topic(message.topic, msgtypes[message.topic])
             writer.write(message.topic, message.log_time_ns, message.data)

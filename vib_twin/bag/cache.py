@@ -5,6 +5,10 @@ thread writes the passes to the :class:`~vib_twin.bag.writer.BagWriter` (and flu
 chunks when idle). When the cache holds ``max_messages`` or ``max_bytes``, new messages
 are dropped and counted per topic (rosbag2 drops too when its cache is full);
 :meth:`close` writes everything still queued and returns.
+
+A write that fails (a full disk: :class:`~vib_twin.bag.errors.BagWriteError`, the writer has
+then closed the bag with what reached its files whole) stops the thread; :attr:`error`
+tells the taking thread to stop, and :meth:`close` raises it.
 """
 
 from __future__ import annotations

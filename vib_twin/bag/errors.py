@@ -7,3 +7,14 @@ from vib_twin.errors import VibTwinError
 
 class BagError(VibTwinError):
     """A bag cannot be written or read as asked; the message names the bag and topic."""
+
+
+class BagWriteError(BagError):
+    """Writing stopped part-way (no space left, an I/O error); the bag was closed holding
+    what had reached its files whole. The message names the bag, the file, the OS error
+    and what the bag holds."""
+
+    def __init__(self, message: str, kept_messages: int, written_messages: int) -> None:
+        super().__init__(message)
+        self.kept_messages = kept_messages
+        self.written_messages = written_messages

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import struct
 import sys
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -353,4 +354,5 @@ class McapBulkWriter:
 
     def abort(self) -> None:
         """Close without summary (the file is then incomplete; ``bag reindex`` recovers it)."""
-        self._file.close()
+        with suppress(OSError):  # what is still buffered may not fit either
+            self._file.close()

@@ -1,13 +1,19 @@
 """``bag_recorder``: records topics to a rosbag2 bag, used like ``ros2 bag record``.
 
     bag_recorder -o BAG_DIR TOPIC [TOPIC ...]
-    bag_recorder -o BAG_DIR --all [-s sqlite3] [--compress]
+    bag_recorder -o BAG_DIR --all [-s sqlite3] [--compress] [--force]
         [--max-duration S] [--max-size BYTES] [--max-cache-size BYTES] [--max-cache-messages N]
 
 Messages are written as received (serialized CDR, no re-serialisation), stamped with the
 receive time like rosbag2. Topics are subscribed as they appear on the graph, with the
 durability their publishers offer (so latched topics are caught late too). SIGINT/SIGTERM
-drain what has arrived and close the bag, writing a complete ``metadata.yaml``.
+drain what has arrived and close the bag, writing a complete ``metadata.yaml``. An existing
+BAG_DIR is refused unless ``--force`` (and then replaced only if it is a bag directory).
+
+If writing fails (a full disk, a quota, a file size limit, an I/O error), recording stops:
+the bag is closed holding every message that reached its file whole (see
+:mod:`vib_twin.bag.writer`), one ``bag_recorder: error:`` line says what it holds and what
+to do, and the exit status is 1.
 
 Received messages go through a bounded write cache (a queue, ``--max-cache-size`` bytes and
 ``--max-cache-messages``) to a writer thread; if the writer falls that far behind, new
@@ -41,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
+from vib_twin.bag.errors import BagWriteError
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import StopFlag, log, make_executor, run_main
@@ -52,6 +59,7 @@ DEFAULT_CACHE_BYTES = 100 * 1024 * 1024  # rosbag2's default max cache size
 DEFAULT_CACHE_MESSAGES = 100_000
 DEFAULT_FLUSH_INTERVAL = 0.5  # s: the most recorded data a SIGKILL can take with it
 DROP_WARNING_PERIOD = 1.0  # s between warnings while messages are being dropped
+WRITE_FAILED = 1  # exit status when writing failed part-way (2: bad input)
 TAKE_BATCH = 1000  # messages of one topic per pass at most, so every topic gets its turn
 IDLE_WAIT = 0.02  # s the recorder sleeps on its subscriptions when nothing is queued
 # After a pass that found GATHER_FROM to GATHER_BELOW messages, let GATHER_S more arrive
@@ -204,6 +212,11 @@ def _parse(argv: list[str]) -> argparse.Namespace:
         "--compress", action="store_true", help="zstd-compress the MCAP chunks (mcap only)"
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing output bag (only a bag directory is ever replaced)",
+    )
+    parser.add_argument(
         "--max-duration",
         type=float,
         metavar="S",
@@ -280,43 +293,32 @@ def _run(stop: StopFlag) -> int:
         max_duration_ns=None if args.max_duration is None else int(args.max_duration * 1e9),
         max_size_bytes=args.max_size,
         flush_interval_s=args.flush_interval,
+        overwrite=args.force,
     ).open()
     warn = DropWarning()
     cache = BatchCache(writer, args.max_cache_messages, args.max_cache_size, on_drop=warn)
     node = BagRecorderNode(cache, args.topics, args.all)
     warn.node = node
     executor = make_executor(node)
+    failure: BagWriteError | None = None
     try:
-        last_scan = 0.0
-        while not stop.requested:
-            now = time.monotonic()
-            if now - last_scan > DISCOVERY_PERIOD:
-                node.discover()
-                executor.spin_once(timeout_sec=0.0)  # the node's services
-                last_scan = now
-                if cache.error is not None:
-                    break
-            taken = node.drain()
-            if taken == 0:
-                node.wait(IDLE_WAIT)  # sleep until something arrives
-            elif GATHER_FROM <= taken < GATHER_BELOW:
-                time.sleep(GATHER_S)
-        # Take what the middleware already holds; bounded so a flood cannot block exit.
-        deadline = time.monotonic() + 0.4  # exit within a second of the signal
-        while time.monotonic() < deadline:
-            if node.drain() == 0:
-                node.wait(0.05)
-                if node.drain() == 0:
-                    break
+        _record(node, executor, cache, stop)
+    except BagWriteError as exc:  # adding a topic (sqlite3 commits it) failed
+        failure = exc
     finally:
         try:
             cache.close()
+        except BagWriteError as exc:  # the writer thread's: the bag holds what was kept
+            failure = failure or exc
         except Exception as exc:
             raise VibTwinError(f"bag {args.output}: writing failed: {exc}") from exc
         finally:
-            writer.close()
+            writer.close()  # nothing to do after a failure: the writer closed the bag
             executor.shutdown(timeout_sec=0.2)
             Node.destroy_node(node)
+    if failure is not None:
+        print(f"bag_recorder: error: {failure}", file=sys.stderr)
+        return WRITE_FAILED
     counts = ", ".join(f"{t}: {n}" for t, n in sorted(writer.counts.items()))
     files = ", ".join(p.name for p in writer.files)
     print(f"bag_recorder: wrote {args.output} [{files}] ({counts})", file=sys.stderr)
@@ -325,6 +327,32 @@ def _run(stop: StopFlag) -> int:
     if node.missing:
         print(f"bag_recorder: never saw {node.missing}", file=sys.stderr)
     return 0
+
+
+def _record(node: BagRecorderNode, executor: Any, cache: BatchCache, stop: StopFlag) -> None:
+    """Record until a signal (then take what the middleware already holds) or until the
+    writer thread fails (checked with every graph scan)."""
+    last_scan = 0.0
+    while not stop.requested:
+        now = time.monotonic()
+        if now - last_scan > DISCOVERY_PERIOD:
+            if cache.error is not None:
+                return
+            node.discover()
+            executor.spin_once(timeout_sec=0.0)  # the node's services
+            last_scan = now
+        taken = node.drain()
+        if taken == 0:
+            node.wait(IDLE_WAIT)  # sleep until something arrives
+        elif GATHER_FROM <= taken < GATHER_BELOW:
+            time.sleep(GATHER_S)
+    # Take what the middleware already holds; bounded so a flood cannot block exit.
+    deadline = time.monotonic() + 0.4  # exit within a second of the signal
+    while time.monotonic() < deadline and cache.error is None:
+        if node.drain() == 0:
+            node.wait(0.05)
+            if node.drain() == 0:
+                break
 
 
 def main(args: list[str] | None = None) -> None:
