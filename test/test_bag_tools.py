@@ -172,3 +172,21 @@ def test_export_csv_and_parquet_match_the_messages(bag: Path, tmp_path: Path) ->
     assert len(table["time [s]"]) == 1501
     bad = bag_cmd("export", str(bag), "--out", str(tmp_path / "x"), "--topics", "/nope")
     assert bad.returncode == 2 and "/nope" in bad.stderr and "/seat/imu" in bad.stderr
+
+
+def test_export_never_overwrites_tables_without_force(bag: Path, tmp_path: Path) -> None:
+    out = tmp_path / "tables"
+    first = bag_cmd("export", str(bag), "--out", str(out), "--topics", "/seat/imu", "/cab/imu")
+    assert first.returncode == 0, first.stderr
+    table = out / "seat__imu.csv"
+    table.write_text("a user's edits\n")  # an existing table must survive a second export
+    again = bag_cmd("export", str(bag), "--out", str(out), "--topics", "/seat/imu", "/cab/imu")
+    assert again.returncode == 2
+    (line,) = again.stderr.strip().splitlines()
+    assert "exists already (2 of the 2 tables); pass --force" in line
+    assert table.read_text() == "a user's edits\n"
+    forced = bag_cmd("export", str(bag), "--out", str(out), "--topics", "/seat/imu", "/cab/imu",
+                     "--force")  # fmt: skip
+    assert forced.returncode == 0, forced.stderr
+    with table.open() as f:
+        assert len(list(csv.DictReader(f))) == 1501

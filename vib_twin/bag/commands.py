@@ -42,7 +42,7 @@ def cmd_bag_reindex(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from vib_twin.bag.export import Format, export
 
-    written = export(args.bag, Format(args.format), args.out, args.topics)
+    written = export(args.bag, Format(args.format), args.out, args.topics, overwrite=args.force)
     for topic, path in written.items():
         print(f"{topic} -> {path}")
     return 0
@@ -70,4 +70,5 @@ def add_bag_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
     p.add_argument("--format", choices=["csv", "parquet"], default="csv")
     p.add_argument("--out", type=Path, required=True, help="directory for the tables")
     p.add_argument("--topics", nargs="+", help="only these topics (default: all)")
+    p.add_argument("--force", action="store_true", help="overwrite tables that exist already")
     p.set_defaults(func=cmd_export)

@@ -177,9 +177,15 @@ def _write_parquet(table: Table, path: Path) -> None:
 
 
 def export(
-    bag: Path, fmt: Format, out: Path, topics: Iterable[str] | None = None
+    bag: Path,
+    fmt: Format,
+    out: Path,
+    topics: Iterable[str] | None = None,
+    *,
+    overwrite: bool = False,
 ) -> dict[str, Path]:
-    """Write one table per topic into ``out``; topic -> written file."""
+    """Write one table per topic into ``out``; topic -> written file. Existing tables are
+    refused (before anything is written) unless ``overwrite``."""
     available = reader.topics(bag)
     wanted = list(topics) if topics else sorted(available)
     unknown = [t for t in wanted if t not in available]
@@ -188,12 +194,19 @@ def export(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ExportError(f"--out {out} exists and is not a directory")
+    paths = {topic: out / file_name(topic, fmt) for topic in wanted}
+    existing = [p for p in paths.values() if p.exists()]
+    if existing and not overwrite:
+        raise ExportError(
+            f"{existing[0]} exists already ({len(existing)} of the {len(paths)} tables); "
+            "pass --force to overwrite them, or choose another --out directory"
+        )
+    for path in existing:
+        if not path.is_file():
+            raise ExportError(f"{path} exists and is not a file; not overwriting it")
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
-    for topic in wanted:
-        path = out / file_name(topic, fmt)
-        if path.exists():
-            raise ExportError(f"{path} exists already; choose another --out directory")
+    for topic, path in paths.items():
         table = topic_table(bag, topic, available[topic][0])
         (_write_csv if fmt == Format.CSV else _write_parquet)(table, path)
         written[topic] = path
