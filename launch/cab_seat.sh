@@ -20,14 +20,14 @@ REC=${LAUNCH_PIDS[0]}
 vt_exe cab_seat_sim --ros-args --params-file "$PARAMS" -p "scenario:=$SCENARIO" \
   -p wait_for_subscribers:=1 ${VIB_TWIN_SIM_ARGS:-} || { vt_stop_all; exit 127; }
 SIM=${LAUNCH_PIDS[1]}
-wait "$SIM"; STATUS=$?
-kill -INT "$REC" 2>/dev/null
-wait "$REC"; REC_STATUS=$?
+vt_wait_run "$SIM"; STATUS=$?
+vt_stop_recorder
 if [ "$STATUS" -ne 0 ]; then
-  echo "launch: cab_seat_sim failed with status $STATUS" >&2
-elif [ "$REC_STATUS" -ne 0 ]; then
-  echo "launch: bag_recorder failed with status $REC_STATUS" >&2
-  STATUS=$REC_STATUS
+  echo "launch: cab_seat_sim failed ($(vt_how "$STATUS"))" >&2
+fi
+if [ "$REC_STATUS" -ne 0 ]; then
+  echo "launch: bag_recorder failed ($(vt_how "$REC_STATUS"))" >&2
+  [ "$STATUS" -eq 0 ] && STATUS=$REC_STATUS
 fi
 echo "$OUT"
 exit "$STATUS"

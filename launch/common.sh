@@ -39,6 +39,36 @@ vt_stop_all() {  # SIGINT every child still running, wait up to 5 s, then SIGKIL
   done
 }
 
+vt_how() {  # vt_how STATUS -> "status 2" or "killed by signal 9 (KILL)"
+  if [ "$1" -gt 128 ]; then echo "killed by signal $(($1 - 128)) ($(kill -l "$(($1 - 128))"))"
+  else echo "status $1"; fi
+}
+
+vt_wait_run() {  # vt_wait_run PID: wait for the run's main process; if the recorder (started
+  # first, LAUNCH_PIDS[0]) ends before it (a full disk, a crash), stop the run: an experiment
+  # nobody records is lost time. Returns PID's status; REC_STATUS is then set.
+  local pid="$1" rec="${LAUNCH_PIDS[0]}" other
+  REC_STATUS=""
+  while kill -0 "$pid" 2>/dev/null; do
+    if ! kill -0 "$rec" 2>/dev/null; then
+      wait "$rec"; REC_STATUS=$?
+      echo "launch: bag_recorder stopped during the run ($(vt_how "$REC_STATUS")); stopping" \
+        "the run" >&2
+      [ "$REC_STATUS" -eq 0 ] && REC_STATUS=1  # it must not end before the run
+      for other in "${LAUNCH_PIDS[@]:1}"; do kill -INT "$other" 2>/dev/null || true; done
+      break
+    fi
+    sleep 0.1
+  done
+  wait "$pid"
+}
+
+vt_stop_recorder() {  # SIGINT the recorder (unless it ended already) and set REC_STATUS
+  if [ -z "${REC_STATUS:-}" ]; then
+    kill -INT "${LAUNCH_PIDS[0]}" 2>/dev/null; wait "${LAUNCH_PIDS[0]}"; REC_STATUS=$?
+  fi
+}
+
 vt_python() {  # the Python of the installed executables: the one beside them (a venv), else
   local dir  # python3 on PATH (a colcon install: setup.bash puts vib_twin on PYTHONPATH)
   dir="$(dirname "$(command -v bag_recorder 2>/dev/null || echo ./none)")"

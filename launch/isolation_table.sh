@@ -22,17 +22,19 @@ vt_exe stage_trajectory --ros-args --params-file "$PARAMS" -p "scenario:=$SCENAR
 vt_exe isolation_table_sim --ros-args --params-file "$PARAMS" -p "scenario:=$SCENARIO" \
   -p wait_for_subscribers:=1 ${VIB_TWIN_SIM_ARGS:-} || { vt_stop_all; exit 127; }
 REC=${LAUNCH_PIDS[0]}; STAGE=${LAUNCH_PIDS[1]}; SIM=${LAUNCH_PIDS[2]}
-wait "$SIM"; STATUS=$?
+vt_wait_run "$SIM"; STATUS=$?
 # the stage node publishes the last setpoints as the last /clock arrives: let it finish
-sleep 0.3
+[ -z "$REC_STATUS" ] && sleep 0.3
 kill -INT "$STAGE" 2>/dev/null; wait "$STAGE"; STAGE_STATUS=$?
-kill -INT "$REC" 2>/dev/null; wait "$REC"; REC_STATUS=$?
+vt_stop_recorder
 if [ "$STATUS" -ne 0 ]; then
-  echo "launch: isolation_table_sim failed with status $STATUS" >&2
+  echo "launch: isolation_table_sim failed ($(vt_how "$STATUS"))" >&2
 elif [ "$STAGE_STATUS" -ne 0 ]; then
-  echo "launch: stage_trajectory failed with status $STAGE_STATUS" >&2; STATUS=$STAGE_STATUS
-elif [ "$REC_STATUS" -ne 0 ]; then
-  echo "launch: bag_recorder failed with status $REC_STATUS" >&2; STATUS=$REC_STATUS
+  echo "launch: stage_trajectory failed ($(vt_how "$STAGE_STATUS"))" >&2; STATUS=$STAGE_STATUS
+fi
+if [ "$REC_STATUS" -ne 0 ]; then
+  echo "launch: bag_recorder failed ($(vt_how "$REC_STATUS"))" >&2
+  [ "$STATUS" -eq 0 ] && STATUS=$REC_STATUS
 fi
 echo "$OUT"
 exit "$STATUS"

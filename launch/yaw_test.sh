@@ -23,26 +23,22 @@ vt_exe yaw_controller --ros-args --params-file "$PARAMS" ${VIB_TWIN_CONTROLLER_A
 vt_exe joint_rig_sim --ros-args --params-file "$PARAMS" -p wait_for_subscribers:=1 \
   ${VIB_TWIN_RIG_ARGS:-} || { vt_stop_all; exit 127; }
 REC=${LAUNCH_PIDS[0]}; CTRL=${LAUNCH_PIDS[1]}; RIG=${LAUNCH_PIDS[2]}
-wait "$RIG"; STATUS=$?
+vt_wait_run "$RIG"; STATUS=$?
 # Did the controller end before the rig? (then it is why the rig stopped)
 CTRL_GONE=0; kill -0 "$CTRL" 2>/dev/null || CTRL_GONE=1
 kill -INT "$CTRL" 2>/dev/null; wait "$CTRL"; CTRL_STATUS=$?
-kill -INT "$REC" 2>/dev/null; wait "$REC"; REC_STATUS=$?
-how() {  # how STATUS -> "status 2" or "killed by signal 9 (KILL)"
-  if [ "$1" -gt 128 ]; then echo "killed by signal $(($1 - 128)) ($(kill -l "$(($1 - 128))"))"
-  else echo "status $1"; fi
-}
-if [ "$CTRL_GONE" -eq 1 ] && [ "$CTRL_STATUS" -ne 0 ]; then
-  echo "launch: yaw_controller failed ($(how "$CTRL_STATUS")) during the test;" \
-    "joint_rig_sim stopped with $(how "$STATUS")" >&2
+vt_stop_recorder
+if [ "$CTRL_GONE" -eq 1 ] && [ "$CTRL_STATUS" -ne 0 ] && [ "$CTRL_STATUS" -ne 130 ]; then
+  echo "launch: yaw_controller failed ($(vt_how "$CTRL_STATUS")) during the test;" \
+    "joint_rig_sim stopped with $(vt_how "$STATUS")" >&2
   [ "$STATUS" -eq 0 ] && STATUS=$CTRL_STATUS
 elif [ "$STATUS" -ne 0 ]; then
-  echo "launch: joint_rig_sim failed ($(how "$STATUS"))" >&2
+  echo "launch: joint_rig_sim failed ($(vt_how "$STATUS"))" >&2
 elif [ "$CTRL_STATUS" -ne 0 ]; then
-  echo "launch: yaw_controller failed ($(how "$CTRL_STATUS"))" >&2; STATUS=$CTRL_STATUS
+  echo "launch: yaw_controller failed ($(vt_how "$CTRL_STATUS"))" >&2; STATUS=$CTRL_STATUS
 fi
 if [ "$REC_STATUS" -ne 0 ]; then
-  echo "launch: bag_recorder failed ($(how "$REC_STATUS"))" >&2
+  echo "launch: bag_recorder failed ($(vt_how "$REC_STATUS"))" >&2
   [ "$STATUS" -eq 0 ] && STATUS=$REC_STATUS
 fi
 echo "$OUT"

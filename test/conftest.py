@@ -66,6 +66,19 @@ def exe(name: str) -> str:
     return path
 
 
+def child_pid(parent: int, name: str) -> int:
+    """The pid of ``parent``'s child process running the console script ``name``."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if int(fields[1]) == parent and any(Path(a.decode()).name == name for a in cmdline):
+            return int(stat.parent.name)
+    raise AssertionError(f"no {name} process under the launcher {parent}")
+
+
 def stop(*procs: subprocess.Popen[str]) -> None:
     """SIGINT each process still running (a node's clean stop), SIGKILL after 5 s."""
     for proc in procs:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from conftest import StderrLines, assert_same_numbers, exe
+from conftest import StderrLines, assert_same_numbers, child_pid, exe, stop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -225,6 +225,26 @@ def test_ctrl_c_of_launcher_leaves_complete_bag_and_no_process(
     time.sleep(0.2)
     left = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True)
     assert left.stdout.strip() == "", f"processes left behind: {left.stdout}"
+
+
+def test_launcher_stops_the_run_when_the_recorder_dies(
+    tmp_path: Path, ros_env: dict[str, str], repo_root: Path
+) -> None:
+    proc = subprocess.Popen(
+        ["bash", str(repo_root / "launch" / "cab_seat.sh"), SCENARIO, str(tmp_path / "lost")],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=repo_root,
+    )  # fmt: skip
+    lines = StderrLines(proc)
+    try:
+        lines.wait_for("recording /seat/imu", timeout=60)
+        os.kill(child_pid(proc.pid, "bag_recorder"), signal.SIGKILL)  # e.g. the OOM killer
+        proc.wait(timeout=20)  # the 16 s scenario is not played out unrecorded
+    finally:
+        stop(proc)
+    stderr = lines.text()
+    assert proc.returncode == 137, stderr
+    assert "launch: bag_recorder stopped during the run (killed by signal 9 (KILL))" in stderr
+    assert "launch: bag_recorder failed (killed by signal 9 (KILL))" in stderr
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

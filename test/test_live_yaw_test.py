@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import StderrLines, exe, stop
+from conftest import StderrLines, child_pid, exe, stop
 from test_live_cab_seat import _bag_is_complete, ns, read_bag
 
 DURATION = 2.5  # s: the first period (2 s) and a quarter period of test after it
@@ -101,19 +101,6 @@ def _start(ros_env: dict[str, str], *cmd: str) -> subprocess.Popen[str]:
     return subprocess.Popen(list(cmd), env=ros_env, stderr=subprocess.PIPE, text=True)
 
 
-def _child(parent: int, name: str) -> int:
-    """The pid of ``parent``'s child process running the console script ``name``."""
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-            cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if int(fields[1]) == parent and any(Path(a.decode()).name == name for a in cmdline):
-            return int(stat.parent.name)
-    raise AssertionError(f"no {name} process under the launcher {parent}")
-
-
 def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     tmp_path: Path, ros_env: dict[str, str], repo_root: Path
 ) -> None:
@@ -128,7 +115,7 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
         lines.wait_for("steps of 100000 ns, lockstep", timeout=60)  # the test has started
         time.sleep(1.0)
         assert launcher.poll() is None, lines.text()
-        os.kill(_child(launcher.pid, "yaw_controller"), signal.SIGKILL)  # dies without a word
+        os.kill(child_pid(launcher.pid, "yaw_controller"), signal.SIGKILL)  # dies without a word
         t0 = time.monotonic()
         launcher.wait(timeout=20)
         stopped_after = time.monotonic() - t0
