@@ -27,6 +27,7 @@ from bench.jitter import figure_specs as live_jitter_specs
 from bench.jitter import jitter_figures
 from bench.machine import machine_info
 from bench.sizes import Sizes, sizes_for
+from vib_twin.errors import VibTwinError
 
 GroupRun = Callable[[Sizes, Path], list[Figure]]
 
@@ -181,6 +182,10 @@ def report(quick: bool, sizes: Sizes, figures: list[Figure]) -> dict[str, Any]:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.durability:
+        return cmd_durability(args)
+    if (args.hours, args.split, args.bag) != (None, None, None):
+        raise VibTwinError("--hours, --split and --bag apply to --durability only")
     sizes = sizes_for(args.quick, args.tiny, args.analyze_seconds)
 
     def log(text: str) -> None:
@@ -198,6 +203,25 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_durability(args: argparse.Namespace) -> int:
+    """``--durability``: only the long yaw run of bench/durability.py (issue 7)."""
+    from bench.durability import durability_run
+
+    started = time.perf_counter()
+    figures = durability_run(args.hours, args.split, args.bag)
+    doc = {
+        "machine": machine_info(),
+        "quick": False,
+        "sizes": "durability",
+        "figures": [_clean(f.as_dict()) for f in figures],
+    }
+    if args.json is not None:
+        args.json.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    print(table(figures))
+    print(f"\ndurability run, {time.perf_counter() - started:.0f} s")
+    return 0
+
+
 def add_bench_command(sub: Any) -> None:
     """Register ``bench`` on the ``vib-twin`` subparsers."""
     p = sub.add_parser("bench", help="performance figures of issue 6, each beside a baseline")
@@ -210,6 +234,17 @@ def add_bench_command(sub: Any) -> None:
         metavar="S",
         help="simulated seconds of the analysed cab bag (~1.2 MB per s: 1 GB ~ 830 s; "
         "default 120 full, 20 quick)",
+    )
+    p.add_argument(
+        "--durability",
+        action="store_true",
+        help="only the long run: the yaw test streamed for --hours into a bag split every "
+        "--split s (issue 7; not in the default or quick run; 1 h ~ 20 min on 2 cores)",
+    )
+    p.add_argument("--hours", type=float, metavar="H", help="--durability: simulated h (1)")
+    p.add_argument("--split", type=float, metavar="S", help="--durability: s per bag file (60)")
+    p.add_argument(
+        "--bag", type=Path, metavar="DIR", help="--durability: keep the bag here (default: removed)"
     )
     p.set_defaults(func=cmd_bench)
 

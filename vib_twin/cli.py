@@ -16,6 +16,7 @@ from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import Mode
 from vib_twin.systems import SYSTEMS, TwinSystem, get_system, load_values
 from vib_twin.systems.base import BatchOfflineRun, OfflineBatch, ReferenceMode, TopicMessage
+from vib_twin.systems.streamed import StreamedOfflineRun, StreamedRun
 
 SYSTEM_NAMES = [s.value for s in SYSTEMS]
 
@@ -110,18 +111,68 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         extra["excitation_file"] = str(args.excitation_file)
     if args.duration is not None:
         extra["duration"] = args.duration
+    split_ns = _split_ns(args.max_duration)
     values = _values(system, args, extra)
     types = {spec.name: spec.msgtype for spec in system.topics()}
     wanted = set(args.topics) if args.topics else set(types)
-    if isinstance(system, BatchOfflineRun):
+    stream = system.offline_stream(values) if isinstance(system, StreamedOfflineRun) else None
+    if stream is not None:
+        # segment by segment (the yaw test: any duration in the memory of one segment)
+        _check_topics(system, wanted, types)
+        count = _write_stream(args, stream, types, wanted, split_ns)
+    elif isinstance(system, BatchOfflineRun):
         # The whole simulation runs first: bad input fails before any bag directory exists.
         batch = system.offline_batch(values)
         _check_topics(system, wanted, types)
-        count = _write_batch(args, batch, types, wanted)
+        if split_ns is None:
+            count = _write_batch(args, batch, types, wanted)
+        else:
+            count = _write_stream(args, _one_segment(batch), types, wanted, split_ns)
     else:
-        count = _write_messages(args, system.offline_run(values), types, wanted, system)
+        count = _write_messages(args, system.offline_run(values), types, wanted, system, split_ns)
     print(f"wrote {args.out} ({count} messages)")
     return 0
+
+
+def _split_ns(max_duration: float | None) -> int | None:
+    """``--max-duration`` in whole nanoseconds of bag time (None: one file)."""
+    if max_duration is None:
+        return None
+    if not (math.isfinite(max_duration) and max_duration >= 1e-9):
+        raise VibTwinError(
+            f"--max-duration {max_duration!r}: the bag time per file must be a number of "
+            "seconds >= 1e-9"
+        )
+    return round(max_duration * 1e9)
+
+
+def _write_stream(
+    args: argparse.Namespace,
+    stream: StreamedRun,
+    types: dict[str, str],
+    wanted: set[str],
+    split_ns: int | None,
+) -> int:
+    from vib_twin.bag.writer import Storage
+    from vib_twin.systems.streamed import write_stream
+
+    storage = Storage(args.storage)
+    return write_stream(args.out, stream, types, wanted, storage, args.compress, split_ns)
+
+
+def _one_segment(batch: OfflineBatch) -> StreamedRun:
+    """A whole batch run as one segment of a stream (for a split bag)."""
+    import numpy as np
+
+    from vib_twin.bag.encode import encode
+    from vib_twin.systems.streamed import Segment, TopicBatch
+
+    stamps = batch.samples.stamp_ns
+    batches = []
+    for topic, columns in batch.samples.topics:
+        rows = encode(columns, topic)
+        batches.append(TopicBatch(topic, stamps, rows.view(np.uint8).reshape(len(rows), -1)))
+    return StreamedRun(batch.leading, iter([Segment(tuple(batches), len(stamps))]))
 
 
 def _check_topics(system: TwinSystem, wanted: set[str], types: dict[str, str]) -> None:
@@ -157,6 +208,7 @@ def _write_messages(
     types: dict[str, str],
     wanted: set[str],
     system: TwinSystem,
+    split_ns: int | None = None,
 ) -> int:
     """The per-message path: one message object serialized and written at a time."""
     from rclpy.serialization import serialize_message
@@ -168,7 +220,9 @@ def _write_messages(
     first = next(run)
     _check_topics(system, wanted, types)
     count = 0
-    with BagWriter(args.out, Storage(args.storage), compress=args.compress) as writer:
+    with BagWriter(
+        args.out, Storage(args.storage), compress=args.compress, max_duration_ns=split_ns
+    ) as writer:
         for item in itertools.chain([first], run):
             if item.topic not in wanted:
                 continue
@@ -286,6 +340,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
     p.add_argument("--compress", action="store_true", help="zstd-compress the storage")
     p.add_argument("--topics", nargs="+", help="record only these topics")
+    p.add_argument(
+        "--max-duration",
+        type=float,
+        metavar="S",
+        help="split the bag every S s of bag time (BAG_0.mcap, BAG_1.mcap, ...)",
+    )
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("analyze", help="spectra, total power and ISO 2631-1 of a bag")

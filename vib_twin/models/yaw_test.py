@@ -103,14 +103,11 @@ class PdPositionLaw:
         """(F_X, F_Z) from desired and measured (X_E, Z_E, X_E', Z_E').
 
         Refuses non-finite measurements (ModelError): a rig must never act on a NaN."""
-        if not all(math.isfinite(v) for v in measured):
+        x, z, xd, zd = measured  # unrolled: a generator over 4 values costs ~1 us per step
+        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(xd) and math.isfinite(zd)):
             raise ModelError(f"non-finite measurement {measured!r}; command refused")
-        fx = self.proportional_gain * (desired[0] - measured[0]) + self.derivative_gain * (
-            desired[2] - measured[2]
-        )
-        fz = self.proportional_gain * (desired[1] - measured[1]) + self.derivative_gain * (
-            desired[3] - measured[3]
-        )
+        fx = self.proportional_gain * (desired[0] - x) + self.derivative_gain * (desired[2] - xd)
+        fz = self.proportional_gain * (desired[1] - z) + self.derivative_gain * (desired[3] - zd)
         limit = self.force_limit  # min/max: np.clip's value, ~2 us cheaper per call
         return float(min(max(fx, -limit), limit)), float(min(max(fz, -limit), limit))
 

@@ -58,6 +58,7 @@ from vib_twin.ros_interface import (
     stamp,
 )
 from vib_twin.systems.base import ReferenceMode, SweepPoint, SystemName, TopicMessage
+from vib_twin.systems.streamed import StreamedRun
 
 F = ParameterKind.FLOAT
 CLOCK_TOPIC = "/clock"
@@ -251,11 +252,32 @@ def scenario_from(values: Mapping[str, ParameterValue]) -> JointScenario:
 
 
 def model_from(values: Mapping[str, ParameterValue]) -> ReflexionJointModel:
+    _check_axisymmetric_inertia(values)
     return ReflexionJointModel(
         ReflexionJointParameters(
             **{f.name: as_float(values, f.name) for f in fields(ReflexionJointParameters)}
         )
     )
+
+
+def _check_axisymmetric_inertia(values: Mapping[str, ParameterValue]) -> None:
+    """Principal moments (I_x, I_y, I_y) of a body symmetric about x obey the triangle
+    inequality only if I_x <= 2 I_y (I_x = I_y + I_z for a flat disc, the limit). The model
+    turns slider and ball together with diag(I_Sx + I_Bx, I_Sy + I_By, I_Sy + I_By).
+    The ball alone is not checked: the seed's Table 2 gives I_Bx = 2.17 I_By, so its ball
+    is not symmetric about x (I_Bz, which the model takes equal to I_By, is not stated)."""
+    slider_x, slider_y = as_float(values, "slider_inertia_x"), as_float(values, "slider_inertia_y")
+    ball_x, ball_y = as_float(values, "ball_inertia_x"), as_float(values, "ball_inertia_y")
+    for what, axial, transverse in (
+        ("slider_inertia_x", slider_x, slider_y),
+        ("slider_inertia_x + ball_inertia_x", slider_x + ball_x, slider_y + ball_y),
+    ):
+        if axial > 2.0 * transverse * (1.0 + 1e-12):
+            raise ConfigError(
+                f"{what} = {axial:g} kg*m^2 exceeds twice the transverse moment "
+                f"({2.0 * transverse:g} kg*m^2): no rigid body symmetric about its axis has "
+                "these principal moments (triangle inequality I_x <= I_y + I_z)"
+            )
 
 
 def controller_from(values: Mapping[str, ParameterValue], prefix: str = "") -> YawTestController:
@@ -385,11 +407,17 @@ def command_from_message(msg: Any) -> tuple[float, float]:
     return values
 
 
-def reference_message(ns: int, controller: YawTestController) -> Any:
+def reference_values(ns: int, controller: YawTestController) -> tuple[float, ...]:
+    """Desired yaw, X_E, Z_E and their rates at stamp ``ns`` (eqs. 2, 5)."""
     t = ns * 1e-9
     phi, rate = controller.reference.yaw(t)
     x_e, z_e, xd_e, zd_e = controller.reference.point_e(t)
-    return joint_state_message(ns, REFERENCE_NAMES, [phi, x_e, z_e], [rate, xd_e, zd_e])
+    return phi, x_e, z_e, rate, xd_e, zd_e
+
+
+def reference_message(ns: int, controller: YawTestController) -> Any:
+    values = reference_values(ns, controller)
+    return joint_state_message(ns, REFERENCE_NAMES, values[:3], values[3:])
 
 
 def rig_messages(ns: int, out: RigOutputs) -> list[tuple[str, Any]]:
@@ -544,6 +572,35 @@ class ReflexionJointSystem:
         controller = controller_from(values, prefix)
         yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text(controller_values)))
         yield from yaw_test_run(twin, controller, as_float(values, prefix + "reference_rate"))
+
+    def offline_stream(
+        self, values: Mapping[str, ParameterValue], segment_s: float | None = None
+    ) -> StreamedRun | None:
+        """The yaw test as segments of ``segment_s`` simulated seconds (default 1 s): the
+        messages of ``offline_run`` in a quarter of the time to a bag (measured 0.5 against
+        2.1 CPU s per simulated s) and the memory of one segment; None for the free and
+        forced runs (``offline_run`` writes those)."""
+        from vib_twin.systems.yaw_stream import (
+            DEFAULT_SEGMENT_S,
+            YawTestLoop,
+            yaw_test_segments,
+        )
+
+        twin = ReflexionJointTwin(values)
+        if twin.scenario.kind != "yaw_test":
+            return None
+        seconds = DEFAULT_SEGMENT_S if segment_s is None else segment_s
+        if not (math.isfinite(seconds) and seconds > 0):
+            raise ConfigError(f"segment length {seconds!r} s; it must be > 0")
+        prefix = f"{CONTROLLER_NODE}."
+        controller_values = {
+            k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)
+        }
+        controller = controller_from(values, prefix)
+        loop = YawTestLoop(twin, controller, as_float(values, prefix + "reference_rate"))
+        steps = max(1, round(seconds * 1e9 / twin.control_ns))
+        config = TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text(controller_values)))
+        return StreamedRun((config,), yaw_test_segments(loop, steps))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
