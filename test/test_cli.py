@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 from collections import defaultdict
@@ -250,3 +251,29 @@ def test_sweep_refuses_unknown_parameter() -> None:
     result = vib_twin("sweep", "cab_seat", "--param", "tyre_colour", "--values", "1", check=False)
     assert result.returncode == 2
     assert "tyre_colour" in result.stderr and "mount_stiffness" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "run",
+    [
+        ["cab_seat", "--scenario", "bumps_both_sides_4p4kmh", "--duration", "0.2"],  # batch path
+        ["reflexion_joint", "--scenario", "yaw_test", "--duration", "0.01"],  # streamed path
+    ],
+)
+def test_simulate_never_overwrites_a_bag_without_force(tmp_path: Path, run: list[str]) -> None:
+    out = tmp_path / "run"
+    vib_twin("simulate", *run, "--out", str(out))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    refused = vib_twin("simulate", *run, "--out", str(out), check=False)
+    assert refused.returncode == 2
+    assert refused.stderr.strip().splitlines() == [
+        f"vib-twin: error: output bag {out} already exists; pass --force to overwrite it, or "
+        "choose another path"
+    ]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched
+    vib_twin("simulate", *run, "--out", str(out), "--force")
+    assert sorted(p.name for p in out.iterdir()) == sorted(before)
+    (data,) = [b for name, b in before.items() if name.endswith(".mcap")]
+    first = make_reader(io.BytesIO(data)).get_summary()
+    assert first is not None
+    assert set(read_mcap(out)) == {c.topic for c in first.channels.values()}  # a new whole bag

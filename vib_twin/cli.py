@@ -112,6 +112,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.duration is not None:
         extra["duration"] = args.duration
     split_ns = _split_ns(args.max_duration)
+    from vib_twin.bag.writer import check_output
+
+    check_output(args.out, args.force)  # before the simulation: a refusal costs nothing
     values = _values(system, args, extra)
     types = {spec.name: spec.msgtype for spec in system.topics()}
     wanted = set(args.topics) if args.topics else set(types)
@@ -157,7 +160,9 @@ def _write_stream(
     from vib_twin.systems.streamed import write_stream
 
     storage = Storage(args.storage)
-    return write_stream(args.out, stream, types, wanted, storage, args.compress, split_ns)
+    return write_stream(
+        args.out, stream, types, wanted, storage, args.compress, split_ns, overwrite=args.force
+    )
 
 
 def _one_segment(batch: OfflineBatch) -> StreamedRun:
@@ -199,7 +204,15 @@ def _write_batch(
         if m.topic in wanted
     ]
     samples = batch.samples.only(wanted)
-    return write_run(args.out, leading, samples, types, Storage(args.storage), args.compress)
+    return write_run(
+        args.out,
+        leading,
+        samples,
+        types,
+        Storage(args.storage),
+        args.compress,
+        overwrite=args.force,
+    )
 
 
 def _write_messages(
@@ -221,7 +234,11 @@ def _write_messages(
     _check_topics(system, wanted, types)
     count = 0
     with BagWriter(
-        args.out, Storage(args.storage), compress=args.compress, max_duration_ns=split_ns
+        args.out,
+        Storage(args.storage),
+        compress=args.compress,
+        max_duration_ns=split_ns,
+        overwrite=args.force,
     ) as writer:
         for item in itertools.chain([first], run):
             if item.topic not in wanted:
@@ -345,6 +362,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         metavar="S",
         help="split the bag every S s of bag time (BAG_0.mcap, BAG_1.mcap, ...)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing bag at --out (only a bag directory is ever replaced)",
     )
     p.set_defaults(func=cmd_simulate)
 

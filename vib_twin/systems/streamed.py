@@ -127,8 +127,11 @@ def write_stream(
     compress: bool = False,
     max_duration_ns: int | None = None,
     after_segment: Callable[[Segment, BagWriter], None] | None = None,
+    *,
+    overwrite: bool = False,
 ) -> int:
     """Write ``run`` into the new bag ``path`` (the ``wanted`` topics); the message count.
+    An existing bag at ``path`` is replaced only with ``overwrite``.
 
     The first segment is simulated before the bag directory is created, so a run that fails
     at once leaves nothing behind. ``after_segment`` is called once each segment is in the
@@ -140,7 +143,9 @@ def write_stream(
     first = next(run.segments, None)
     plan = _SplitPlan(max_duration_ns)
     storage = Storage.MCAP if storage is None else storage
-    with BagWriter(path, storage, compress=compress, max_duration_ns=max_duration_ns) as writer:
+    with BagWriter(
+        path, storage, compress=compress, max_duration_ns=max_duration_ns, overwrite=overwrite
+    ) as writer:
         for item in run.leading:
             if item.topic not in wanted:
                 continue
