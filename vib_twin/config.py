@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -20,6 +21,25 @@ from typing import Any
 import yaml
 
 from vib_twin.errors import ConfigError
+
+try:  # libyaml's parser (the same constructors and resolvers as safe_load): ~10x faster
+    from yaml import CSafeLoader as _SafeLoader
+except ImportError:  # pragma: no cover - PyYAML built without libyaml
+    from yaml import SafeLoader as _SafeLoader  # type: ignore[assignment]
+
+
+class _ParamsLoader(_SafeLoader):
+    """``safe_load`` that also reads 1e6, 2.0e6 and 5e+2 as numbers. YAML 1.1 (PyYAML)
+    wants a dot and a signed exponent, so they would be strings, while the ROS 2 params
+    parser (rcl) and every engineer read them as numbers: a node given the same file
+    would accept what the ``vib-twin`` command refused. Quoted scalars stay strings."""
+
+
+_ParamsLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 
 ParameterValue = float | int | str | bool | list[float] | list[str]
 
@@ -84,9 +104,9 @@ class Schema:
         """``values`` in canonical types; raises ConfigError naming source, key, value."""
         result: dict[str, ParameterValue] = {}
         for key, raw in values.items():
-            spec = self.specs.get(key)
+            spec = self.specs.get(key) if isinstance(key, str) else None
             if spec is None:
-                raise ConfigError(f"{source}: unknown key '{key}'{self._suggest(key)}")
+                raise ConfigError(f"{source}: unknown key {_quoted(key)}{self._suggest(key)}")
             result[key] = coerce(spec, raw, source)
         return result
 
@@ -94,8 +114,8 @@ class Schema:
         """Defaults updated with the checked ``values``."""
         return self.defaults() | self.check(values, source)
 
-    def _suggest(self, key: str) -> str:
-        close = difflib.get_close_matches(key, list(self.specs), n=1, cutoff=0.6)
+    def _suggest(self, key: object) -> str:
+        close = difflib.get_close_matches(str(key), list(self.specs), n=1, cutoff=0.6)
         if close:
             return f"; did you mean '{close[0]}'?"
         return "; valid keys: " + ", ".join(sorted(self.specs))
@@ -107,7 +127,7 @@ def coerce(spec: ParameterSpec, raw: Any, source: str) -> ParameterValue:
     def fail(detail: str = "") -> ConfigError:
         extra = f" ({detail})" if detail else ""
         return ConfigError(
-            f"{source}: {spec.name} = {raw!r} is invalid{extra}; valid: {spec.valid_range()}"
+            f"{source}: {spec.name} = {shown(raw)} is invalid{extra}; valid: {spec.valid_range()}"
         )
 
     if spec.kind is ParameterKind.BOOL:
@@ -130,7 +150,9 @@ def coerce(spec: ParameterSpec, raw: Any, source: str) -> ParameterValue:
     if spec.kind is ParameterKind.INT:
         if isinstance(raw, bool) or not isinstance(raw, int):
             raise fail()
-        _check_range(spec, float(raw), fail)
+        if not INT64_MIN <= raw <= INT64_MAX:
+            raise fail("ROS 2 integer parameters are 64-bit")
+        _check_range(spec, raw, fail)
         return raw
     if spec.kind is ParameterKind.FLOAT:
         number = _as_float(raw)
@@ -150,10 +172,34 @@ def coerce(spec: ParameterSpec, raw: Any, source: str) -> ParameterValue:
     return values
 
 
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+_SHOWN_LIMIT = 120  # characters of a bad value quoted in a message: it stays one line
+
+
+def shown(raw: Any) -> str:
+    """``repr`` of a bad value for a one-line message: shortened, and never failing (Python
+    refuses to print an integer of more than 4300 digits)."""
+    try:
+        text = repr(raw)
+    except ValueError:
+        return f"<an integer of {raw.bit_length()} bits>" if isinstance(raw, int) else "<value>"
+    if len(text) <= _SHOWN_LIMIT:
+        return text
+    return text[: _SHOWN_LIMIT - 3] + "..."
+
+
+def _quoted(key: object) -> str:
+    """A key for a one-line message: 'name', or its repr if it holds a newline or such."""
+    return f"'{key}'" if isinstance(key, str) and key.isprintable() else shown(key)
+
+
 def _as_float(raw: Any) -> float | None:
     if isinstance(raw, bool) or not isinstance(raw, int | float):
         return None
-    value = float(raw)
+    try:
+        value = float(raw)
+    except OverflowError:  # an integer beyond the float range
+        return None
     return value if math.isfinite(value) else None
 
 
@@ -165,13 +211,20 @@ def _check_range(spec: ParameterSpec, value: float, fail: Any) -> None:
         raise fail()
 
 
-def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings to dotted keys, the way rclpy names nested parameters."""
+def flatten(
+    mapping: Mapping[str, Any], prefix: str = "", _within: tuple[int, ...] = ()
+) -> dict[str, Any]:
+    """Nested mappings to dotted keys, the way rclpy names nested parameters.
+
+    A YAML alias can make a mapping contain itself (``a: &x {b: *x}``); that is refused
+    (ConfigError naming the key) instead of recursing without end."""
+    if id(mapping) in _within:
+        raise ConfigError(f"'{prefix.rstrip('.')}' contains itself (a YAML alias refers back)")
     flat: dict[str, Any] = {}
     for key, value in mapping.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            flat.update(flatten(value, prefix=f"{name}."))
+            flat.update(flatten(value, f"{name}.", (*_within, id(mapping))))
         else:
             flat[name] = value
     return flat
@@ -180,25 +233,45 @@ def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 def read_yaml(path: Path) -> Any:
     """Parse a YAML file with errors that name it."""
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a YAML file") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
     try:
-        # libyaml's parser (the same constructors and resolvers as safe_load): ~10x faster
-        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        head = raw[: exc.start]  # YAML ends lines in \n, \r\n or \r
+        line = head.count(b"\n") + head.count(b"\r") - head.count(b"\r\n") + 1
+        raise ConfigError(
+            f"{path}: line {line} is not UTF-8 text (byte 0x{raw[exc.start]:02x}); "
+            "a params file is UTF-8 YAML"
+        ) from None
+    try:
+        return yaml.load(text, Loader=_ParamsLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}:{where} is not valid YAML ({exc})") from None
+        raise ConfigError(f"{path}:{where} is not valid YAML ({_one_line(exc)})") from None
+    except (ValueError, RecursionError) as exc:
+        # a scalar YAML resolves but Python cannot build: 2001-02-30, a 5000-digit integer
+        raise ConfigError(f"{path}: a value cannot be read ({_one_line(exc)})") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 def load_params_file(path: Path, node_name: str) -> dict[str, Any]:
     """The ``ros__parameters`` of ``node_name`` (or ``/**``) in a ROS 2 params file."""
     document = read_yaml(path)
     if not isinstance(document, Mapping):
-        raise ConfigError(f"{path}: expected a ROS 2 params file (a mapping of node names)")
+        raise ConfigError(
+            f"{path}: expected a ROS 2 params file (a mapping of node names), "
+            f"found {type(document).__name__}"
+        )
     merged: dict[str, Any] = {}
     found = False
     for key in ("/**", node_name, f"/{node_name}"):
@@ -208,14 +281,20 @@ def load_params_file(path: Path, node_name: str) -> dict[str, Any]:
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
             raise ConfigError(f"{path}: section '{key}' has no 'ros__parameters' mapping")
         params = section["ros__parameters"]
+        if params is None:  # "ros__parameters:" with nothing under it: no parameters
+            params = {}
         if not isinstance(params, Mapping):
             raise ConfigError(f"{path}: '{key}.ros__parameters' must be a mapping")
-        merged.update(flatten(params))
+        try:
+            merged.update(flatten(params))
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: section '{key}.ros__parameters': {exc}") from None
         found = True
     if not found:
         raise ConfigError(
             f"{path}: no parameters for node '{node_name}' (expected a top-level key "
-            f"'{node_name}' or '/**' with 'ros__parameters'); found: {sorted(document)}"
+            f"'{node_name}' or '/**' with 'ros__parameters'); found: "
+            + shown(sorted(str(k) for k in document))
         )
     return merged
 
@@ -228,9 +307,9 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
         if not sep or not key.strip():
             raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. mount_stiffness=1.7e6")
         try:
-            value = yaml.safe_load(text) if text.strip() else ""
-        except yaml.YAMLError:
-            value = text
+            value = yaml.load(text, Loader=_ParamsLoader) if text.strip() else ""
+        except (yaml.YAMLError, ValueError, RecursionError):
+            value = text  # not YAML (or a date like 2001-02-30): the text itself
         if isinstance(value, str):
             value = _number_or_text(value)
         result[key.strip()] = value

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import importlib
+import math
 from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -48,6 +49,10 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 CONFIG_TOPIC = "/vib_twin/config"
+# Largest |linear_acceleration| (m/s^2) a received Imu may carry: 1e5 g, beyond shock
+# accelerometers. Above it a sample is corrupt, and a finite 1e308 would still overflow a
+# twin's state or a monitor's sums of squares for the rest of the run.
+MAX_ACCELERATION = 1e6
 
 
 @dataclass(frozen=True)
@@ -77,8 +82,26 @@ def stamp(ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def checked_acceleration(values: tuple[float, ...]) -> tuple[float, ...]:
+    """``values`` (m/s^2) if finite and within MAX_ACCELERATION, else ValueError saying so."""
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"non-finite linear_acceleration {values!r}")
+    if any(abs(v) > MAX_ACCELERATION for v in values):
+        raise ValueError(
+            f"linear_acceleration {values!r} m/s^2 is beyond {MAX_ACCELERATION:g} m/s^2 (1e5 g): "
+            "a corrupt sample"
+        )
+    return values
+
+
 def stamp_ns(t: Time) -> int:
-    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+    """Integer nanoseconds of a builtin_interfaces/Time; ValueError if ``nanosec`` is not in
+    [0, 1e9) (the field's definition): such a stamp comes from a broken publisher, and read
+    as sec + nanosec it could alias a valid stamp (sec 0, nanosec 1.5e9 = sec 1 + 0.5e9)."""
+    nanosec = int(t.nanosec)
+    if not 0 <= nanosec < 1_000_000_000:
+        raise ValueError(f"stamp sec = {t.sec}, nanosec = {nanosec}: nanosec must be < 1e9")
+    return int(t.sec) * 1_000_000_000 + nanosec
 
 
 def clock_message(ns: int) -> Clock:

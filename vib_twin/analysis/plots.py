@@ -94,9 +94,9 @@ def render_figure(
         plt.close(fig)
 
 
-def envelope(x: FloatArray, y: FloatArray, max_points: int = PLOT_POINTS) -> tuple[
-    FloatArray, FloatArray
-]:
+def envelope(
+    x: FloatArray, y: FloatArray, max_points: int = PLOT_POINTS
+) -> tuple[FloatArray, FloatArray]:
     """At most ~``max_points`` points that draw like the whole line: per bucket of samples
     its minimum and maximum in time order, so no peak is lost (and drawing stays fast)."""
     n = x.size
@@ -120,17 +120,33 @@ def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], ove
         style = RUN_STYLES[k % len(RUN_STYLES)]
         if panel.kind == PanelKind.HIST:
             for i, line in enumerate(panel.lines):
-                ax.stairs(line.y, line.x, color=f"C{k if overlay else i}", fill=not overlay,
-                          alpha=0.55 if not overlay else 1.0, ls=style,
-                          label=line.label + suffix)
+                ax.stairs(
+                    line.y,
+                    line.x,
+                    color=f"C{k if overlay else i}",
+                    fill=not overlay,
+                    alpha=0.55 if not overlay else 1.0,
+                    ls=style,
+                    label=line.label + suffix,
+                )
         elif panel.kind == PanelKind.BAR:
             width = min(0.5, 0.8 / len(panels))
             for i, line in enumerate(panel.lines):
                 pos = i - 0.4 + width * (k + 0.5) if overlay else float(i)
-                ax.bar([pos], [float(line.y[0])], width=width * 0.9, color=f"C{k}",
-                       label=(run if overlay else None))
-                ax.annotate(f"{float(line.y[0]):.3g}", (pos, float(line.y[0])),
-                            ha="center", va="bottom", fontsize=9)
+                ax.bar(
+                    [pos],
+                    [float(line.y[0])],
+                    width=width * 0.9,
+                    color=f"C{k}",
+                    label=(run if overlay else None),
+                )
+                ax.annotate(
+                    f"{float(line.y[0]):.3g}",
+                    (pos, float(line.y[0])),
+                    ha="center",
+                    va="bottom",
+                    fontsize=9,
+                )
             ax.set_xticks(range(len(panel.lines)), [ln.label for ln in panel.lines])
             ax.set_xlim(-0.8, len(panel.lines) - 0.2)
         else:
@@ -189,10 +205,24 @@ def _draw_marker(ax: Any, marker: Marker) -> None:
         ax.axvline(marker.value, **style)
         # paper values labelled from the top, the model's from the bottom: no overlap
         top = marker.kind != MarkerKind.MODEL
-        ax.annotate(marker.label, (marker.value, 0.99 if top else 0.01),
-                    xycoords=("data", "axes fraction"), rotation=90, ha="right",
-                    va="top" if top else "bottom", fontsize=7, color=style["color"])
+        ax.annotate(
+            marker.label,
+            (marker.value, 0.99 if top else 0.01),
+            xycoords=("data", "axes fraction"),
+            rotation=90,
+            ha="right",
+            va="top" if top else "bottom",
+            fontsize=7,
+            color=style["color"],
+        )
     else:
         ax.axhline(marker.value, **style)
-        ax.annotate(marker.label, (1.0, marker.value), xycoords=("axes fraction", "data"),
-                    ha="right", va="bottom", fontsize=7, color=style["color"])
+        ax.annotate(
+            marker.label,
+            (1.0, marker.value),
+            xycoords=("axes fraction", "data"),
+            ha="right",
+            va="bottom",
+            fontsize=7,
+            color=style["color"],
+        )

@@ -18,6 +18,7 @@ where there is one, the 1-based line number in the file (comments and header cou
 
 from __future__ import annotations
 
+import codecs
 import io
 import math
 import os
@@ -91,11 +92,16 @@ class MeasuredBaseMotion:
             raise ExcitationError(f"{owner}.time must be finite and strictly increasing (s)")
         dt = (time[-1] - time[0]) / (time.size - 1)
         worst = int(np.argmax(np.abs(steps - dt)))
-        if abs(steps[worst] - dt) > _UNIFORM_RTOL_INTERNAL * dt:
+        # Far from t = 0 (epoch stamps: 1.7e9 s) a double cannot hold t0 + k dt to better
+        # than its spacing there (2.4e-7 s), so that much scatter is representation, not
+        # sampling.
+        tolerance = max(_UNIFORM_RTOL_INTERNAL * dt, 4.0 * float(np.spacing(np.max(np.abs(time)))))
+        if abs(steps[worst] - dt) > tolerance:
             raise ExcitationError(
                 f"{owner}.time is not uniformly sampled: step {worst} is "
                 f"{float(steps[worst])!r} s against the mean step {float(dt)!r} s "
-                f"(relative tolerance {_UNIFORM_RTOL_INTERNAL:g})"
+                f"(relative tolerance {_UNIFORM_RTOL_INTERNAL:g}, or 4 spacings of a double "
+                "at the largest time)"
             )
         object.__setattr__(self, "time", time)
         for name, unit in (("displacement", "m"), ("velocity", "m/s")):
@@ -313,8 +319,11 @@ def _read_table(path: str | os.PathLike[str]) -> _Table:
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        bad_line = raw.count(b"\n", 0, exc.start) + 1
-        raise _fail(name, bad_line, f"is not UTF-8 text (byte 0x{raw[exc.start]:02x})") from None
+        # the codec counts from after a BOM it removed
+        bad = exc.start + (len(codecs.BOM_UTF8) if raw.startswith(codecs.BOM_UTF8) else 0)
+        head = raw[:bad]  # lines end in \n, \r\n or \r, as below
+        bad_line = head.count(b"\n") + head.count(b"\r") - head.count(b"\r\n") + 1
+        raise _fail(name, bad_line, f"is not UTF-8 text (byte 0x{raw[bad]:02x})") from None
     # Universal newlines: \n, \r\n and \r all end a line, as editors count them.
     lines = io.StringIO(text, newline=None).read().split("\n")
     if lines[-1] == "":
@@ -398,18 +407,32 @@ def _read_table(path: str | os.PathLike[str]) -> _Table:
 
 
 def _stamp_rounding(text: str) -> float:
-    """Half a unit in the last printed digit of a time stamp (s): its rounding bound."""
+    """Rounding bound of a printed time stamp (s): half a unit in its last printed digit,
+    and at least the spacing of a double at its value (what parsing it can add)."""
+    value = abs(float(text))
     try:
         exponent = Decimal(text).as_tuple().exponent
     except InvalidOperation:  # float() accepted it, so only exotic spellings end here
-        return 0.0
-    return 0.5 * 10.0**exponent if isinstance(exponent, int) else 0.0
+        exponent = None
+    printed = 0.0
+    if isinstance(exponent, int):
+        # "0e500" is a zero good to 1e500: no bound at all (capped at half a step later)
+        printed = 0.5 * 10.0**exponent if exponent < 308 else math.inf
+    return max(printed, float(np.spacing(value)))
 
 
 def _uniform_time(table: _Table, dt_rtol: float) -> FloatArray:
     """Checked time column, returned as the exact uniform grid it stands for."""
     t = table.values[:, 0]
-    steps = np.diff(t)
+    with np.errstate(over="ignore"):
+        steps = np.diff(t)
+    if not np.isfinite(t[-1] - t[0]):
+        raise _fail(
+            table.name,
+            table.lines[-1],
+            f"time runs from {float(t[0])!r} s to {float(t[-1])!r} s, a span beyond the "
+            "range of a double; time must be in seconds",
+        )
     back = np.flatnonzero(steps <= 0.0)
     if back.size:
         i = int(back[0]) + 1
@@ -483,7 +506,9 @@ def load_base_motion_csv(
     dt = float((time[-1] - time[0]) / (time.size - 1))
     data = table.values[:, 1:]
     if table.header == DISPLACEMENT_HEADER:
-        velocity = np.asarray(np.gradient(data, dt, axis=0, edge_order=2), dtype=np.float64)
+        with np.errstate(over="ignore", invalid="ignore"):
+            velocity = np.asarray(np.gradient(data, dt, axis=0, edge_order=2), dtype=np.float64)
+        _check_derived(table, "velocity", velocity, "m/s")
         return MeasuredBaseMotion(time, data, velocity, "displacement")
 
     duration = float(time[-1] - time[0])
@@ -507,8 +532,26 @@ def load_base_motion_csv(
     integrate = (
         integrate_acceleration if drift_removal == "zero_phase" else integrate_acceleration_causal
     )
-    displacement, velocity = integrate(data, dt, highpass_hz=highpass_hz)
+    with np.errstate(over="ignore", invalid="ignore"):
+        displacement, velocity = integrate(data, dt, highpass_hz=highpass_hz)
+    _check_derived(table, "displacement", displacement, "m")
+    _check_derived(table, "velocity", velocity, "m/s")
     return MeasuredBaseMotion(time, displacement, velocity, "acceleration")
+
+
+def _check_derived(table: _Table, name: str, values: FloatArray, unit: str) -> None:
+    """The file's numbers are finite, but what is computed from them can overflow (a
+    displacement of 1e308 m, a step of 1e-320 s): say so with the first line concerned."""
+    bad = np.flatnonzero(~np.all(np.isfinite(values), axis=1))
+    if bad.size:
+        i = int(bad[0])
+        raise _fail(
+            table.name,
+            table.lines[i],
+            f"the {name} computed from the file overflows ({unit}): the values or the time "
+            f"step ({(table.values[-1, 0] - table.values[0, 0]) / (len(table.lines) - 1):.6g} s)"
+            " are beyond physical scale; give time in s and motion in m or m/s^2",
+        )
 
 
 # ------------------------------------------------------------------------ resampling

@@ -44,9 +44,7 @@ def _compile_namespace(namespace: dict[str, Any]) -> None:
     for name, value in list(namespace.items()):
         if isinstance(value, _Kernel):
             if value.compiled is None:
-                value.compiled = numba.njit(cache=True, nogil=True, fastmath=False)(
-                    value.function
-                )
+                value.compiled = numba.njit(cache=True, nogil=True, fastmath=False)(value.function)
             namespace[name] = value.compiled
 
 

@@ -17,7 +17,6 @@ stay quiet for ``idle_timeout``. A bad or stray message is ignored with a warnin
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections import deque
@@ -42,7 +41,14 @@ from vib_twin.nodes.common import (
     run_paced,
     wait_for_subscribers,
 )
-from vib_twin.ros_interface import CONFIG_TOPIC, INPUT_QOS, config_message, message_class, stamp_ns
+from vib_twin.ros_interface import (
+    CONFIG_TOPIC,
+    INPUT_QOS,
+    checked_acceleration,
+    config_message,
+    message_class,
+    stamp_ns,
+)
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
 
@@ -87,6 +93,8 @@ class MountImuNode(_CabSeatNode):
         self.complete = 0  # pending sets with every mount
         self.last_input_wall = 0.0
         self.samples = 0
+        self.rejected = 0  # mount messages ignored (malformed, off the grid, too late)
+        self.dropped = 0  # mount sets that never completed
         self.inputs: DirectSubscriptions | None = None
 
     def listen(self) -> None:
@@ -102,12 +110,15 @@ class MountImuNode(_CabSeatNode):
         log(self).info(f"base excitation from {', '.join(self.input_topics)}")
 
     def on_mount(self, mount: int, topic: str, msg: Any) -> None:
-        ns = stamp_ns(msg.header.stamp)
-        value = float(msg.linear_acceleration.z)
-        if not math.isfinite(value):
-            log(self).warning(
-                f"{topic}: non-finite acceleration ignored", throttle_duration_sec=1.0
-            )
+        try:
+            ns = stamp_ns(msg.header.stamp)
+            (value,) = checked_acceleration((float(msg.linear_acceleration.z),))
+            # refused now, not after waiting in ``pending``: off the grid or already
+            # stepped past (a gap is judged when the set is stepped: inputs queue ahead)
+            self.stream.sample_index(ns, bridge=False)
+        except ValueError as exc:
+            self.rejected += 1
+            log(self).warning(f"{topic}: sample ignored: {exc}", throttle_duration_sec=1.0)
             return
         row = self.pending.get(ns)
         if row is None:
@@ -125,16 +136,24 @@ class MountImuNode(_CabSeatNode):
 
     def process(self, now: float) -> None:
         """Step every complete mount set in stamp order. The oldest set waits for its last
-        mount; only one that stays incomplete for ``idle_timeout`` while later sets
-        complete is a lost sample (bridged by the next one)."""
+        mount; one that stays incomplete for ``idle_timeout`` is a lost sample, dropped
+        (bridged by the next one)."""
         patience = as_float(self.values, "idle_timeout")
         while self.order:
             stamp = self.order[0]
             row = self.pending[stamp]
             if len(row) < self.stream.n:
-                if now - self.first_seen[stamp] < patience or self.complete == 0:
+                # dropped even while no set has completed: a dead mount sensor must not make
+                # ``pending`` grow for the whole run
+                if now - self.first_seen[stamp] < patience:
                     return
-                log(self).warning(f"mount sample at {stamp} ns never completed; bridged")
+                missing = [i + 1 for i in range(self.stream.n) if i not in row]
+                self.dropped += 1
+                log(self).warning(
+                    f"mount sample at {stamp} ns never completed (mounts {missing} missing "
+                    f"for idle_timeout = {patience:g} s); dropped, the gap is bridged",
+                    throttle_duration_sec=1.0,
+                )
                 self._forget(stamp)
                 continue
             self._forget(stamp)

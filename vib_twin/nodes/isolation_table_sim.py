@@ -40,6 +40,10 @@ from vib_twin.systems.isolation_table import (
 )
 
 OWN_TOPICS = ("/clock", "/table/imu", "/table/joint_states", CONFIG_TOPIC)
+# Longest run a trajectory may ask for: 2.8 h at 1 kHz. The simulation holds a time array
+# of its steps, so a stray time_from_start of 68 years (2^31 s) must be refused here, not
+# fail (or exhaust memory) when the run starts.
+MAX_RUN_SAMPLES = 10_000_000
 
 
 class IsolationTableSimNode(Node):
@@ -56,6 +60,7 @@ class IsolationTableSimNode(Node):
         self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
         self.trajectory_msg: Any = None
         self.rejected = ""
+        self.rejected_count = 0
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self.on_trajectory, LATCHED_QOS)
         self.sim: Any = None
         self.next_sample = 0
@@ -63,15 +68,36 @@ class IsolationTableSimNode(Node):
 
     def on_trajectory(self, msg: Any) -> None:
         if self.sim is not None:
-            log(self).warning(f"{TRAJECTORY_TOPIC}: a new trajectory during a run is ignored")
+            log(self).warning(
+                f"{TRAJECTORY_TOPIC}: a new trajectory during a run is ignored",
+                throttle_duration_sec=1.0,
+            )
             return
         try:
-            trajectory_from_message(msg)
-        except VibTwinError as exc:
+            self.check_runnable(msg)
+        except (VibTwinError, ValueError) as exc:
             self.rejected = str(exc)
-            log(self).warning(f"ignored a bad trajectory: {exc}")
+            self.rejected_count += 1
+            log(self).warning(f"ignored a bad trajectory: {exc}", throttle_duration_sec=1.0)
             return
         self.trajectory_msg = msg
+
+    def check_runnable(self, msg: Any) -> None:
+        """What ``start`` will do with the message, without running it: a trajectory that
+        passes cannot stop the run later (joints the stage masses need, a run length)."""
+        trajectory = trajectory_from_message(msg)
+        try:
+            self.twin.model(trajectory)  # every moving mass rides a joint of the trajectory
+        except VibTwinError as exc:
+            raise VibTwinError(f"{TRAJECTORY_TOPIC}: {exc}") from None
+        duration = self.twin.duration(trajectory)
+        samples = round(duration / self.twin.dt)
+        if not 1 <= samples <= MAX_RUN_SAMPLES:
+            raise VibTwinError(
+                f"{TRAJECTORY_TOPIC}: the run would last {duration:.6g} s ({samples} samples at "
+                f"rate_hz = {1 / self.twin.dt:g}); valid: 1 to {MAX_RUN_SAMPLES} samples (the "
+                "move ends after t = 0 and within a few hours)"
+            )
 
     def start(self) -> None:
         trajectory = trajectory_from_message(self.trajectory_msg)

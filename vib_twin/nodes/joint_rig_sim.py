@@ -99,6 +99,7 @@ class JointRigNode(Node):
 
     def on_command(self, msg: Any) -> None:
         try:
+            ns = stamp_ns(msg.header.stamp)
             fx, fz = command_from_message(msg)
         except ValueError as exc:
             self.rejected += 1
@@ -106,7 +107,7 @@ class JointRigNode(Node):
                 f"{ACTUATOR_WRENCH_TOPIC}: command ignored: {exc}", throttle_duration_sec=1.0
             )
             return
-        self.command = (stamp_ns(msg.header.stamp), fx, fz)
+        self.command = (ns, fx, fz)
 
     def publish_state(self, k: int) -> None:
         """The measured state at t_k first (the controller starts on it), then ``/clock``.

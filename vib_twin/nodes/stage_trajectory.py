@@ -5,7 +5,10 @@
   positions, velocities and accelerations; a late joiner still gets it.
 * ``/xy_stage/joint_states`` (sensor_msgs/JointState): the setpoint at every sample time
   k / rate_hz of simulation time, following ``/clock``. Samples the node missed (it joined
-  late, or several ticks came at once) are filled in, so the stream has no gaps.
+  late, or several ticks came at once) are filled in, so the stream has no gaps, up to
+  ``MAX_CLOCK_JUMP_S`` (60 s): a /clock further ahead is ignored with a warning unless the
+  next one continues from it (a stage joining a long run late), and then the stream goes on
+  from there without filling the gap. A /clock that goes back or repeats publishes nothing.
 
 Runs until SIGINT/SIGTERM. ``/clock`` is taken straight from its subscription (an executor
 turn per 1 kHz tick cost ~0.3 ms of CPU, a third of the period), the executor is spun only
@@ -45,6 +48,11 @@ from vib_twin.systems.isolation_table import (
 )
 
 SERVICE_PERIOD = 0.1  # s between executor turns
+# A /clock this far (s of simulation time) past the last one is taken only when the next
+# /clock continues from it: one stray stamp must not make the node fill (and publish) years
+# of setpoints, while a stage that joined late or stalled still follows the clock.
+MAX_CLOCK_JUMP_S = 60.0
+FILL_CHUNK = 10_000  # setpoints evaluated at once when filling a gap (bounded memory)
 
 
 class StageTrajectoryNode(Node):
@@ -56,6 +64,9 @@ class StageTrajectoryNode(Node):
         self.trajectory = trajectory_from_message(self.message)  # exactly what others see
         self.dt_ns = 1e9 / as_float(self.values, "rate_hz")
         self.next_sample = 0
+        self.far_clock: int | None = None  # sample of an unconfirmed far jump
+        self.rejected = 0
+        self.skipped = 0  # setpoints not published: a confirmed far jump is not filled
         self.trajectory_publisher = self.create_publisher(
             JointTrajectory, TRAJECTORY_TOPIC, LATCHED_QOS
         )
@@ -70,17 +81,45 @@ class StageTrajectoryNode(Node):
         )
 
     def on_clock(self, msg: Any) -> None:
-        now = stamp_ns(msg.clock)
+        try:
+            now = stamp_ns(msg.clock)
+        except ValueError as exc:
+            self.rejected += 1
+            log(self).warning(f"/clock ignored: {exc}", throttle_duration_sec=1.0)
+            return
         last = int(np.floor(now / self.dt_ns + 1e-6))
         if last < self.next_sample:
             return  # time went backwards or repeated: nothing new to publish
-        ks = np.arange(self.next_sample, last + 1)
-        ns = np.round(ks * self.dt_ns).astype(np.int64)
-        q, qd, _ = self.trajectory.evaluate(ns * 1e-9)
-        for i, k_ns in enumerate(ns):
-            self.setpoint_publisher.publish(
-                joint_state_message(int(k_ns), self.trajectory.joint_names, q[i], qd[i])
+        first = self.next_sample
+        max_jump = round(MAX_CLOCK_JUMP_S * 1e9 / self.dt_ns)
+        jump = last - first
+        if jump > max_jump:
+            far = self.far_clock
+            if far is None or not far < last <= far + max_jump:
+                self.far_clock = last
+                self.rejected += 1
+                log(self).warning(
+                    f"/clock ignored: {now} ns is {jump * self.dt_ns * 1e-9:.6g} s past the "
+                    "last setpoint; taken when the next /clock continues from it",
+                    throttle_duration_sec=1.0,
+                )
+                return
+            first = far  # continue from the jump; the samples before it are not filled
+            self.skipped += far - self.next_sample
+            log(self).warning(
+                f"/clock jumped {(far - self.next_sample) * self.dt_ns * 1e-9:.6g} s ahead; "
+                f"setpoints from t = {far * self.dt_ns * 1e-9:.6g} s on",
+                throttle_duration_sec=1.0,
             )
+        self.far_clock = None
+        for start in range(first, last + 1, FILL_CHUNK):
+            ks = np.arange(start, min(start + FILL_CHUNK, last + 1))
+            ns = np.round(ks * self.dt_ns).astype(np.int64)
+            q, qd, _ = self.trajectory.evaluate(ns * 1e-9)
+            for i, k_ns in enumerate(ns):
+                self.setpoint_publisher.publish(
+                    joint_state_message(int(k_ns), self.trajectory.joint_names, q[i], qd[i])
+                )
         self.next_sample = last + 1
 
 

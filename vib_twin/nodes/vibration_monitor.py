@@ -25,7 +25,7 @@ from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import StopFlag, declare_schema, log, make_executor, run_main
-from vib_twin.ros_interface import SENSOR_QOS, stamp, stamp_ns
+from vib_twin.ros_interface import SENSOR_QOS, checked_acceleration, stamp, stamp_ns
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 SCHEMA = Schema(
@@ -79,9 +79,9 @@ class VibrationMonitorNode(Node):
     def on_imu(self, topic: str, msg: Any) -> None:
         a = msg.linear_acceleration
         try:
-            self.monitors[topic].add(
-                stamp_ns(msg.header.stamp), (float(a.x), float(a.y), float(a.z))
-            )
+            ns = stamp_ns(msg.header.stamp)
+            x, y, z = checked_acceleration((float(a.x), float(a.y), float(a.z)))
+            self.monitors[topic].add(ns, (x, y, z))
         except ValueError as exc:
             self.rejected += 1
             log(self).warning(f"{topic}: message ignored: {exc}", throttle_duration_sec=1.0)

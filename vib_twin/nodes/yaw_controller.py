@@ -11,6 +11,7 @@ Exits by itself ``idle_timeout`` s after the last state (the rig finished or die
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any
@@ -66,11 +67,15 @@ class YawControllerNode(Node):
         )
 
     def on_state(self, msg: Any) -> None:
-        ns = stamp_ns(msg.header.stamp)
         try:
+            ns = stamp_ns(msg.header.stamp)
             measured = measured_from_message(msg)
             if ns <= self.last_stamp:
                 raise ValueError(f"stamp {ns} ns is not after the last one ({self.last_stamp} ns)")
+            fx, fz = self.controller.command(ns * 1e-9, measured)
+            if not (math.isfinite(fx) and math.isfinite(fz)):
+                # finite but absurd states (1e301 m) overflow the PD law: never send that
+                raise ValueError(f"the command for {measured!r} overflows (F = {fx!r}, {fz!r} N)")
         except ValueError as exc:
             self.rejected += 1
             log(self).warning(
@@ -79,7 +84,6 @@ class YawControllerNode(Node):
             return
         self.last_stamp = ns
         self.last_state_wall = time.monotonic()
-        fx, fz = self.controller.command(ns * 1e-9, measured)
         self.wrench_publisher.publish(self.wrench_message.fill(ns, fx, fz))
         self.answered += 1
         if ns // self.reference_ns != self.last_reference:

@@ -180,9 +180,21 @@ def mounts_from(values: Mapping[str, ParameterValue]) -> tuple[Mount, ...]:
             f"mount_x has {len(xs)} values but mount_y has {len(ys)}; one per mount in both"
         )
     n = len(xs)
+    _check_spans_plane("mount_x/mount_y", "mounts", xs, ys)
     ks = _broadcast(values, "mount_stiffness", n)
     cs = _broadcast(values, "mount_damping", n)
     return tuple(Mount(x, y, k, c) for x, y, k, c in zip(xs, ys, ks, cs, strict=True))
+
+
+def _check_spans_plane(keys: str, what: str, xs: list[float], ys: list[float]) -> None:
+    """Supports on one line (or one point) leave the body free to roll about that line."""
+    xy = np.array([xs, ys], dtype=float).T
+    spread = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    if len(xs) < 3 or spread[-1] <= 1e-6 * spread[0]:
+        raise ConfigError(
+            f"{keys} = {xs!r}/{ys!r} m: the {what} are collinear or coincident; at least 3 "
+            "not on one line are needed to carry heave, roll and pitch"
+        )
 
 
 def _array(values: Mapping[str, ParameterValue], key: str) -> list[float]:
@@ -489,9 +501,13 @@ class MountStream:
         self.k = -1
         self.last_acc: FloatArray | None = None
         self.bridged = 0
+        self.max_gap = as_float(twin.values, "idle_timeout")  # s of stamps
 
-    def sample_index(self, stamp_ns: int) -> int:
-        """k of a stamp on the grid (ValueError off the grid or not after the last)."""
+    def sample_index(self, stamp_ns: int, bridge: bool = True) -> int:
+        """k of a stamp on the grid: ValueError off the grid, not after the last sample or,
+        with ``bridge`` (the sample is stepped next), more than ``idle_timeout`` after it.
+        A gap that long is not bridged: it would be made-up motion (a live stream quiet that
+        long has ended), and a stray stamp years ahead would bridge for ever."""
         if self.start_ns is None:
             return 0
         k = round((stamp_ns - self.start_ns) / self.twin.dt_ns)
@@ -501,6 +517,12 @@ class MountStream:
             )
         if k <= self.k:
             raise ValueError(f"stamp {stamp_ns} ns is not after the last sample")
+        gap = (k - self.k) * self.twin.dt
+        if bridge and gap > self.max_gap:
+            raise ValueError(
+                f"stamp {stamp_ns} ns is {gap:.6g} s after the last sample; gaps longer "
+                f"than idle_timeout = {self.max_gap:g} s are not bridged"
+            )
         return int(k)
 
     def push(self, stamp_ns: int, specific_force_z: FloatArray) -> list[tuple[str, Any]]:
