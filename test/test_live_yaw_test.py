@@ -198,7 +198,7 @@ reference = node.create_publisher(JointState, "/yaw_test/reference", SENSOR_QOS)
 def answer(msg):
     w = WrenchStamped()
     w.header.stamp = msg.header.stamp
-    w.wrench.force.x = math.nan  # a broken controller: NaN commands with the right stamp
+    w.wrench.force.x = float(sys.argv[1])  # a broken controller, with the right stamp
     pub.publish(w)
 node.create_subscription(JointState, "/rig/actuator_state", answer, SENSOR_QOS)
 try:
@@ -208,10 +208,13 @@ except BaseException:
 """
 
 
-def test_non_finite_commands_are_never_integrated(tmp_path: Path, ros_env: dict[str, str]) -> None:
+@pytest.mark.parametrize("force", ["nan", "1e300"])
+def test_non_finite_commands_are_never_integrated(
+    tmp_path: Path, ros_env: dict[str, str], force: str
+) -> None:
     out = tmp_path / "rogue"
     rec = _start(ros_env, exe("bag_recorder"), "-o", str(out), *TOPICS)
-    rogue = _start(ros_env, sys.executable, "-c", ROGUE)
+    rogue = _start(ros_env, sys.executable, "-c", ROGUE, force)
     try:
         rig = subprocess.run(
             [exe("joint_rig_sim"), "--ros-args", "-p", "wait_for_subscribers:=1",
@@ -222,8 +225,13 @@ def test_non_finite_commands_are_never_integrated(tmp_path: Path, ros_env: dict[
         stop(rogue)
         stop(rec)
     assert rig.returncode == 2, rig.stderr
-    assert "command ignored: non-finite command F_X = nan" in rig.stderr  # throttled warning
-    assert "for step 0 " in rig.stderr and "bad commands ignored" in rig.stderr
+    if force == "nan":
+        assert "command ignored: non-finite command F_X = nan" in rig.stderr  # throttled
+        assert "for step 0 " in rig.stderr and "bad commands ignored" in rig.stderr
+    else:  # finite, so integrated once: the rig stops before it publishes what came of it
+        assert "rig diverged at step 1 (t = 0.0001 s) under the command F_X = 1e+300 N" in (
+            rig.stderr
+        )
     bag = read_bag(out)
     assert len(bag["/rig/actuator_state"]) == 1  # the rig stayed at step 0
     for m in bag["/rig/joint_states"]:

@@ -196,6 +196,7 @@ def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag)
 
 def _lockstep(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
     steps = node.twin.steps
+    max_yaw, max_x = as_float(node.values, "max_yaw"), as_float(node.values, "max_ball_x")
     due: tuple[int, RigOutputs] | None = None  # the outputs of t_k-1, sent after state t_k
     for k in range(steps + 1):
         node.publish_state(k)
@@ -208,6 +209,16 @@ def _lockstep(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
         due = node.outputs_due(k, fx, fz)
         if k < steps:
             node.rig.advance(fx, fz)
+            # a finite but absurd command (1e300 N) or a controller that destabilises the
+            # rig: stop before a state that is no test is published
+            why = node.rig.diverged(max_yaw, max_x)
+            if why:
+                node.publish_outputs(due)
+                raise VibTwinError(
+                    f"rig diverged at step {k + 1} (t = {node.twin.stamp_ns(k + 1) * 1e-9:.4f} s)"
+                    f" under the command F_X = {fx:.6g} N, F_Z = {fz:.6g} N: {why}; the last "
+                    "state within bounds was published, the test is stopped"
+                )
     node.publish_outputs(due)
 
 
