@@ -277,3 +277,18 @@ def test_simulate_never_overwrites_a_bag_without_force(tmp_path: Path, run: list
     first = make_reader(io.BytesIO(data)).get_summary()
     assert first is not None
     assert set(read_mcap(out)) == {c.topic for c in first.channels.values()}  # a new whole bag
+
+
+def test_output_into_a_closed_pipe_ends_quietly() -> None:
+    """`vib-twin modes cab_seat | head -1`: the reader may go before the writer is done."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # the reader has gone before the first line
+    try:
+        result = subprocess.run([exe("vib-twin"), "modes", "cab_seat"], stdout=write_end,
+                                stderr=subprocess.PIPE, text=True, timeout=120)  # fmt: skip
+    finally:
+        os.close(write_end)
+    assert result.returncode == 141  # 128 + SIGPIPE, as a shell reports a piped command
+    assert result.stderr == ""  # no traceback

@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 import math
+import os
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -420,6 +421,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     except VibTwinError as exc:
         print(f"vib-twin: error: {exc}", file=sys.stderr)
         status = 2
+    except BrokenPipeError:  # `vib-twin modes cab_seat | head`: the reader has gone
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        status = 141  # 128 + SIGPIPE, as a shell reports it
     sys.exit(status)
 
 
