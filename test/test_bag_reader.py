@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu
 
 from vib_twin.bag import reader
 from vib_twin.bag.errors import BagError
@@ -54,7 +57,7 @@ def test_joint_names_changing_mid_topic_are_refused_with_the_message_index(
         msgs.append(("/js", reader.JOINT_STATE, i, bytes(serialize_message(msg))))
     bag = tmp_path / "js"
     _write(bag, msgs)
-    with pytest.raises(BagError, match=r"/js message 4 names \['a', 'c'\]"):
+    with pytest.raises(BagError, match=r"bag .*js: /js message 4 \(js.mcap\): names \['a', 'c'\]"):
         reader.read_joint_states(bag, "/js")
 
 
@@ -75,3 +78,63 @@ def test_one_pass_read_of_several_topics_equals_reading_each(tmp_path: Path) -> 
     # and the values are the ones written, sample by sample
     k = np.arange(40_000) * 1e-3
     np.testing.assert_array_equal(both["/a"].angular_velocity[:, 0], k)
+
+
+# --------------------------------------------------------------------------- property
+
+IMU_SIZE = len(_imu(0, "seat_link", 0.0))
+
+
+@settings(deadline=None, derandomize=True, database=None, max_examples=60)
+@given(
+    flips=st.lists(
+        st.tuples(st.integers(0, 11), st.integers(0, IMU_SIZE - 1), st.integers(0, 255)),
+        max_size=4,
+    ),
+    resize=st.one_of(st.none(), st.tuples(st.integers(0, 11), st.integers(-40, 8))),
+)
+def test_decoding_spoilt_bytes_gives_rclpys_values_or_names_the_message(
+    flips: list[tuple[int, int, int]], resize: tuple[int, int] | None
+) -> None:
+    """Bytes changed anywhere (values, padding, the frame id, its length, the CDR header)
+    or cut or lengthened: the vectorised reader gives exactly what rclpy decodes from each
+    message, or a BagError naming the first message rclpy cannot decode; nothing else."""
+    raws = [bytearray(_imu(1_000 * i, "seat_link", 0.1 * i)) for i in range(12)]
+    for i, at, value in flips:
+        raws[i][at] = value
+    if resize is not None:
+        i, change = resize
+        raws[i] = raws[i][: len(raws[i]) + change] if change < 0 else raws[i] + bytes(change)
+    expected: list[Imu | None] = []
+    for raw in raws:
+        try:
+            expected.append(deserialize_message(bytes(raw), Imu))
+        except Exception:
+            expected.append(None)
+    checked = reader.CheckedBag(Path("b"), (reader.StorageFile("b.mcap", {"/imu": 12}, {}),))
+    rows = reader._TopicRows(checked, "/imu", reader.IMU, None)
+    bad = next((i for i, m in enumerate(expected) if m is None), None)
+    try:
+        for raw in raws:
+            rows.add(bytes(raw))
+        got = {name: rows.column(name) for name in ("stamp_ns", *reader.IMU_FIELDS)}
+    except BagError as exc:
+        assert bad is not None, exc
+        assert f"bag b: /imu message {bad} (b.mcap): cannot be decoded as sensor_msgs/msg/Imu" in (
+            str(exc)
+        )
+        return
+    assert bad is None, f"message {bad} does not decode, but the reader took it"
+    ms = [m for m in expected if m is not None]
+    np.testing.assert_array_equal(
+        got["stamp_ns"], [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in ms]
+    )
+    np.testing.assert_array_equal(
+        got["orientation"],
+        [
+            (m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w) for m in ms
+        ],  # fmt: skip
+    )
+    for field in ("angular_velocity", "linear_acceleration"):
+        want = [(getattr(m, field).x, getattr(m, field).y, getattr(m, field).z) for m in ms]
+        np.testing.assert_array_equal(got[field], want)

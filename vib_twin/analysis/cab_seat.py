@@ -69,9 +69,68 @@ def response_total_power(response: CabSeatResponse, fs: float) -> dict[str, floa
     return result
 
 
+def _finite(values: FloatArray, bag: Path, topic: str, field: str) -> None:
+    """NaN or inf in a recorded series would poison every metric: say where it is."""
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row, col = (int(i[0]) for i in np.nonzero(bad))
+        raise AnalysisError(
+            f"{reader.check_bag(bag).where(topic, row)}: {field}.{'xyz'[col]} is "
+            f"{values[row, col]} ({int(bad.sum())} non-finite values in {field}); every "
+            "sample must be finite to be analysed"
+        )
+
+
+def _analyze_imu(bag: Path, topic: str) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """One IMU topic's entry, and the seat's ISO 2631-1 metrics (None for other topics).
+
+    Only the fields analysed are read, and the series is dropped when this returns: the
+    memory of one topic's needed columns, not of the bag (streaming analysis, issue 6).
+    """
+    fields = ["linear_acceleration"] + (["angular_velocity"] if topic == CAB_IMU else [])
+    series = reader.read_imu(bag, topic, fields)
+    for field in fields:
+        _finite(getattr(series, field), bag, topic, field)
+    fs = sample_rate(series.stamp_ns, f"bag {bag}: {topic}")
+    entry: dict[str, Any] = {
+        "sample_rate_hz": fs,
+        "samples": int(series.stamp_ns.size),
+        "duration_s": float((series.stamp_ns[-1] - series.stamp_ns[0]) * 1e-9),
+    }
+    acceleration, angular_velocity = series.linear_acceleration, series.angular_velocity
+    del series  # the stamps are done with
+    entry["linear_acceleration"] = {
+        axis: signal_summary(acceleration[:, i], fs) for i, axis in enumerate("xyz")
+    }
+    if topic == CAB_IMU:
+        # Roll and pitch accelerations (paper Fig. 5) from the gyro rates, an axis at a time.
+        entry["angular_acceleration"] = {
+            axis: signal_summary(np.gradient(angular_velocity[:, i], 1.0 / fs), fs)
+            for i, axis in enumerate("xy")
+        }
+    iso = None
+    if topic == SEAT_IMU:
+        # Twin runs start from static equilibrium: weight from rest, skip nothing.
+        try:
+            metrics = whole_body_metrics(acceleration[:, 2], fs, Weighting.WK, start_at_rest=True)
+        except AnalysisError as exc:
+            raise AnalysisError(f"bag {bag}: {topic} vertical, ISO 2631-1: {exc}") from None
+        iso = metrics.as_dict()
+    return entry, iso
+
+
 def analyze_bag(bag: Path) -> dict[str, Any]:
-    """Per IMU topic: rate, r.m.s., total power, peaks; seat vertical ISO 2631-1 metrics."""
+    """Per IMU topic: rate, r.m.s., total power, peaks; seat vertical ISO 2631-1 metrics.
+
+    Every sensor_msgs/Imu topic is analysed; topics of other types (or of a type this ROS
+    installation does not know) are left alone. /seat/imu and /cab/imu must be Imu.
+    """
     info = reader.topics(bag)
+    for topic in (SEAT_IMU, CAB_IMU):
+        if topic in info and info[topic][0] != reader.IMU:
+            raise AnalysisError(
+                f"bag {bag}: {topic} is {info[topic][0]}; a cab-seat bag records it as {reader.IMU}"
+            )
     config = reader.read_config(bag) or {}
     result: dict[str, Any] = {
         "bag": str(bag),
@@ -79,33 +138,12 @@ def analyze_bag(bag: Path) -> dict[str, Any]:
         "scenario": config.get("scenario", "unknown"),
         "topics": {},
     }
-    # one topic at a time (a pass over the bag each): the memory of one topic's series, not
-    # of all of them, which keeps a 1 GB bag's analysis under 300 MB
+    # one topic at a time (a pass over the bag each), so only one topic's columns are held
     for topic in sorted(t for t, (msgtype, _) in info.items() if msgtype == reader.IMU):
-        series = reader.read_imu(bag, topic)
-        fs = sample_rate(series.stamp_ns, topic)
-        entry: dict[str, Any] = {
-            "sample_rate_hz": fs,
-            "samples": int(series.stamp_ns.size),
-            "duration_s": float((series.stamp_ns[-1] - series.stamp_ns[0]) * 1e-9),
-            "linear_acceleration": {
-                axis: signal_summary(series.linear_acceleration[:, i], fs)
-                for i, axis in enumerate("xyz")
-            },
-        }
-        if topic == CAB_IMU:
-            # Roll and pitch accelerations (paper Fig. 5) from the gyro rates.
-            angular = np.gradient(series.angular_velocity, 1.0 / fs, axis=0)
-            entry["angular_acceleration"] = {
-                axis: signal_summary(angular[:, i], fs) for i, axis in enumerate("xy")
-            }
+        entry, iso = _analyze_imu(bag, topic)
         result["topics"][topic] = entry
-        if topic == SEAT_IMU:
-            # Twin runs start from static equilibrium: weight from rest, skip nothing.
-            metrics = whole_body_metrics(
-                series.linear_acceleration[:, 2], fs, Weighting.WK, start_at_rest=True
-            )
-            result["seat_vertical_iso2631"] = metrics.as_dict()
+        if iso is not None:
+            result["seat_vertical_iso2631"] = iso
     if not result["topics"]:
         raise AnalysisError(f"bag {bag} has no sensor_msgs/msg/Imu topic to analyse")
     return result

@@ -30,7 +30,8 @@ action and limit values of Directive 2002/44/EC.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 
 import numpy as np
@@ -56,6 +57,9 @@ MIN_FS_HZ = 4.0 * F2_HZ
 
 GRAVITY_MS2 = 9.80665
 TAU_RUNNING_RMS_S = 1.0  # ISO 2631-1 6.3.1: integration time of the running r.m.s.
+# Weighted samples computed at once by ``whole_body_metrics``: bounds its working memory
+# (a few blocks of 0.5 MB, whatever the record's length), not its result.
+BLOCK_SAMPLES = 65_536
 # A record starts mid-vibration but the filter starts from rest. The start-up transient
 # dies with the slowest poles, the 0.4 Hz high-pass's exp(-2 pi 0.4 / sqrt2 t) = exp(-1.78 t):
 # after 4 s less than 0.1 % of it is left. Metrics skip that settling interval.
@@ -312,6 +316,78 @@ def exposure_verdict(a8: float) -> str:
     return VERDICT_BELOW_ACTION
 
 
+def weighted_blocks(
+    signal: ArrayLike,
+    fs: float,
+    weighting: Weighting | str,
+    start_at_rest: bool = False,
+    block: int | None = None,
+) -> Iterator[FloatArray]:
+    """``apply_weighting(signal - mean, ...)`` block by block, ``block`` samples each
+    (default ``BLOCK_SAMPLES``).
+
+    The filter state is carried from one block to the next (``sosfilt``'s ``zi``), so the
+    blocks joined are the whole-record output bit for bit, while only one block of it
+    exists at a time.
+    """
+    sos = weighting_sos(weighting, fs)
+    x = as_signal(signal)
+    size = BLOCK_SAMPLES if block is None else block
+    if int(size) != size or size < 1:
+        raise AnalysisError(f"block must be a whole number of samples >= 1, got block={block!r}")
+    mean = x.mean()
+    zi = scipy.signal.sosfilt_zi(sos) * ((x[0] - mean) if start_at_rest else 0.0)
+    for start in range(0, x.size, int(size)):
+        out, zi = scipy.signal.sosfilt(sos, x[start : start + int(size)] - mean, zi=zi)
+        yield np.asarray(out, dtype=np.float64)
+
+
+@dataclass
+class _WeightedSums:
+    """The clause 6 metrics of a weighted signal fed block by block.
+
+    The running r.m.s. is taken, as in ``running_rms``, from the cumulative sum of squares
+    (the same sums in the same order, so MTVV is the whole-record value bit for bit); the
+    last ``window`` + 1 cumulative sums are carried over to the next block.
+    """
+
+    window: int
+    count: int = 0
+    sum_squares: float = 0.0
+    sum_fourth: float = 0.0
+    peak: float = 0.0
+    max_mean_square: float = -math.inf
+    history: FloatArray = field(default_factory=lambda: np.zeros(1))  # C[h0 .. count]
+
+    def add(self, aw: FloatArray) -> None:
+        if aw.size == 0:
+            return
+        squares = aw * aw
+        self.sum_squares += float(np.sum(squares))
+        self.sum_fourth += float(np.sum(squares * squares))
+        self.peak = max(self.peak, float(np.max(np.abs(aw))))
+        cumulative = np.cumsum(np.concatenate((self.history[-1:], squares)))
+        extended = np.concatenate((self.history[:-1], cumulative))  # C[h0 .. count + size]
+        h0 = self.count + 1 - self.history.size
+        n = self.window
+        first = max(0, self.count + 1 - n - h0)  # windows ending in this block only
+        if extended.size - n > first:
+            mean_sq = (extended[first + n :] - extended[first:-n]) / n
+            self.max_mean_square = max(self.max_mean_square, float(np.max(mean_sq)))
+        self.count += aw.size
+        self.history = extended[-(n + 1) :].copy()
+
+    def rms(self) -> float:
+        return math.sqrt(self.sum_squares / self.count)
+
+    def mtvv(self) -> float:
+        return math.sqrt(max(self.max_mean_square, 0.0))  # clip rounding below zero
+
+    def crest_factor(self) -> float:
+        level = self.rms()
+        return math.nan if level == 0.0 else self.peak / level
+
+
 @dataclass(frozen=True)
 class WholeBodyMetrics:
     """ISO 2631-1 whole-body metrics of one axis and its 2002/44/EC exposure verdict.
@@ -377,14 +453,20 @@ def whole_body_metrics(
             f"settling_s={settling_s:g} s for the weighting filter to settle plus one "
             f"{TAU_RUNNING_RMS_S:g} s running r.m.s. window"
         )
-    aw = apply_weighting(x - x.mean(), fs, w, start_at_rest=start_at_rest)[n_settle:]
-    level = weighted_rms(aw)
+    # Block by block (issue 6: memory independent of the record's length); the values are
+    # those of weighted_rms, mtvv, vdv and crest_factor on the whole weighted record.
+    sums = _WeightedSums(n_window)
+    skip = n_settle
+    for block in weighted_blocks(x, fs, w, start_at_rest=start_at_rest):
+        sums.add(block[skip:])
+        skip = max(0, skip - block.size)
+    level = sums.rms()
     a8 = daily_exposure(level, exposure_hours, axis_factor)
     return WholeBodyMetrics(
         a_w=level,
-        mtvv=mtvv(aw, fs),
-        vdv=vdv(aw, fs) * (x.size / aw.size) ** 0.25,
-        crest_factor=crest_factor(aw),
+        mtvv=sums.mtvv(),
+        vdv=(sums.sum_fourth / fs) ** 0.25 * (x.size / sums.count) ** 0.25,
+        crest_factor=sums.crest_factor(),
         a8=a8,
         verdict=exposure_verdict(a8),
     )

@@ -62,6 +62,11 @@ def _vc(velocity: FloatArray, fs: float) -> str:
 def move_end_time(bag: Path) -> float:
     """When the stage stops: the last point of the planned trajectory in the bag."""
     for _, msg in reader.messages(bag, TRAJECTORY):
+        if not msg.points:
+            raise AnalysisError(
+                f"{reader.check_bag(bag).where(TRAJECTORY, 0)}: a trajectory without points; "
+                "the planned move needs at least its end point"
+            )
         last = msg.points[-1].time_from_start
         return float(last.sec) + 1e-9 * float(last.nanosec)
     raise AnalysisError(f"bag {bag}: {TRAJECTORY} has no message")

@@ -21,6 +21,9 @@ FloatArray = NDArray[np.float64]
 
 DEFAULT_RESOLUTION_HZ = 0.25
 MIN_SEGMENT_SAMPLES = 16  # below this a Hann-windowed segment has no usable resolution
+# Welch segments transformed at once: bounds the working memory of a long record (a block
+# of 128 segments of 4000 samples is 4 MB), not the result.
+WELCH_BLOCK_SEGMENTS = 128
 
 
 # --------------------------------------------------------------------------- input checks
@@ -177,22 +180,46 @@ def welch_psd(
         raise AnalysisError(
             f"detrend must be 'constant', 'linear' or None, got detrend={detrend!r}"
         )
-    freq, pxx = scipy.signal.welch(
-        x,
-        fs=fs,
-        window="hann",
-        nperseg=n,
-        noverlap=n // 2,
-        detrend=False if detrend is None else detrend,
-        return_onesided=True,
-        scaling="density",
-    )
-    f_arr = np.asarray(freq, dtype=np.float64)
-    p_arr = np.asarray(pxx, dtype=np.float64)
+    f_arr, p_arr = _welch_blocks(x, fs, n, detrend)
     # Frozen means frozen: a shared PSD must not be edited in place by one consumer.
     f_arr.setflags(write=False)
     p_arr.setflags(write=False)
     return Psd(frequency_hz=f_arr, psd=p_arr, fs=fs, nperseg=n)
+
+
+def _welch_blocks(
+    x: FloatArray, fs: float, n: int, detrend: Literal["constant", "linear"] | None
+) -> tuple[FloatArray, FloatArray]:
+    """scipy's Welch average (Hann, 50 % overlap), ``WELCH_BLOCK_SEGMENTS`` segments at a
+    time.
+
+    The segments start every ``n - n // 2`` samples and the last whole one ends the record,
+    as in scipy; each block is the stretch of the record its segments cover, and the mean of
+    all the segments' periodograms is the count-weighted sum of the blocks' means. Every
+    periodogram is scipy's own; only the order of the final additions differs (rounding).
+    A record of one block is scipy's result as it is.
+    """
+    step = n - n // 2
+    segments = (x.size - n) // step + 1
+    total = np.zeros(n // 2 + 1)
+    freq = total
+    for first in range(0, segments, WELCH_BLOCK_SEGMENTS):
+        count = min(WELCH_BLOCK_SEGMENTS, segments - first)
+        f, pxx = scipy.signal.welch(
+            x[first * step : (first + count - 1) * step + n],
+            fs=fs,
+            window="hann",
+            nperseg=n,
+            noverlap=n // 2,
+            detrend=False if detrend is None else detrend,
+            return_onesided=True,
+            scaling="density",
+        )
+        freq = np.asarray(f, dtype=np.float64)
+        if count == segments:
+            return freq, np.asarray(pxx, dtype=np.float64)
+        total += np.asarray(pxx, dtype=np.float64) * count
+    return freq, total / segments
 
 
 def band_power(psd: Psd, f_low: float = 0.0, f_high: float = 50.0) -> float:
@@ -287,11 +314,15 @@ def total_power(signal: ArrayLike, fs: float, f_low: float = 0.0, f_high: float 
     x = as_signal(signal, min_samples=2)
     fs = check_sampling_rate(fs)
     lo, hi = _check_band(f_low, f_high, fs / 2.0)
-    x = x - x.mean()
     n = x.size
-    spectrum = np.abs(np.fft.rfft(x)) ** 2 / n**2
-    spectrum[1:] *= 2.0
-    if n % 2 == 0:
-        spectrum[-1] /= 2.0  # the Nyquist bin has no negative-frequency twin
     f = np.fft.rfftfreq(n, 1.0 / fs)
-    return float(spectrum[(f >= lo) & (f <= hi)].sum())
+    inside = np.flatnonzero((f >= lo) & (f <= hi))  # one run of bins: f increases
+    if inside.size == 0:
+        return 0.0
+    first, last = int(inside[0]), int(inside[-1])
+    # only the band's bins are kept past the FFT: the memory of a long record's spectrum once
+    spectrum = np.abs(np.fft.rfft(x - x.mean())[first : last + 1]) ** 2 / n**2
+    spectrum[1 if first == 0 else 0 :] *= 2.0  # every bin but DC
+    if n % 2 == 0 and last == n // 2:
+        spectrum[-1] /= 2.0  # the Nyquist bin has no negative-frequency twin
+    return float(spectrum.sum())
