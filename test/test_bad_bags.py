@@ -207,9 +207,9 @@ def test_missing_or_stale_metadata_is_refused_and_reindex_restores_the_analysis(
     damage(bag)
     hint = f"`vib-twin bag reindex {bag}`"
     refused(capsys, ["analyze", str(bag)], f"bag {bag}", hint, *fragments)
-    if damage is _miscount:  # export and bag info check a bag the same way
+    refused(capsys, ["bag", "info", str(bag)], hint, *fragments)  # the same checks, one line
+    if damage is _miscount:  # export checks a bag the same way
         refused(capsys, ["export", str(bag), "--out", str(tmp_path / "x")], hint, *fragments)
-        refused(capsys, ["bag", "info", str(bag)], hint, *fragments)
     (bag / "good_1.mcap").unlink(missing_ok=True)  # (the duplicate would count twice)
     assert run(capsys, "bag", "reindex", str(bag))[0] == 0
     assert analysis(bag) == intact

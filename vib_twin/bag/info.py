@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 
 from vib_twin.bag import metadata
 from vib_twin.bag.errors import BagError
-from vib_twin.bag.reader import _open
+from vib_twin.bag.reader import _open, check_bag
 
 
 @dataclass(frozen=True)
@@ -65,18 +65,14 @@ def _compression(bag: Path, files: list[Path], storage: str, info: dict[str, Any
 
 def bag_info(bag: Path) -> BagInfo:
     bag = Path(bag)
-    if not bag.exists():
-        raise BagError(f"bag {bag} does not exist")
-    if not (bag / metadata.METADATA_FILE).exists():
-        raise BagError(
-            f"bag {bag} has no {metadata.METADATA_FILE}; rebuild it with `vib-twin bag reindex`"
-        )
+    # the analysis's checks, with their one-line messages: a missing, stale or unreadable
+    # metadata.yaml, a file cut short (each names the bag and file, and `bag reindex`)
+    check_bag(bag)
+    if bag.is_file():
+        raise BagError(f"bag {bag}: give the bag directory (with {metadata.METADATA_FILE})")
     info = metadata.read(bag)
     storage = str(info.get("storage_identifier", ""))
     files = [bag / Path(p).name for p in info.get("relative_file_paths", [])]
-    missing = [f.name for f in files if not f.exists()]
-    if missing:
-        raise BagError(f"bag {bag}: files listed in metadata.yaml are missing: {missing}")
     reader = _open(bag)
     try:
         first: dict[int, int] = {}

@@ -164,12 +164,21 @@ def wait_for_subscribers(
     node: Node, topics: list[str], wanted: int, timeout: float, executor: Any, stop: StopFlag
 ) -> None:
     """Block until every topic has ``wanted`` subscribers (e.g. the recorder); topics of
-    other nodes count too, so a recorder is known to listen to all of a run's streams."""
+    other nodes count too, so a recorder is known to listen to all of a run's streams.
+
+    For this node's own publishers the middleware's matched count must reach ``wanted``
+    as well: the graph learns of a subscription before the writer has matched it, and a
+    first sample sent in between is lost to it (seen on a slow machine: /clock's first)."""
     if wanted <= 0:
         return
+    own = [p for p in node.publishers if p.topic_name in topics]
     deadline = time.monotonic() + timeout
     while not stop.requested:
         counts = {t: node.count_subscribers(t) for t in topics}
+        for publisher in own:
+            counts[publisher.topic_name] = min(
+                counts[publisher.topic_name], publisher.get_subscription_count()
+            )
         if all(c >= wanted for c in counts.values()):
             return
         if time.monotonic() > deadline:
