@@ -79,13 +79,13 @@ def child_pid(parent: int, name: str) -> int:
     raise AssertionError(f"no {name} process under the launcher {parent}")
 
 
-def stop(*procs: subprocess.Popen[str]) -> None:
-    """SIGINT each process still running (a node's clean stop), SIGKILL after 5 s."""
+def stop(*procs: subprocess.Popen[str], timeout: float = 5.0) -> None:
+    """SIGINT each process still running (a node's clean stop), SIGKILL after ``timeout``."""
     for proc in procs:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             try:
-                proc.wait(timeout=5)
+                proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()

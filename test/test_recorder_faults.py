@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import StderrLines, exe
+from conftest import stop as conftest_stop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -228,14 +229,7 @@ def publisher(samples: int, env: dict[str, str]) -> subprocess.Popen[str]:
 
 
 def stop(*procs: subprocess.Popen[str]) -> None:
-    for proc in procs:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+    conftest_stop(*procs, timeout=10.0)  # a recorder closing a bag on a slow disk
 
 
 # --- a full disk -------------------------------------------------------------------------

@@ -8,6 +8,8 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.models.linear import Mode
@@ -123,3 +125,17 @@ def params_file_values(system: TwinSystem, path: Path) -> dict[str, Any]:
         if node in read_yaml(path):
             raw |= {f"{node}.{k}": v for k, v in load_params_file(path, node).items()}
     return raw
+
+
+def check_supports_span_a_plane(
+    keys: str, what: str, xs: Sequence[float], ys: Sequence[float], carried: str
+) -> None:
+    """Supports (mounts, air springs) on one line or one point leave the body free to roll
+    about that line: refused, naming the keys and the positions."""
+    xy = np.array([xs, ys], dtype=float).T
+    spread = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    if len(xs) < 3 or spread[-1] <= 1e-6 * spread[0]:
+        raise ConfigError(
+            f"{keys} = {list(xs)!r}/{list(ys)!r} m: the {what} are collinear or coincident; "
+            f"at least 3 not on one line are needed to carry {carried}"
+        )

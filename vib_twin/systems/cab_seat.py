@@ -63,6 +63,7 @@ from vib_twin.systems.base import (
     SweepPoint,
     SystemName,
     TopicMessage,
+    check_supports_span_a_plane,
     refuse_options,
 )
 
@@ -180,21 +181,10 @@ def mounts_from(values: Mapping[str, ParameterValue]) -> tuple[Mount, ...]:
             f"mount_x has {len(xs)} values but mount_y has {len(ys)}; one per mount in both"
         )
     n = len(xs)
-    _check_spans_plane("mount_x/mount_y", "mounts", xs, ys)
+    check_supports_span_a_plane("mount_x/mount_y", "mounts", xs, ys, "heave, roll and pitch")
     ks = _broadcast(values, "mount_stiffness", n)
     cs = _broadcast(values, "mount_damping", n)
     return tuple(Mount(x, y, k, c) for x, y, k, c in zip(xs, ys, ks, cs, strict=True))
-
-
-def _check_spans_plane(keys: str, what: str, xs: list[float], ys: list[float]) -> None:
-    """Supports on one line (or one point) leave the body free to roll about that line."""
-    xy = np.array([xs, ys], dtype=float).T
-    spread = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
-    if len(xs) < 3 or spread[-1] <= 1e-6 * spread[0]:
-        raise ConfigError(
-            f"{keys} = {xs!r}/{ys!r} m: the {what} are collinear or coincident; at least 3 "
-            "not on one line are needed to carry heave, roll and pitch"
-        )
 
 
 def _array(values: Mapping[str, ParameterValue], key: str) -> list[float]:

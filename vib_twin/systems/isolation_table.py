@@ -64,6 +64,7 @@ from vib_twin.systems.base import (
     SweepPoint,
     SystemName,
     TopicMessage,
+    check_supports_span_a_plane,
     refuse_options,
 )
 
@@ -263,14 +264,7 @@ def parameters_from(
             f"isolator_x, isolator_y, isolator_z have {len(xs)}, {len(ys)}, {len(zs)} values; "
             "one per isolator in each"
         )
-    xy = np.array([xs, ys], dtype=float).T
-    spread = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
-    if len(xs) < 3 or spread[-1] <= 1e-6 * spread[0]:
-        # on one line (or one point) the air springs give no stiffness about that line
-        raise ConfigError(
-            f"isolator_x/isolator_y = {xs!r}/{ys!r} m: the isolators are collinear or "
-            "coincident; at least 3 not on one line are needed to carry the table"
-        )
+    check_supports_span_a_plane("isolator_x/isolator_y", "isolators", xs, ys, "the table")
     k, c = f("isolator_stiffness"), f("isolator_damping")
     isolators = tuple(Isolator(x, y, z, k, c, k, c) for x, y, z in zip(xs, ys, zs, strict=True))
     inertia = arr("table_inertia")
