@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import shutil
 import signal
@@ -16,10 +18,23 @@ from typing import Any
 import numpy as np
 import pytest
 
+from vib_twin import cli
 from vib_twin.ros_domain import release_domain, reserve_free_domain
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark ``live`` every test that runs ROS 2 nodes over DDS (it takes ``ros_env``).
+
+    scripts/test.sh runs the other tests on both cores at once and the live ones after them,
+    one at a time: a live 1 kHz run that asserts no sample lost must not share the machine
+    with a second test's work. (test_bench's tiny live figures assert no timing, and run
+    with the others.)"""
+    for item in items:
+        if "ros_env" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.live)
 
 
 @pytest.fixture(scope="session")
@@ -64,6 +79,25 @@ def exe(name: str) -> str:
     path = shutil.which(name, path=str(BIN)) or shutil.which(name)
     assert path, f"executable {name} not found next to {sys.executable}"
     return path
+
+
+def vib_twin(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    """``vib-twin ARGS`` in this process: the console script's own ``main``, its stdout, stderr
+    and exit status, without ~3 s of imports per call (the installed script is run as a
+    process by the tests of exit codes, pipes and signals)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            cli.main(list(args))
+            status = 0
+        except SystemExit as exc:  # main always ends in sys.exit; argparse errors exit 2
+            status = exc.code if isinstance(exc.code, int) else 1
+    result = subprocess.CompletedProcess(
+        ["vib-twin", *args], status, out.getvalue(), err.getvalue()
+    )
+    if check:
+        assert result.returncode == 0, result.stderr
+    return result
 
 
 def child_pid(parent: int, name: str) -> int:

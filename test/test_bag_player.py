@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import exe
+from conftest import exe, vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -31,14 +31,7 @@ SPAN_NS = 2_000_000_000  # the bag: 2 s, samples every 1 ms from t = 0
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
     out = tmp_path_factory.mktemp("play") / "source"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "cab_seat", "--scenario", SCENARIO, "--duration", "2"]
-        + ["--out", str(out)],
-        env=ros_env,
-        check=True,
-        capture_output=True,
-        timeout=60,
-    )
+    vib_twin("simulate", "cab_seat", "--scenario", SCENARIO, "--duration", "2", "--out", str(out))
     return out
 
 

@@ -11,10 +11,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import exe
+from conftest import vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from test_cli import vib_twin
 
 TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
 
@@ -26,11 +25,8 @@ def bag_cmd(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("tools") / "b"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh",
-         "--duration", "1.5", "--out", str(out), "--compress"],
-        check=True, capture_output=True, timeout=120,
-    )  # fmt: skip
+    vib_twin("simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh",
+             "--duration", "1.5", "--out", str(out), "--compress")  # fmt: skip
     return out
 
 

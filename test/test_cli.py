@@ -1,4 +1,5 @@
-"""The ``vib-twin`` command, run as users run it (subprocess), checked against physics."""
+"""The ``vib-twin`` command, checked against physics (in this process; as a process where exit
+status, pipes or signals are what is tested)."""
 
 from __future__ import annotations
 
@@ -13,17 +14,10 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
-from conftest import exe
+from conftest import exe, vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from seed000 import MOUNTS_XY, XC, YC, appendix_matrices
-
-
-def vib_twin(*args: str, check: bool = True) -> subprocess.CompletedProcess[str]:
-    result = subprocess.run([exe("vib-twin"), *args], capture_output=True, text=True, timeout=300)
-    if check:
-        assert result.returncode == 0, result.stderr
-    return result
 
 
 def read_mcap(bag: Path) -> dict[str, list[Any]]:
@@ -81,7 +75,9 @@ def test_modes_text_prints_table2_side_by_side() -> None:
 
 
 def test_bad_set_exits_2_with_one_line() -> None:
-    result = vib_twin("modes", "cab_seat", "--set", "cab_mass=-5", check=False)
+    """As a process: the installed console script's exit status and its whole stderr."""
+    result = subprocess.run([exe("vib-twin"), "modes", "cab_seat", "--set", "cab_mass=-5"],
+                            capture_output=True, text=True, timeout=120)  # fmt: skip
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "cab_mass" in lines[0] and "-5" in lines[0]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_same_numbers, exe, stop
+from conftest import assert_same_numbers, exe, stop, vib_twin
 from test_live_cab_seat import imu_rows, ns, read_bag
 
 from vib_twin.bag.writer import BagWriter
@@ -103,11 +103,8 @@ def test_replayed_field_data_equals_the_offline_csv_route(
     csv = tmp_path / "mounts.csv"
     _csv_of(field_bag, csv)
     offline = tmp_path / "offline"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "cab_seat", "--excitation-file", str(csv), "--set",
-         "drift_removal=causal", "--out", str(offline)],
-        check=True, capture_output=True, timeout=120,
-    )  # fmt: skip
+    vib_twin("simulate", "cab_seat", "--excitation-file", str(csv), "--set",
+             "drift_removal=causal", "--out", str(offline))  # fmt: skip
     live, off = read_bag(replayed), read_bag(offline)
     for topic in ("/seat/imu", "/cab/imu"):
         a, b = imu_rows(live[topic]), imu_rows(off[topic])
@@ -128,11 +125,7 @@ def test_causal_and_zero_phase_drift_removal_agree_on_the_seat(
     csv = tmp_path / "mounts.csv"
     _csv_of(field_bag, csv)
     offline = tmp_path / "zero_phase"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "cab_seat", "--excitation-file", str(csv), "--out",
-         str(offline)],
-        check=True, capture_output=True, timeout=120,
-    )  # fmt: skip
+    vib_twin("simulate", "cab_seat", "--excitation-file", str(csv), "--out", str(offline))
     live = imu_rows(read_bag(replayed)["/seat/imu"])[:, 3]
     zero = imu_rows(read_bag(offline)["/seat/imu"])[:, 3]
     late = slice(int(3 * RATE), None)  # after the causal filter's start transient

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import exe
+from conftest import vib_twin
 from test_live_cab_seat import joint_rows, read_bag
 
 SCENARIO = "lcd_inspection_diagonal"
@@ -34,12 +34,7 @@ def live_bag(
 @pytest.fixture(scope="module")
 def offline_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("offline_table") / "table_offline"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "isolation_table", "--scenario", SCENARIO, "--out", str(out)],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
+    vib_twin("simulate", "isolation_table", "--scenario", SCENARIO, "--out", str(out))
     return out
 
 
@@ -91,13 +86,7 @@ def test_recorded_stage_motion_is_table2(live_bag: Path) -> None:
 
 
 def test_analysis_reports_settling_vc_class_and_horizontal_over_vertical(live_bag: Path) -> None:
-    result = subprocess.run(
-        [exe("vib-twin"), "analyze", str(live_bag), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
+    result = vib_twin("analyze", str(live_bag), "--json")
     doc = json.loads(result.stdout)
     assert doc["system"] == "isolation_table"
     assert doc["move_end_s"] == pytest.approx(7.4, abs=1e-9)

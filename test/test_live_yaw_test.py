@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import StderrLines, child_pid, exe, stop
+from conftest import StderrLines, child_pid, exe, stop, vib_twin
 from test_live_cab_seat import _bag_is_complete, ns, read_bag
 
 DURATION = 2.5  # s: the first period (2 s) and a quarter period of test after it
@@ -53,12 +54,9 @@ def live_bag(
 @pytest.fixture(scope="module")
 def offline_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("offline_yaw") / "yaw_offline"
-    subprocess.run(
-        [exe("vib-twin"), "simulate", "reflexion_joint", "--scenario", "yaw_test", "--duration",
-         str(DURATION), "--out", str(out)],
-        check=True,
-        capture_output=True,
-        timeout=240,
+    vib_twin(
+        "simulate", "reflexion_joint", "--scenario", "yaw_test", "--duration", str(DURATION),
+        "--out", str(out),
     )  # fmt: skip
     return out
 
@@ -84,10 +82,7 @@ def test_live_lockstep_bag_equals_the_offline_run(live_bag: Path, offline_bag: P
 
 
 def test_live_yaw_test_tracks_within_one_percent_and_holds_exactly(live_bag: Path) -> None:
-    result = subprocess.run(
-        [exe("vib-twin"), "analyze", str(live_bag), "--json"],
-        capture_output=True, text=True, check=True, timeout=120,
-    )  # fmt: skip
+    result = vib_twin("analyze", str(live_bag), "--json")
     y = json.loads(result.stdout)["yaw_test"]
     assert y["yaw_amplitude_rad"] == pytest.approx(math.pi / 18, rel=1e-6)
     assert y["tracking"]["rms_percent_of_amplitude"] < 1.0
@@ -131,9 +126,15 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     assert "joint_rig_sim stopped with status 2" in stderr
     assert launcher.stdout is not None and launcher.stdout.read().strip() == str(out)
     counts = _bag_is_complete(out)
-    # every command the controller sent is in the bag, and the state it never answered
-    assert 500 < counts["/rig/actuator_wrench"] < 40001
-    assert counts["/rig/actuator_state"] == counts["/rig/actuator_wrench"] + 1
+    # the rig waited for the command of step k: states t_0..t_k are in the bag, and every
+    # command the controller sent, t_0..t_k-1, or t_k too when the kill fell between its
+    # delivery to the recorder and to the rig
+    waited = re.search(r"no command on /rig/actuator_wrench for step (\d+) ", stderr)
+    assert waited is not None, stderr
+    k = int(waited.group(1))
+    assert 500 < k < 40000
+    assert counts["/rig/actuator_state"] == k + 1
+    assert counts["/rig/actuator_wrench"] in (k, k + 1)
 
 
 def test_rig_loss_lets_the_controller_exit_cleanly(ros_env: dict[str, str]) -> None:

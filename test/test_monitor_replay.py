@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import StderrLines, exe, stop
+from conftest import StderrLines, exe, stop, vib_twin
 from test_live_cab_seat import read_bag
 
 
@@ -27,6 +27,7 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
         env=ros_env, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     rec_log = StderrLines(rec)
+    monitor_log = StderrLines(monitor)
     try:
         # the recorder must listen before the monitor reports (its topic is volatile)
         rec_log.wait_for("recording /diagnostics", timeout=60)
@@ -36,7 +37,9 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
             env=ros_env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert player.returncode == 0, player.stderr
-        time.sleep(2.5)  # the monitor's final report comes idle_timeout after the stream
+        # the final report comes idle_timeout after the monitor has worked through the stream
+        monitor_log.wait_for("/seat/imu: stream ended, final report sent", timeout=120)
+        time.sleep(0.5)  # for the recorder to take it off the wire
     finally:
         stop(monitor)
         stop(rec)
@@ -45,12 +48,7 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
     statuses = [s for a in arrays for s in a.status if s.hardware_id == "/seat/imu"]
     assert len(statuses) >= 2  # periodic reports while playing, then the final one
     final = {kv.key: kv.value for kv in statuses[-1].values}
-    expected = json.loads(
-        subprocess.run(
-            [exe("vib-twin"), "analyze", str(bag), "--json"],
-            capture_output=True, text=True, check=True, timeout=120,
-        ).stdout
-    )  # fmt: skip
+    expected = json.loads(vib_twin("analyze", str(bag), "--json").stdout)
     iso = expected["seat_vertical_iso2631"]
     z = expected["topics"]["/seat/imu"]["linear_acceleration"]["z"]
     assert int(float(final["samples"])) == expected["topics"]["/seat/imu"]["samples"]

@@ -13,12 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from conftest import exe
+from conftest import exe, vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-from test_cli import vib_twin
 
 TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
 
@@ -183,11 +182,5 @@ def test_split_compressed_bag_reads_as_one(tmp_path: Path, ros_env: dict[str, st
         assert counts[topic] == 3501, (topic, counts)
     assert sorted(stamps["/seat/imu"]) == [k * 1_000_000 for k in range(3501)]
     # and the analysis reads the split bag like any other
-    analysis = subprocess.run(
-        [exe("vib-twin"), "analyze", str(out), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert analysis.returncode == 0, analysis.stderr
+    analysis = vib_twin("analyze", str(out), "--json")
     assert "seat" in analysis.stdout

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import yaml
-from conftest import exe
+from conftest import vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -47,9 +46,7 @@ def test_reference_bag_is_small_and_reproducible(repo_root: Path, tmp_path: Path
     ref = repo_root / "bags" / "reference" / REFERENCE
     assert sum(p.stat().st_size for p in ref.iterdir()) < 1_000_000
     fresh = tmp_path / "fresh"
-    subprocess.run(
-        [exe("vib-twin"), *ARGS, "--out", str(fresh)], check=True, capture_output=True, timeout=120
-    )
+    vib_twin(*ARGS, "--out", str(fresh))
     a, b = accelerations(ref), accelerations(fresh)
     assert a.keys() == b.keys() == {"/seat/imu", "/cab/imu"}
     for topic in a:

@@ -25,7 +25,7 @@ from typing import Any
 import matplotlib.image
 import numpy as np
 import pytest
-from conftest import exe
+from conftest import vib_twin
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.report import ReportOutput, compare, report, run_report
@@ -86,21 +86,10 @@ CHROMIUM_MISSING = (
 
 
 @pytest.fixture(scope="module")
-def bags(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> dict[str, Path]:
+def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("bags")
-    procs = {
-        name: subprocess.Popen(
-            [exe("vib-twin"), "simulate", *args, "--out", str(root / name)],
-            env=ros_env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        for name, args in SIMULATIONS.items()
-    }
-    for name, proc in procs.items():
-        out, _ = proc.communicate(timeout=120)
-        assert proc.returncode == 0, f"simulate {name}: {out}"
+    for name, args in SIMULATIONS.items():
+        vib_twin("simulate", *args, "--out", str(root / name))
     return {name: root / name for name in SIMULATIONS}
 
 

@@ -25,7 +25,7 @@ from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import StopFlag, declare_schema, log, make_executor, run_main
-from vib_twin.ros_interface import SENSOR_QOS, checked_acceleration, stamp, stamp_ns
+from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp_ns
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 SCHEMA = Schema(
@@ -68,7 +68,9 @@ class VibrationMonitorNode(Node):
                 if topic in self.monitors:
                     raise ConfigError(f"{key}: topic {topic} is given twice")
                 self.monitors[topic] = ImuMonitor(topic, profile, rest, band)
-                self.create_subscription(Imu, topic, partial(self.on_imu, topic), SENSOR_QOS)
+                # INPUT_QOS: a monitor that lags (a replay at 4x, a loaded machine) catches up
+                # from the reader's queue instead of reporting on a stream with holes
+                self.create_subscription(Imu, topic, partial(self.on_imu, topic), INPUT_QOS)
         if not self.monitors:
             raise ConfigError("seat_topics and table_topics name no topic; give at least one")
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -134,6 +136,9 @@ def _run(stop: StopFlag) -> int:
             if final:
                 node.publish(final)
                 node.final_sent.update(final)
+                for topic in final:
+                    samples = len(node.monitors[topic].stamps)
+                    log(node).info(f"{topic}: stream ended, final report sent ({samples} samples)")
             if now >= next_publish:
                 active = [t for t in node.monitors if t not in node.final_sent]
                 node.publish([t for t in active if node.monitors[t].stamps])
