@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from isolation_reference import simulate_reference
 from test_isolation_table_model import table
@@ -69,6 +71,7 @@ def test_lcd_inspection_diagonal_matches_nonlinear_reference() -> None:
     sim = twin.simulation(trajectory)
     pos = sim.run()[0]
 
+    @functools.lru_cache(maxsize=16)  # six calls per right-hand side, one evaluation
     def joint(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q, qd, qdd = trajectory.evaluate(np.array([t]))
         return q[0], qd[0], qdd[0]

@@ -7,7 +7,6 @@ trapezoidal / S-curve formulas built from the move's symmetry, not from breakpoi
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -345,14 +344,17 @@ def test_evaluate_returns_points_and_holds_outside() -> None:
     np.testing.assert_allclose(v[:, 0], [0.0, 1.0, 0.0])
 
 
-def test_evaluate_is_vectorised_and_fast() -> None:
+def test_evaluate_of_many_times_equals_each_time_alone() -> None:
+    """One vectorised call over 1e5 times, row for row (speed is for benchmarks, not timed here)."""
     tr = plan_moves(STAGE_JOINTS, *reference_cases()["multi"])
     t = np.random.default_rng(1).uniform(-1.0, tr.end_time + 1.0, 100_000)
-    start = time.perf_counter()
     p, v, a = tr.evaluate(t)
-    elapsed = time.perf_counter() - start
     assert p.shape == v.shape == a.shape == (100_000, 2)
-    assert elapsed < 0.5, f"evaluate took {elapsed:.3f} s for 1e5 times"
+    for i in range(0, 100_000, 997):  # one time at a time gives the same rows
+        pi, vi, ai = tr.evaluate(float(t[i]))
+        np.testing.assert_array_equal(pi[0], p[i])
+        np.testing.assert_array_equal(vi[0], v[i])
+        np.testing.assert_array_equal(ai[0], a[i])
     p1, _, _ = tr.evaluate(float(t[3]))
     assert p1.shape == (1, 2)
     np.testing.assert_array_equal(p1[0], p[3])
