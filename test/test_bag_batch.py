@@ -187,6 +187,40 @@ def test_joint_state_bytes_equal_rosbags_and_rclpy(
     )
 
 
+@pytest.mark.parametrize("frame_id", FRAMES)
+def test_wrench_bytes_of_the_streamed_yaw_test_equal_rosbags_and_rclpy(frame_id: str) -> None:
+    """The streamed yaw test's planar actuator commands (F_X, 0, F_Z, no moment)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from vib_twin.bag.cdr import wrench_stamped_layout
+    from vib_twin.ros_interface import stamp
+    from vib_twin.systems.yaw_stream import wrench_rows
+
+    rng = np.random.default_rng(len(frame_id) + 11)
+    n = 30
+    ns, force_xz = stamps(rng, n), values(rng, n, 2)
+    raw = wrench_rows(ns, force_xz, frame_id)
+    layout = wrench_stamped_layout(frame_id)
+    vector = TS.types["geometry_msgs/msg/Vector3"]
+    for k in range(n):
+        ours = raw[k].tobytes()
+        what = f"WrenchStamped message {k}"
+        msg = WrenchStamped()
+        msg.header.stamp = stamp(int(ns[k]))
+        msg.header.frame_id = frame_id
+        msg.wrench.force.x, msg.wrench.force.z = float(force_xz[k, 0]), float(force_xz[k, 1])
+        assert_rclpy_agrees(ours, serialize_message(msg), layout, what)
+        assert deserialize_message(ours, WrenchStamped) == msg, what
+        theirs = TS.types["geometry_msgs/msg/WrenchStamped"](
+            header=_rosbags_header(int(ns[k]), frame_id),
+            wrench=TS.types["geometry_msgs/msg/Wrench"](
+                force=vector(x=force_xz[k, 0], y=0.0, z=force_xz[k, 1]),
+                torque=vector(x=0.0, y=0.0, z=0.0),
+            ),
+        )
+        assert ours == bytes(TS.serialize_cdr(theirs, "geometry_msgs/msg/WrenchStamped")), what
+
+
 def test_clock_bytes_equal_rosbags_and_rclpy() -> None:
     columns = ClockColumns(stamps(np.random.default_rng(3), 60))
     rows = encode(columns)

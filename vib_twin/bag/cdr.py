@@ -145,6 +145,15 @@ def imu_layout(frame_id: str) -> CdrLayout:
     return b.build()
 
 
+def wrench_stamped_layout(frame_id: str) -> CdrLayout:
+    """geometry_msgs/WrenchStamped of one frame: the stamp, ``force`` and ``torque`` (x, y, z)."""
+    b = _LayoutBuilder("geometry_msgs/msg/WrenchStamped")
+    b.header(frame_id)
+    b.value("force", "<f8", 3)
+    b.value("torque", "<f8", 3)
+    return b.build()
+
+
 def joint_state_layout(
     names: Sequence[str],
     n_position: int,

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vib_twin.bag.cdr import ENCAPSULATION, set_stamps
+from vib_twin.bag.cdr import set_stamps, wrench_stamped_layout
 from vib_twin.bag.encode import encode
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.yaw_test import YawTestController
@@ -45,37 +45,14 @@ StampArray = NDArray[np.int64]
 DEFAULT_SEGMENT_S = 1.0  # simulated s per segment: ~7 MB, ~0.3 s of work on 2 cores
 
 
-def wrench_layout(frame_id: str) -> np.dtype[np.void]:
-    """geometry_msgs/WrenchStamped in plain CDR (see :mod:`vib_twin.bag.cdr`): the header
-    (stamp, frame id) then force and torque, each 3 float64 aligned to 8 after the
-    encapsulation header. Fields ``sec``, ``nanosec``, ``force``, ``torque``."""
-    frame = frame_id.encode("utf-8") + b"\x00"
-    end = len(ENCAPSULATION) + 12 + len(frame)  # stamp (8), string length (4), text
-    values = end + (-(end - len(ENCAPSULATION)) % 8)
-    return np.dtype(
-        {
-            "names": ["sec", "nanosec", "frame_length", "frame_id", "force", "torque"],
-            "formats": ["<i4", "<u4", "<u4", f"S{len(frame)}", ("<f8", (3,)), ("<f8", (3,))],
-            "offsets": [4, 8, 12, 16, values, values + 24],
-            "itemsize": values + 48,
-        }
-    )
-
-
 def wrench_rows(stamp_ns: StampArray, force_xz: FloatArray, frame_id: str) -> NDArray[np.uint8]:
     """CDR of ``wrench_message(ns, (F_X, 0, F_Z))`` for every row: (n, message size) bytes."""
-    dtype = wrench_layout(frame_id)
-    n = len(stamp_ns)
-    raw = np.zeros((n, dtype.itemsize), dtype=np.uint8)
-    raw[:, : len(ENCAPSULATION)] = np.frombuffer(ENCAPSULATION, dtype=np.uint8)
-    rows = raw.view(dtype).reshape(n)
+    layout = wrench_stamped_layout(frame_id)
+    rows = layout.empty(len(stamp_ns))  # F_Y and the torque stay the template's zeros
     set_stamps(rows, stamp_ns, ACTUATOR_WRENCH_TOPIC)
-    frame = frame_id.encode("utf-8") + b"\x00"
-    rows["frame_length"] = len(frame)
-    rows["frame_id"] = frame
     rows["force"][:, 0] = force_xz[:, 0]
     rows["force"][:, 2] = force_xz[:, 1]
-    return raw
+    return rows.view(np.uint8).reshape(len(rows), layout.size)
 
 
 def _raw(columns: MessageColumns, topic: str) -> NDArray[np.uint8]:
