@@ -241,7 +241,7 @@ def test_a_topic_of_a_type_this_ros_lacks_is_skipped_by_the_analysis(
     out = tmp_path / "tables"
     unknown = f"bag {bag}: /acme/gauge is acme_msgs/msg/Gauge, a message type not available"
     refused(capsys, ["export", str(bag), "--out", str(out)], unknown)
-    shutil.rmtree(out)
+    assert not out.exists()  # refused before any table was written
     assert run(capsys, "export", str(bag), "--out", str(out), "--topics", "/seat/imu")[0] == 0
     assert len((out / "seat__imu.csv").read_text().splitlines()) == 1 + 1001
 

@@ -32,6 +32,8 @@ from typing import Any
 
 from vib_twin.bag import reader
 from vib_twin.bag.errors import BagError
+from vib_twin.errors import VibTwinError
+from vib_twin.ros_interface import message_class
 
 ANGULAR_SUFFIXES = ("roll", "pitch", "yaw")
 FIELD_UNITS = {
@@ -176,6 +178,14 @@ def _write_parquet(table: Table, path: Path) -> None:
     pq.write_table(pa.table(table.columns), path)
 
 
+def _decodable(msgtype: str) -> bool:
+    try:
+        message_class(msgtype)
+    except VibTwinError:
+        return False
+    return True
+
+
 def export(
     bag: Path,
     fmt: Format,
@@ -191,6 +201,15 @@ def export(
     unknown = [t for t in wanted if t not in available]
     if unknown:
         raise ExportError(f"bag {bag} has no topics {unknown}; it has {sorted(available)}")
+    undecodable = [t for t in wanted if not _decodable(available[t][0])]
+    if undecodable:  # refused before any table is written, not part-way through
+        topic = undecodable[0]
+        others = [t for t in wanted if t not in undecodable]
+        raise ExportError(
+            f"bag {bag}: {topic} is {available[topic][0]}, a message type not available in "
+            f"this ROS 2 installation; nothing written: export the other topics with "
+            f"--topics {' '.join(others)}"
+        )
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ExportError(f"--out {out} exists and is not a directory")
