@@ -242,6 +242,9 @@ def test_a_topic_of_a_type_this_ros_lacks_is_skipped_by_the_analysis(
     unknown = f"bag {bag}: /acme/gauge is acme_msgs/msg/Gauge, a message type not available"
     refused(capsys, ["export", str(bag), "--out", str(out)], unknown)
     assert not out.exists()  # refused before any table was written
+    alone = ["export", str(bag), "--out", str(out), "--topics", "/acme/gauge"]
+    refused(capsys, alone, "nothing written: no topic asked for can be exported here")
+    assert not out.exists()
     assert run(capsys, "export", str(bag), "--out", str(out), "--topics", "/seat/imu")[0] == 0
     assert len((out / "seat__imu.csv").read_text().splitlines()) == 1 + 1001
 

@@ -168,16 +168,14 @@ def _write_stream(
 
 def _one_segment(batch: OfflineBatch) -> StreamedRun:
     """A whole batch run as one segment of a stream (for a split bag)."""
-    import numpy as np
-
-    from vib_twin.bag.encode import encode
+    from vib_twin.bag.encode import encode_bytes
     from vib_twin.systems.streamed import Segment, TopicBatch
 
     stamps = batch.samples.stamp_ns
-    batches = []
-    for topic, columns in batch.samples.topics:
-        rows = encode(columns, topic)
-        batches.append(TopicBatch(topic, stamps, rows.view(np.uint8).reshape(len(rows), -1)))
+    batches = [
+        TopicBatch(topic, stamps, encode_bytes(columns, topic))
+        for topic, columns in batch.samples.topics
+    ]
     return StreamedRun(batch.leading, iter([Segment(tuple(batches), len(stamps))]))
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vib_twin.bag import metadata
-from vib_twin.bag.encode import encode, fill, layout_of, template
+from vib_twin.bag.encode import encode_bytes, fill, layout_of, template
 from vib_twin.bag.errors import BagError, BagWriteError
 from vib_twin.bag.mcap_file import (
     CHUNK_SIZE,
@@ -215,8 +215,7 @@ def _write_per_message(
         encoded = []
         for topic, columns in samples.topics:
             writer.add_topic(topic, columns.msgtype)
-            rows = encode(columns, topic)
-            encoded.append((topic, rows.view(np.uint8).reshape(n, rows.dtype.itemsize)))
+            encoded.append((topic, encode_bytes(columns, topic)))
         for k, ns in enumerate(samples.stamp_ns.tolist()):
             for topic, raw in encoded:
                 writer.write(topic, ns, raw[k].tobytes())

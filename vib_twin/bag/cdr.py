@@ -58,8 +58,13 @@ class CdrLayout:
     def empty(self, n: int) -> Rows:
         """``n`` messages holding the template bytes; the caller assigns the values."""
         rows = np.empty(n, dtype=self.dtype)
-        rows.view(np.uint8).reshape(n, self.size)[:] = self.template
+        row_bytes(rows)[:] = self.template
         return rows
+
+
+def row_bytes(rows: Rows) -> NDArray[np.uint8]:
+    """The bytes of ``n`` messages as an (n, message size) array (a view, not a copy)."""
+    return rows.view(np.uint8).reshape(len(rows), rows.dtype.itemsize)
 
 
 class _LayoutBuilder:

@@ -16,6 +16,7 @@ from vib_twin.bag.cdr import (
     clock_layout,
     imu_layout,
     joint_state_layout,
+    row_bytes,
     set_stamps,
 )
 from vib_twin.ros_interface import ClockColumns, ImuColumns, MessageColumns
@@ -78,6 +79,11 @@ def encode(columns: MessageColumns, what: str = "") -> Rows:
     """The CDR bytes of every message of ``columns``: row k = message k."""
     layout = layout_of(columns)
     rows = np.empty(len(columns), dtype=layout.dtype)
-    rows.view(np.uint8).reshape(len(columns), layout.size)[:] = template(columns, layout)
+    row_bytes(rows)[:] = template(columns, layout)
     fill(rows, columns, what or columns.msgtype)
     return rows
+
+
+def encode_bytes(columns: MessageColumns, what: str = "") -> NDArray[np.uint8]:
+    """:func:`encode` as an (n, message size) byte array: row k = message k's CDR."""
+    return row_bytes(encode(columns, what))

@@ -205,10 +205,14 @@ def export(
     if undecodable:  # refused before any table is written, not part-way through
         topic = undecodable[0]
         others = [t for t in wanted if t not in undecodable]
+        advice = (
+            f"export the other topics with --topics {' '.join(others)}"
+            if others
+            else "no topic asked for can be exported here"
+        )
         raise ExportError(
             f"bag {bag}: {topic} is {available[topic][0]}, a message type not available in "
-            f"this ROS 2 installation; nothing written: export the other topics with "
-            f"--topics {' '.join(others)}"
+            f"this ROS 2 installation; nothing written: {advice}"
         )
     out = Path(out)
     if out.exists() and not out.is_dir():

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vib_twin.bag.cdr import set_stamps, wrench_stamped_layout
-from vib_twin.bag.encode import encode
+from vib_twin.bag.cdr import row_bytes, set_stamps, wrench_stamped_layout
+from vib_twin.bag.encode import encode_bytes
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.yaw_test import YawTestController
-from vib_twin.ros_interface import ClockColumns, JointStateColumns, MessageColumns
+from vib_twin.ros_interface import ClockColumns, JointStateColumns
 from vib_twin.systems.reflexion_joint import (
     ACTUATOR_NAMES,
     ACTUATOR_STATE_TOPIC,
@@ -52,12 +52,7 @@ def wrench_rows(stamp_ns: StampArray, force_xz: FloatArray, frame_id: str) -> ND
     set_stamps(rows, stamp_ns, ACTUATOR_WRENCH_TOPIC)
     rows["force"][:, 0] = force_xz[:, 0]
     rows["force"][:, 2] = force_xz[:, 1]
-    return rows.view(np.uint8).reshape(len(rows), layout.size)
-
-
-def _raw(columns: MessageColumns, topic: str) -> NDArray[np.uint8]:
-    rows = encode(columns, topic)
-    return rows.view(np.uint8).reshape(len(rows), rows.dtype.itemsize)
+    return row_bytes(rows)
 
 
 @dataclass(frozen=True)
@@ -79,10 +74,10 @@ class YawColumns:
         fast, slow, out = self.stamp_ns, self.reference_ns, self.output_ns
         empty = np.zeros((len(out), 0))
         columns: list[tuple[str, NDArray[np.uint8]]] = [
-            (CLOCK_TOPIC, _raw(ClockColumns(fast), CLOCK_TOPIC)),
+            (CLOCK_TOPIC, encode_bytes(ClockColumns(fast), CLOCK_TOPIC)),
             (
                 ACTUATOR_STATE_TOPIC,
-                _raw(
+                encode_bytes(
                     JointStateColumns(
                         fast,
                         ACTUATOR_NAMES,
@@ -96,7 +91,7 @@ class YawColumns:
             (ACTUATOR_WRENCH_TOPIC, wrench_rows(fast, self.command, FRAME)),
             (
                 REFERENCE_TOPIC,
-                _raw(
+                encode_bytes(
                     JointStateColumns(
                         slow, REFERENCE_NAMES, self.reference[:, :3], self.reference[:, 3:]
                     ),
@@ -105,14 +100,14 @@ class YawColumns:
             ),
             (
                 JOINT_TOPIC,
-                _raw(
+                encode_bytes(
                     JointStateColumns(out, JOINT_NAMES, self.position, self.velocity),
                     JOINT_TOPIC,
                 ),
             ),
             (
                 CONSTRAINT_TOPIC,
-                _raw(
+                encode_bytes(
                     JointStateColumns(out, CONSTRAINT_NAMES, empty, empty, self.constraint),
                     CONSTRAINT_TOPIC,
                 ),
