@@ -6,8 +6,8 @@ damaged chunk) and the test checks what the user sees: exit status 2 and one lin
 bag, and where it applies the file, topic and message index, and what to do. Where
 `vib-twin bag reindex` is the advice, the test takes it and checks the analysis then equals
 the intact bag's (or, for a file cut short, that the messages recovered are exactly the
-recorded ones up to the cut). The commands run in this process (``cli.main``, the entry point
-itself): a subprocess per command would cost ~2 s of imports each.
+recorded ones up to the cut). The commands run in this process (``conftest.vib_twin``, the
+entry point itself): a subprocess per command would cost ~2 s of imports each.
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from conftest import vib_twin
 from mcap.reader import make_reader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg
 
-from vib_twin import cli
 from vib_twin.analysis import cab_seat
 from vib_twin.bag import reader
 from vib_twin.bag.writer import BagWriter, typestore
@@ -34,17 +34,14 @@ BAD = 734  # the index of the message a case spoils (of 1001 per topic)
 Message = tuple[str, str, int, bytes]  # topic, type, bag time ns, CDR bytes
 
 
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
-    """Exit status and stderr of ``vib-twin ARGV``."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as done:
-        cli.main(list(argv))
-    code = done.value.code
-    return (code if isinstance(code, int) else 1), capsys.readouterr().err
+def run(*argv: str) -> tuple[int, str]:
+    """Exit status and stderr of ``vib-twin ARGV`` (in this process)."""
+    result = vib_twin(*argv, check=False)
+    return result.returncode, result.stderr
 
 
-def refused(capsys: pytest.CaptureFixture[str], argv: list[str], *fragments: str) -> str:
-    code, err = run(capsys, *argv)
+def refused(argv: list[str], *fragments: str) -> str:
+    code, err = run(*argv)
     assert code == 2, err
     assert err.startswith("vib-twin: error: ") and err.count("\n") == 1, err
     for fragment in fragments:
@@ -81,10 +78,8 @@ def spoil(messages: list[Message], topic: str, edit: Any) -> list[Message]:
 @pytest.fixture(scope="module")
 def good(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("bad_bags") / "good"
-    with pytest.raises(SystemExit) as done:
-        cli.main(["simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh",
-                  "--duration", "1.0", "--out", str(bag)])  # fmt: skip
-    assert done.value.code == 0
+    vib_twin("simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh",
+             "--duration", "1.0", "--out", str(bag))  # fmt: skip
     return bag
 
 
@@ -102,9 +97,7 @@ def intact(good: Path) -> dict[str, Any]:
     return analysis(good)
 
 
-def test_a_missing_path_an_empty_directory_and_a_stray_file_are_not_bags(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_a_missing_path_an_empty_directory_and_a_stray_file_are_not_bags(tmp_path: Path) -> None:
     empty = tmp_path / "empty"
     empty.mkdir()
     stray = tmp_path / "notes.txt"
@@ -112,13 +105,13 @@ def test_a_missing_path_an_empty_directory_and_a_stray_file_are_not_bags(
     for bag, what in ((tmp_path / "nowhere", "does not exist"), (empty, "is not a bag"),
                       (stray, "is a file, not a bag")):  # fmt: skip
         for argv in (["analyze", str(bag)], ["export", str(bag), "--out", str(tmp_path / "x")]):
-            refused(capsys, argv, f"bag {bag} ", what)
-        refused(capsys, ["bag", "info", str(bag)], str(bag))
+            refused(argv, f"bag {bag} ", what)
+        refused(["bag", "info", str(bag)], str(bag))
     assert not (tmp_path / "x").exists()
 
 
 def test_a_file_cut_short_is_named_and_reindex_recovers_the_recorded_messages(
-    good: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    good: Path, tmp_path: Path
 ) -> None:
     bag = tmp_path / "cut"
     shutil.copytree(good, bag)
@@ -128,15 +121,15 @@ def test_a_file_cut_short_is_named_and_reindex_recovers_the_recorded_messages(
     hint = f"`vib-twin bag reindex {bag}`"
     for argv in (["analyze", str(bag)], ["bag", "info", str(bag)],
                  ["export", str(bag), "--out", str(tmp_path / "x")]):  # fmt: skip
-        refused(capsys, argv, f"bag {bag}: {file.name} is cut short", hint)
-    assert run(capsys, "bag", "reindex", str(bag))[0] == 0
+        refused(argv, f"bag {bag}: {file.name} is cut short", hint)
+    assert run("bag", "reindex", str(bag))[0] == 0
     got, want = reader.read_imu(bag, "/seat/imu"), reader.read_imu(good, "/seat/imu")
     n = got.stamp_ns.size
     assert 300 < n < 1001  # the complete chunks before the cut, message for message
     np.testing.assert_array_equal(got.stamp_ns, want.stamp_ns[:n])
     np.testing.assert_array_equal(got.linear_acceleration, want.linear_acceleration[:n])
     # what is left is shorter than the 1 s ISO 2631-1 needs: the analysis says so
-    refused(capsys, ["analyze", str(bag)], f"bag {bag}: /seat/imu vertical, ISO 2631-1: "
+    refused(["analyze", str(bag)], f"bag {bag}: /seat/imu vertical, ISO 2631-1: "
             f"acceleration has {n} samples", "need at least 1000 samples")  # fmt: skip
 
 
@@ -198,7 +191,6 @@ def test_missing_or_stale_metadata_is_refused_and_reindex_restores_the_analysis(
     good: Path,
     intact: dict[str, Any],
     tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
     damage: Any,
     fragments: list[str],
 ) -> None:
@@ -206,18 +198,17 @@ def test_missing_or_stale_metadata_is_refused_and_reindex_restores_the_analysis(
     shutil.copytree(good, bag)
     damage(bag)
     hint = f"`vib-twin bag reindex {bag}`"
-    refused(capsys, ["analyze", str(bag)], f"bag {bag}", hint, *fragments)
-    refused(capsys, ["bag", "info", str(bag)], hint, *fragments)  # the same checks, one line
+    refused(["analyze", str(bag)], f"bag {bag}", hint, *fragments)
+    refused(["bag", "info", str(bag)], hint, *fragments)  # the same checks, one line
     if damage is _miscount:  # export checks a bag the same way
-        refused(capsys, ["export", str(bag), "--out", str(tmp_path / "x")], hint, *fragments)
+        refused(["export", str(bag), "--out", str(tmp_path / "x")], hint, *fragments)
     (bag / "good_1.mcap").unlink(missing_ok=True)  # (the duplicate would count twice)
-    assert run(capsys, "bag", "reindex", str(bag))[0] == 0
+    assert run("bag", "reindex", str(bag))[0] == 0
     assert analysis(bag) == intact
 
 
 def test_a_topic_of_a_type_this_ros_lacks_is_skipped_by_the_analysis(
     recorded: list[Message], intact: dict[str, Any], tmp_path: Path,
-    capsys: pytest.CaptureFixture[str],
 ) -> None:  # fmt: skip
     store = typestore()
     store.register(get_types_from_msg("float64 pressure\nstring label\n", "acme_msgs/msg/Gauge"))
@@ -240,12 +231,12 @@ def test_a_topic_of_a_type_this_ros_lacks_is_skipped_by_the_analysis(
     assert reader.topics(bag)["/acme/gauge"] == ("acme_msgs/msg/Gauge", 1001)
     out = tmp_path / "tables"
     unknown = f"bag {bag}: /acme/gauge is acme_msgs/msg/Gauge, a message type not available"
-    refused(capsys, ["export", str(bag), "--out", str(out)], unknown)
+    refused(["export", str(bag), "--out", str(out)], unknown)
     assert not out.exists()  # refused before any table was written
     alone = ["export", str(bag), "--out", str(out), "--topics", "/acme/gauge"]
-    refused(capsys, alone, "nothing written: no topic asked for can be exported here")
+    refused(alone, "nothing written: no topic asked for can be exported here")
     assert not out.exists()
-    assert run(capsys, "export", str(bag), "--out", str(out), "--topics", "/seat/imu")[0] == 0
+    assert run("export", str(bag), "--out", str(out), "--topics", "/seat/imu")[0] == 0
     assert len((out / "seat__imu.csv").read_text().splitlines()) == 1 + 1001
 
 
@@ -275,23 +266,23 @@ def test_a_foreign_topic_of_a_known_type_is_left_alone(
     ],
 )
 def test_a_message_that_does_not_decode_is_named_with_its_file_and_index(
-    recorded: list[Message], tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    recorded: list[Message], tmp_path: Path,
     edit: Any, split: bool,
 ) -> None:  # fmt: skip
     options = {"max_duration_ns": 500_000_000} if split else {}
     bag = write(tmp_path / "spoilt", spoil(recorded, "/seat/imu", edit), **options)
     file = "spoilt_1.mcap" if split else "spoilt.mcap"
     where = f"bag {bag}: /seat/imu message {BAD} ({file}): cannot be decoded as sensor_msgs/msg/Imu"
-    refused(capsys, ["analyze", str(bag)], where)
+    refused(["analyze", str(bag)], where)
     if not split:
         return
     export = ["export", str(bag), "--out", str(tmp_path / "x"), "--topics", "/seat/imu"]
-    refused(capsys, export, where)
-    assert run(capsys, "bag", "info", str(bag))[0] == 0  # it only counts the messages
+    refused(export, where)
+    assert run("bag", "info", str(bag))[0] == 0  # it only counts the messages
 
 
 def test_a_non_finite_sample_is_named_and_never_analysed(
-    recorded: list[Message], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    recorded: list[Message], tmp_path: Path
 ) -> None:
     def nan_z(data: bytes) -> bytes:
         offset = reader.imu_layout("seat_link").dtype.fields["linear_acceleration"][1] + 16
@@ -300,12 +291,10 @@ def test_a_non_finite_sample_is_named_and_never_analysed(
     bag = write(tmp_path / "nan", spoil(recorded, "/seat/imu", nan_z))
     assert math.isnan(reader.read_imu(bag, "/seat/imu").linear_acceleration[BAD, 2])
     where = f"bag {bag}: /seat/imu message {BAD} (nan.mcap)"
-    refused(capsys, ["analyze", str(bag)], f"{where}: linear_acceleration.z is nan")
+    refused(["analyze", str(bag)], f"{where}: linear_acceleration.z is nan")
 
 
-def test_a_twin_topic_of_another_type_is_refused(
-    recorded: list[Message], tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_a_twin_topic_of_another_type_is_refused(recorded: list[Message], tmp_path: Path) -> None:
     store = typestore()
     text = bytes(
         store.serialize_cdr(store.types["std_msgs/msg/String"]("x"), "std_msgs/msg/String")
@@ -313,13 +302,13 @@ def test_a_twin_topic_of_another_type_is_refused(
     messages = [m if m[0] != "/seat/imu" else ("/seat/imu", "std_msgs/msg/String", m[2], text)
                 for m in recorded]  # fmt: skip
     bag = write(tmp_path / "typed", messages)
-    refused(capsys, ["analyze", str(bag)],
+    refused(["analyze", str(bag)],
             f"bag {bag}: /seat/imu is std_msgs/msg/String; a cab-seat bag records it as "
             "sensor_msgs/msg/Imu")  # fmt: skip
 
 
 def test_a_damaged_chunk_is_named_with_the_file_and_the_last_message_read(
-    recorded: list[Message], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    recorded: list[Message], tmp_path: Path
 ) -> None:
     bag = write(tmp_path / "zstd", recorded, compress=True)
     (file,) = bag.glob("*.mcap")
@@ -336,5 +325,5 @@ def test_a_damaged_chunk_is_named_with_the_file_and_the_last_message_read(
     file.write_bytes(bytes(data))
     for argv in (["analyze", str(bag)], ["bag", "info", str(bag)],
                  ["export", str(bag), "--out", str(tmp_path / "x")]):  # fmt: skip
-        err = refused(capsys, argv, f"bag {bag}: zstd.mcap is damaged: reading stopped after ")
+        err = refused(argv, f"bag {bag}: zstd.mcap is damaged: reading stopped after ")
         assert "copy the file again" in err

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from conftest import vib_twin
 from mcap.reader import make_reader
 from mcap.records import Chunk, MessageIndex
 from mcap.stream_reader import StreamReader
@@ -447,21 +448,13 @@ def test_every_reader_reads_the_batch_bag_as_the_per_message_one(bags: dict[str,
             np.testing.assert_array_equal(getattr(c, field), getattr(d, field))
     infos = []
     for bag in (batch, old):
-        printed = io.StringIO()
-        args = cli.build_parser().parse_args(["bag", "info", str(bag), "--json"])
-        with contextlib.redirect_stdout(printed):
-            assert args.func(args) == 0
-        info = json.loads(printed.getvalue())
+        info = json.loads(vib_twin("bag", "info", str(bag), "--json").stdout)
         info.pop("bag"), info.pop("files"), info.pop("size_bytes")
         infos.append(info)
     assert infos[0] == infos[1]
     analyses = []
     for bag in (batch, old):
-        printed = io.StringIO()
-        args = cli.build_parser().parse_args(["analyze", str(bag), "--json"])
-        with contextlib.redirect_stdout(printed):
-            assert args.func(args) == 0
-        analysis = json.loads(printed.getvalue())
+        analysis = json.loads(vib_twin("analyze", str(bag), "--json").stdout)
         assert analysis.pop("bag") == str(bag)
         analyses.append(analysis)
     assert analyses[0] == analyses[1]
