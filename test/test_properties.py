@@ -45,6 +45,7 @@ from vib_twin.excitation.measured import (
     load_base_motion_csv,
 )
 from vib_twin.models.cab_seat import CabSeatModel
+from vib_twin.models.modes import ModeKind
 from vib_twin.ros_interface import MAX_ACCELERATION
 from vib_twin.systems import cab_seat, isolation_table, reflexion_joint
 from vib_twin.systems.reflexion_joint import (
@@ -419,8 +420,12 @@ def test_cab_mounts_on_one_line_are_refused_and_a_plane_of_them_carries_the_cab(
             cab_seat.parameters_from(values)
         return
     modes = CabSeatModel(cab_seat.parameters_from(values)).modes()
-    # positive stiffness on a plane of mounts: every mode a real, positive frequency
-    assert len(modes) == 4 and all(m.frequency_hz > 0 for m in modes)
+    # positive stiffness on a plane of mounts: nothing diverges or floats free; each of the 4
+    # DOFs gives a pair with a positive frequency or (heavily damped) two decaying reals
+    pairs = [m for m in modes if m.kind is ModeKind.OSCILLATORY]
+    reals = [m for m in modes if m.kind is ModeKind.OVERDAMPED]
+    assert len(pairs) + len(reals) == len(modes) and 2 * len(pairs) + len(reals) == 8
+    assert all(m.frequency_hz is not None and m.frequency_hz > 0 for m in pairs)
 
 
 @FEW

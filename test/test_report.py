@@ -4,8 +4,8 @@ Small bags of every twin are simulated once per module (short durations, low rat
 report and the comparison are written once; the tests read the HTML (headline cells carry
 the exact SI value in ``data-si``) and open every page in headless Chromium, checking that
 each ``<img>`` loaded (naturalWidth > 0) with a script injected into a copy of the page.
-Chromium comes from scripts/setup.sh (Debian's ``chromium``); without it the browser test
-fails saying so.
+Chromium comes from the test set-up, scripts/test_browser.sh (Debian's ``chromium``); without it
+the browser test fails saying so.
 """
 
 from __future__ import annotations
@@ -80,8 +80,9 @@ SIMULATIONS = {
 }
 RUNS = ("cab_soft", "table", "yaw")
 CHROMIUM_MISSING = (
-    "chromium is not installed: scripts/setup.sh installs it as root (apt-get install -y "
-    "chromium on Debian 12); the report's browser test cannot run without it"
+    "chromium is not on PATH: scripts/test_browser.sh (run by scripts/test.sh) installs it as "
+    "root or with password-less sudo (apt-get install -y --no-install-recommends chromium on "
+    "Debian 12); the report's browser test cannot run without it"
 )
 
 
@@ -269,6 +270,17 @@ def test_reflexion_joint_page_shows_tracking_forces_and_durability(
     assert_shown(cells, "yaw_amplitude_rad", y["yaw_amplitude_rad"], 180 / math.pi)
     assert cell(cells, "yaw_amplitude_rad")[1] == "10"  # the seed's 10 degrees
     assert "yaw_rainflow.png" in cells.images
+    # modal table: each mode's kind; the slider's real eigenvalues by their time constants;
+    # the paper's 3.8 Hz pitch mode in a row of its own (the model's pitch pair grows)
+    text = path.read_text(encoding="utf-8")
+    system = get_system("reflexion_joint")
+    values = system.schema.validate(reader.read_config(bags["yaw"])["parameters"], "t")
+    for mode in system.modes(values):
+        assert f"<td>{mode.kind.value}</td>" in text
+        if mode.frequency_hz is None and mode.time_constant_s is not None:
+            assert f"<td>{mode.time_constant_s:.4g}</td>" in text
+    row = re.search(r"<tr><td></td><td>ball_pitch</td>.*?</tr>", text)
+    assert row is not None and "coupled vertical/pitch" in row.group(0)
 
 
 def test_compare_table_holds_the_deltas(

@@ -14,9 +14,15 @@ from typing import Any
 
 from vib_twin.config import parse_overrides
 from vib_twin.errors import VibTwinError
-from vib_twin.models.linear import Mode
+from vib_twin.models.modes import Mode, ModeKind
 from vib_twin.systems import SYSTEMS, TwinSystem, get_system, load_values
-from vib_twin.systems.base import BatchOfflineRun, OfflineBatch, ReferenceMode, TopicMessage
+from vib_twin.systems.base import (
+    BatchOfflineRun,
+    OfflineBatch,
+    ReferenceMode,
+    TopicMessage,
+    pair_with_reference,
+)
 from vib_twin.systems.streamed import StreamedOfflineRun, StreamedRun
 
 SYSTEM_NAMES = [s.value for s in SYSTEMS]
@@ -46,21 +52,65 @@ def _values(system: TwinSystem, args: argparse.Namespace, extra: dict[str, Any])
 def compare_with_reference(
     modes: list[Mode], reference: list[ReferenceMode]
 ) -> list[dict[str, Any]]:
-    """Pair each paper mode with the model mode dominated by the same DOF."""
+    """Each paper mode against the oscillatory model mode paired with it
+    (:func:`pair_with_reference`); ``model_mode`` is that mode's 1-based number or None."""
     rows = []
-    for ref in reference:
-        match = [m for m in modes if m.dominant == ref.dominant]
-        model_hz = match[0].frequency_hz if match else float("nan")
+    for ref, index in zip(reference, pair_with_reference(modes, reference), strict=True):
+        model_hz = None if index is None else modes[index].frequency_hz
         rows.append(
             {
                 "mode": ref.label,
+                "dominant": ref.dominant,
                 "paper_hz": ref.frequency_hz,
+                "model_mode": None if index is None else index + 1,
                 "model_hz": model_hz,
-                "error_percent": 100.0 * (model_hz - ref.frequency_hz) / ref.frequency_hz,
+                "error_percent": None
+                if model_hz is None
+                else 100.0 * (model_hz - ref.frequency_hz) / ref.frequency_hz,
                 "source": ref.source,
             }
         )
     return rows
+
+
+def mode_json(mode: Mode) -> dict[str, Any]:
+    """One entry of ``modes --json``: the same keys for every kind, None where it has none."""
+    return {
+        "kind": mode.kind.value,
+        "frequency_hz": mode.frequency_hz,
+        "damped_frequency_hz": mode.damped_frequency_hz,
+        "damping_ratio": mode.damping_ratio,
+        "time_constant_s": mode.time_constant_s,
+        "dominant": mode.dominant,
+        "shape": mode.shape,
+    }
+
+
+def _duration(seconds: float) -> str:
+    """Three significant digits; hours from an hour on (the JSON has the seconds)."""
+    return f"{seconds:#.3g} s" if seconds < 3600 else f"{seconds / 3600:#.3g} h"
+
+
+def _zeta(value: float) -> str:
+    # a ratio that rounds to 0.000 but is not zero (a near-undamped mode) keeps its sign
+    return f"{value:6.3f}" if value == 0 or abs(value) >= 5e-4 else f"{value:.1e}"
+
+
+def mode_text(mode: Mode) -> str:
+    """A mode in words: a pair by its frequencies, a real eigenvalue by its time constant."""
+    tail = f"  dominant {mode.dominant}"
+    tau = mode.time_constant_s
+    hz, damped_hz, zeta = mode.frequency_hz, mode.damped_frequency_hz, mode.damping_ratio
+    if hz is not None and damped_hz is not None and zeta is not None:  # a pair
+        line = f"{hz:8.3f} Hz  damped {damped_hz:8.3f} Hz  zeta {_zeta(zeta)}{tail}"
+        if mode.kind is ModeKind.DIVERGENT and tau is not None:
+            line += f"  divergent (flutter), grows e-fold in {_duration(tau)}"
+        return line
+    if mode.kind is ModeKind.OVERDAMPED and tau is not None:
+        return f"overdamped (real eigenvalue), time constant {_duration(tau)}{tail}"
+    if mode.kind is ModeKind.DIVERGENT and tau is not None:
+        return f"divergent (statically unstable), grows e-fold in {_duration(tau)}{tail}"
+    return f"neutral (zero eigenvalue: no restoring force){tail}"
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
@@ -71,36 +121,34 @@ def cmd_modes(args: argparse.Namespace) -> int:
     if args.json:
         doc = {
             "system": system.name.value,
-            "modes": [
-                {
-                    "frequency_hz": m.frequency_hz,
-                    "damped_frequency_hz": m.damped_frequency_hz,
-                    "damping_ratio": m.damping_ratio,
-                    "dominant": m.dominant,
-                    "shape": m.shape,
-                }
-                for m in modes
-            ],
+            "modes": [mode_json(m) for m in modes],
             "reference": comparison,
         }
         print(as_json(doc))
         return 0
     print(f"{system.name.value}: natural frequencies (undamped), damped, damping ratio")
     for i, m in enumerate(modes, start=1):
-        print(
-            f"  mode {i}: {m.frequency_hz:8.3f} Hz  damped {m.damped_frequency_hz:8.3f} Hz  "
-            f"zeta {m.damping_ratio:6.3f}  dominant {m.dominant}"
-        )
+        print(f"  mode {i}: {mode_text(m)}")
     if comparison:
-        print("against the paper:")
-        print(f"  {'mode':16s} {'paper Hz':>9s} {'model Hz':>9s} {'error':>8s}")
+        width = max(16, *(len(row["mode"]) for row in comparison))
+        print("against the paper (oscillatory modes only):")
+        print(f"  {'mode':{width}s} {'paper Hz':>9s} {'model Hz':>9s} {'error':>8s}")
         for row in comparison:
-            print(
-                f"  {row['mode']:16s} {row['paper_hz']:9.2f} {row['model_hz']:9.2f} "
-                f"{row['error_percent']:+7.1f}%"
-            )
+            head = f"  {row['mode']:{width}s} {row['paper_hz']:9.2f}"
+            if row["model_hz"] is None:
+                print(f"{head} {'-':>9s}  {_unpaired(modes, row['dominant'])}")
+            else:
+                print(f"{head} {row['model_hz']:9.2f} {row['error_percent']:+7.1f}%")
         print(f"  ({comparison[0]['source']})")
     return 0
+
+
+def _unpaired(modes: list[Mode], dominant: str) -> str:
+    """Why a paper mode has no model mode: what the model's modes of that DOF are."""
+    same = [f"mode {i} is {m.kind.value}" for i, m in enumerate(modes, 1) if m.dominant == dominant]
+    return f"no oscillatory mode dominated by {dominant}" + (
+        f" ({', '.join(same)})" if same else ""
+    )
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

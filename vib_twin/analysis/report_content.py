@@ -44,9 +44,9 @@ from vib_twin.analysis.settling import VC_CRITERIA, third_octave_velocity
 from vib_twin.analysis.spectra import welch_psd
 from vib_twin.bag import reader
 from vib_twin.errors import VibTwinError
-from vib_twin.models.linear import Mode
+from vib_twin.models.modes import Mode
 from vib_twin.systems import get_system
-from vib_twin.systems.base import ReferenceMode, TwinSystem
+from vib_twin.systems.base import ReferenceMode, TwinSystem, pair_with_reference
 
 # Directive 2002/44/EC, Art. 3(b): whole-body daily exposure as vibration dose value.
 VDV_ACTION = 9.1  # m/s^1.75
@@ -82,33 +82,34 @@ def load_config(bag: Path) -> dict[str, Any]:
     return config
 
 
+def _or_nan(value: float | None) -> float:
+    return math.nan if value is None else value
+
+
 def mode_rows(modes: list[Mode], reference: list[ReferenceMode]) -> tuple[ModeRow, ...]:
-    """Every model mode; a paper mode is paired with the first model mode dominated by the
-    same DOF (as ``vib-twin modes`` does); unmatched paper modes get a row of their own."""
-    paired: dict[int, ReferenceMode] = {}
-    unmatched: list[ReferenceMode] = []
-    for ref in reference:
-        index = next((i for i, m in enumerate(modes) if m.dominant == ref.dominant), None)
-        if index is None or index in paired:
-            unmatched.append(ref)
-        else:
-            paired[index] = ref
+    """Every model mode; a paper mode is paired as ``vib-twin modes`` pairs it (the first
+    oscillatory mode dominated by the same DOF); unmatched paper modes get a row of their own."""
+    pairs = pair_with_reference(modes, reference)
+    paired = {i: ref for ref, i in zip(reference, pairs, strict=True) if i is not None}
     rows = [
         ModeRow(
             number=i + 1,
             dominant=m.dominant,
-            model_hz=m.frequency_hz,
-            damped_hz=m.damped_frequency_hz,
-            damping_ratio=m.damping_ratio,
+            model_hz=_or_nan(m.frequency_hz),
+            damped_hz=_or_nan(m.damped_frequency_hz),
+            damping_ratio=_or_nan(m.damping_ratio),
             paper_label=paired[i].label if i in paired else "",
             paper_hz=paired[i].frequency_hz if i in paired else None,
             source=paired[i].source if i in paired else "",
+            kind=m.kind.value,
+            time_constant_s=_or_nan(m.time_constant_s),
         )
         for i, m in enumerate(modes)
     ]
     rows += [
         ModeRow(None, r.dominant, math.nan, math.nan, math.nan, r.label, r.frequency_hz, r.source)
-        for r in unmatched
+        for r, i in zip(reference, pairs, strict=True)
+        if i is None
     ]
     return tuple(rows)
 

@@ -96,7 +96,10 @@ class Headline:
 
 @dataclass(frozen=True)
 class ModeRow:
-    """One row of the modal table: a model mode and, when the paper gives it, its value."""
+    """One row of the modal table: a model mode and, when the paper gives it, its value.
+
+    A real eigenvalue has NaN frequencies and damping ratio, and its time constant instead.
+    """
 
     number: int | None  # model mode number (1-based); None: a paper mode with no model match
     dominant: str
@@ -106,6 +109,8 @@ class ModeRow:
     paper_label: str = ""
     paper_hz: float | None = None
     source: str = ""
+    kind: str = ""  # ModeKind value; "" for a paper mode with no model match
+    time_constant_s: float = math.nan  # e-folding time of decay or growth; NaN: none
 
     @property
     def error_percent(self) -> float | None:

@@ -25,11 +25,10 @@ from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import (
     DiscreteBaseExcitedSystem,
     FloatArray,
-    Mode,
     discretize_base_excited,
     frequency_response,
-    modal_analysis,
 )
+from vib_twin.models.modes import Mode, modal_analysis
 
 DOF_NAMES = ("cab_z", "cab_roll", "cab_pitch", "seat_z")
 

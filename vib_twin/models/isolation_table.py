@@ -50,7 +50,8 @@ from numpy.typing import NDArray
 from vib_twin.models.compiled import kernel
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
-from vib_twin.models.linear import FloatArray, Mode, modal_analysis
+from vib_twin.models.linear import FloatArray
+from vib_twin.models.modes import Mode, modal_analysis
 
 DOF_NAMES = ("table_x", "table_y", "table_z", "table_roll", "table_pitch", "table_yaw")
 Z_AXIS = np.array([0.0, 0.0, 1.0])

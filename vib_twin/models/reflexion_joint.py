@@ -111,7 +111,8 @@ from numpy.typing import NDArray
 from vib_twin.models.compiled import kernel
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
-from vib_twin.models.linear import FloatArray, Mode
+from vib_twin.models.linear import FloatArray
+from vib_twin.models.modes import Mode, state_space_modes
 
 DOF_NAMES = ("ball_x", "ball_y", "ball_z", "slider_x", "ball_yaw", "ball_pitch", "ball_roll")
 N_DOF = 7
@@ -675,42 +676,21 @@ class ReflexionJointModel:
         return self.mass_matrix(q), c, k
 
     def modes(self, x0: FloatArray | None = None, contact: bool = False) -> list[Mode]:
-        """Modes about x0 (default: the equilibrium), ascending in natural frequency.
+        """Modes about x0 (default: the equilibrium), ascending in |s|.
 
         Default ``contact=False``: the slider is off the stop during vibration (the seed's
         free response: the ~975 Hz ball vibration accelerates the ball ~1000 g, far beyond
         the m1 g s(theta) that presses the slider on the stop). Then x_G has no stiffness and
         gravity couples it to pitch with negative stiffness: the slider slides down a tilted
-        pipe, a real positive eigenvalue (damping_ratio -1, frequency = growth rate / 2 pi).
-        Modes come from the state-space eigenvalues since K is not symmetric.
+        pipe, real eigenvalues +-s, one divergent and one overdamped entry. The pressure
+        stiffness is circulatory (K not symmetric: ball_y/z -> pitch/yaw and back with
+        opposite signs), so the seal damping of the ball translations makes the pitch and yaw
+        pairs grow very slowly (Re s proportional to that damping): divergent, not
+        oscillatory. Modes come from the state-space eigenvalues since K is not symmetric.
         """
         q = self.equilibrium() if x0 is None else np.asarray(x0, dtype=float)
         m, c, k = self.linearize(q, contact=contact)
-        n = N_DOF
-        minv = np.linalg.inv(m)
-        a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ k, -minv @ c]])
-        lam, vec = np.linalg.eig(a)
-        keep = lam.imag >= 0.0
-        lam, vec = lam[keep], vec[:, keep]
-        order = np.argsort(np.abs(lam))
-        modes: list[Mode] = []
-        for idx in order:
-            wn = abs(lam[idx])
-            phi = vec[:n, idx]
-            phi = phi / phi[np.argmax(np.abs(phi))]
-            shape = phi.real
-            energy = shape**2 * np.diag(m)
-            zeta = float(-lam[idx].real / wn) if wn > 0 else 0.0
-            modes.append(
-                Mode(
-                    frequency_hz=float(wn / (2 * np.pi)),
-                    damped_frequency_hz=float(abs(lam[idx].imag) / (2 * np.pi)),
-                    damping_ratio=zeta,
-                    shape={name: float(s) for name, s in zip(DOF_NAMES, shape, strict=True)},
-                    dominant=DOF_NAMES[int(np.argmax(energy))],
-                )
-            )
-        return modes
+        return state_space_modes(m, c, k, DOF_NAMES)
 
     # -- time simulation -------------------------------------------------------------------
 

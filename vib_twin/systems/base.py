@@ -12,7 +12,7 @@ import numpy as np
 
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
-from vib_twin.models.linear import Mode
+from vib_twin.models.modes import Mode
 from vib_twin.ros_interface import SampleColumns, TopicSpec
 
 
@@ -30,6 +30,32 @@ class ReferenceMode:
     dominant: str  # DOF name the mode is dominated by
     frequency_hz: float
     source: str  # e.g. "seed 000 Table 2 (measured)"
+
+
+def pair_with_reference(
+    modes: Sequence[Mode], reference: Sequence[ReferenceMode]
+) -> list[int | None]:
+    """For each paper mode, the index of the model mode it is compared with: the first
+    oscillatory mode dominated by the same DOF that no earlier paper mode took; None if none.
+
+    Oscillatory only: a real eigenvalue has no frequency, and a divergent mode is no vibration
+    about a stable state, whatever the paper measured there.
+    """
+    taken: set[int] = set()
+    pairs: list[int | None] = []
+    for ref in reference:
+        index = next(
+            (
+                i
+                for i, m in enumerate(modes)
+                if m.oscillatory and m.dominant == ref.dominant and i not in taken
+            ),
+            None,
+        )
+        if index is not None:
+            taken.add(index)
+        pairs.append(index)
+    return pairs
 
 
 @dataclass(frozen=True)

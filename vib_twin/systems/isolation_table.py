@@ -42,7 +42,8 @@ from vib_twin.models.isolation_table import (
     TableSimulation,
     box_inertia,
 )
-from vib_twin.models.linear import FloatArray, Mode
+from vib_twin.models.linear import FloatArray
+from vib_twin.models.modes import Mode
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,

@@ -37,7 +37,8 @@ from vib_twin.config import (
 )
 from vib_twin.errors import ConfigError
 from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
-from vib_twin.models.linear import FloatArray, Mode
+from vib_twin.models.linear import FloatArray
+from vib_twin.models.modes import Mode
 from vib_twin.models.reflexion_joint import (
     N_DOF,
     HarmonicForce,
