@@ -345,6 +345,6 @@ def test_modes_text_says_what_a_real_eigenvalue_does() -> None:
         assert f"dominant {entry['dominant']}" in line
     assert "zeta  1.000" not in out and "zeta -1.000" not in out
     pitch = next(ln for ln in out.splitlines() if ln.strip().startswith("coupled vertical/pitch"))
-    assert "no oscillatory mode dominated by ball_pitch (mode 4 is divergent)" in pitch
+    assert "no oscillatory mode dominated by ball_pitch (mode 4 is divergent at 3.84 Hz)" in pitch
     ball = next(ln for ln in out.splitlines() if ln.strip().startswith("ball X on the seals"))
     assert "975.00" in ball and "%" in ball

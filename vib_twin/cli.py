@@ -145,7 +145,12 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 def _unpaired(modes: list[Mode], dominant: str) -> str:
     """Why a paper mode has no model mode: what the model's modes of that DOF are."""
-    same = [f"mode {i} is {m.kind.value}" for i, m in enumerate(modes, 1) if m.dominant == dominant]
+    same = [
+        f"mode {i} is {m.kind.value}"
+        + ("" if m.frequency_hz is None else f" at {m.frequency_hz:.2f} Hz")
+        for i, m in enumerate(modes, 1)
+        if m.dominant == dominant
+    ]
     return f"no oscillatory mode dominated by {dominant}" + (
         f" ({', '.join(same)})" if same else ""
     )
