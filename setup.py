@@ -18,6 +18,27 @@ NODES = {
     "vibration_monitor": "vib_twin.nodes.vibration_monitor:main",
 }
 
+# Every third-party package vib_twin and bench import at run time (function-level imports
+# included), so `pip install .` alone gives a working vib-twin and every node. requirements.txt
+# pins the versions tested. Lower bounds: numpy 2 (np.trapezoid) and the first releases of the
+# numerics packages built for it; Jazzy's series of the ROS wheels; rosbags' tested minor series
+# (its 0.x API changes between minors); mcap's and backports.zstd's 1.x API.
+RUNTIME_REQUIREMENTS = [
+    "ros-jazzy-rclpy[fastrtps]>=7.1",
+    "ros-jazzy-common-interfaces>=5.3",
+    "rosbags>=0.11",
+    "mcap>=1.0",
+    'backports.zstd>=1.0; python_version < "3.14"',
+    "numpy>=2.0",
+    "scipy>=1.13",
+    "PyYAML>=6.0",
+    "matplotlib>=3.9",
+    "pyarrow>=16",
+    "numba>=0.60",
+    "dask>=2024.8",
+    "distributed>=2024.8",
+]
+
 setup(
     name=PACKAGE,
     version="0.1.0",
@@ -32,7 +53,8 @@ setup(
             for folder in sorted(glob("msg_examples/*"))
         ),
     ],
-    install_requires=["setuptools"],
+    python_requires=">=3.11",
+    install_requires=RUNTIME_REQUIREMENTS,
     zip_safe=True,
     maintainer="vib_twin developers",
     maintainer_email="vib_twin@example.com",

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Set up if needed, then the main job: every twin runs its paper scenario live on ROS 2,
-# records a bag under bags/, and a short analysis of each bag is printed.
+# Set up .venv if needed (Python packages only; nothing outside the repo), then the main job:
+# every twin runs its paper scenario live on ROS 2, records a bag under bags/, and a short
+# analysis of each bag is printed.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/setup.sh"

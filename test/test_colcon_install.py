@@ -1,4 +1,5 @@
-"""The package builds with colcon into the layout ``ros2 run vib_twin <exe>`` uses."""
+"""The package builds with colcon into the layout ``ros2 run vib_twin <exe>`` uses: colcon's
+default isolated layout, ``install/vib_twin/...``, as the README says."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ PACKAGE_FILES = [
     "setup.cfg",
     "resource",
     "vib_twin",
+    "bench",
     "config",
     "launch",
     "msg_examples",
@@ -35,6 +37,7 @@ def node_names(repo_root: Path) -> list[str]:
 
 @pytest.fixture(scope="module")
 def install_dir(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Path:
+    """The package's install prefix, ``install/vib_twin``, of a ``colcon build``."""
     if shutil.which("colcon", path=str(Path(sys.executable).parent)) is None:
         pytest.fail("colcon is not installed (requirements-dev.txt installs it)")
     ws = tmp_path_factory.mktemp("ws")
@@ -49,7 +52,7 @@ def install_dir(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Pa
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
     result = subprocess.run(
-        ["colcon", "build", "--merge-install", "--base-paths", "src"],
+        ["colcon", "build", "--base-paths", "src"],
         cwd=ws,
         env=env,
         capture_output=True,
@@ -57,7 +60,7 @@ def install_dir(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Pa
         timeout=300,
     )
     assert result.returncode == 0, result.stdout + result.stderr
-    return ws / "install"
+    return ws / "install" / "vib_twin"
 
 
 def test_ament_index_registers_vib_twin(install_dir: Path) -> None:
@@ -83,8 +86,13 @@ def test_installed_command_runs_from_the_install_tree(install_dir: Path, tmp_pat
     env["PYTHONPATH"] = str(site / "site-packages")
     env["AMENT_PREFIX_PATH"] = f"{install_dir}{os.pathsep}{env.get('AMENT_PREFIX_PATH', '')}"
     env.pop("VIB_TWIN_CONFIG_DIR", None)
+    # bench too: vib-twin's parser imports it, and it is installed as a top-level package.
     where = subprocess.run(
-        [sys.executable, "-c", "import vib_twin.config as c; print(c.__file__, c.config_dir())"],
+        [
+            sys.executable,
+            "-c",
+            "import bench, vib_twin.config as c; print(c.__file__, c.config_dir(), bench.__file__)",
+        ],
         cwd=tmp_path,
         env=env,
         capture_output=True,
@@ -93,6 +101,7 @@ def test_installed_command_runs_from_the_install_tree(install_dir: Path, tmp_pat
     ).stdout.split()
     assert where[0].startswith(str(install_dir)), where
     assert where[1] == str(install_dir / "share" / "vib_twin" / "config")
+    assert where[2].startswith(str(install_dir)), where
     result = subprocess.run(
         [str(install_dir / "lib" / "vib_twin" / "vib-twin"), "modes", "cab_seat", "--json"],
         cwd=tmp_path,
