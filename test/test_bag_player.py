@@ -26,6 +26,14 @@ SCENARIO = "bumps_both_sides_4p4kmh"
 DATA_TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts"]
 BAG_TOPICS = [*DATA_TOPICS, "/clock", "/vib_twin/config"]
 SPAN_NS = 2_000_000_000  # the bag: 2 s, samples every 1 ms from t = 0
+TYPES = {
+    "/seat/imu": "sensor_msgs/msg/Imu",
+    "/cab/imu": "sensor_msgs/msg/Imu",
+    "/cab/joint_states": "sensor_msgs/msg/JointState",
+    "/cab/mounts": "sensor_msgs/msg/JointState",
+    "/vib_twin/config": "std_msgs/msg/String",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
 
 
 @pytest.fixture(scope="module")
@@ -168,6 +176,74 @@ def test_loop_from_offset_with_selected_remapped_topics_and_ctrl_c(
     assert np.max(np.diff(clock)) <= 10_000_000
 
 
+COUNTER = r"""
+import json, signal, sys
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from vib_twin.nodes.bag_recorder import message_class
+
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+stopped = []
+signal.signal(signal.SIGINT, lambda *_: stopped.append(True))
+node = rclpy.create_node("early_subscriber")
+# reliable, and a history deeper than any topic of the bag: the reader's queue loses nothing
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                 reliability=ReliabilityPolicy.RELIABLE)
+counts = {}
+for topic, msgtype in json.loads(sys.argv[1]).items():
+    counts[topic] = 0
+    def count(_, topic=topic):
+        counts[topic] += 1
+    node.create_subscription(message_class(msgtype), topic, count, qos, raw=True)
+executor = SingleThreadedExecutor()
+executor.add_node(node)
+print("ready", flush=True)
+while not stopped:
+    executor.spin_once(timeout_sec=0.1)
+while True:  # what is queued still: a queued message ends a wait at once
+    before = sum(counts.values())
+    executor.spin_once(timeout_sec=0.5)
+    if sum(counts.values()) == before:
+        break
+print(json.dumps(counts), flush=True)
+"""
+
+
+def test_a_subscriber_running_before_the_player_receives_every_message(
+    bag: Path, ros_env: dict[str, str]
+) -> None:
+    source = Record(bag)
+    topics = {t: TYPES[t] for t in [*DATA_TOPICS, "/vib_twin/config", "/clock"]}
+    counter = popen([sys.executable, "-c", COUNTER, json.dumps(topics)], ros_env)
+    try:
+        assert counter.stdout is not None
+        assert counter.stdout.readline().strip() == "ready", finish(counter)
+        # no --wait-for-subscribers: the default discovery wait alone
+        player = subprocess.run(
+            [exe("bag_player"), str(bag)], env=ros_env, capture_output=True, text=True, timeout=60
+        )
+        assert player.returncode == 0, player.stderr
+        counter.send_signal(signal.SIGINT)
+        out, err = counter.communicate(timeout=30)
+        assert counter.returncode == 0, err
+    finally:
+        kill_all(counter)
+    # what it waited for, in one line: each publisher matched the one subscriber found
+    waited = [line for line in player.stderr.splitlines() if "before play:" in line]
+    assert len(waited) == 1, player.stderr
+    assert "s of discovery (--discovery-settle 3.5)" in waited[0]
+    assert f"every subscriber found was matched: 1 on {', '.join(sorted(topics))}" in waited[0]
+    received = json.loads(out.strip().splitlines()[-1])
+    expected = {t: len(source.raw[t]) for t in topics if t != "/clock"}
+    # the player's /clock: one tick at every distinct message time and every 10 ms tick
+    stamps = {ns for t in expected for ns in source.log_ns[t]}
+    stamps |= set(range(0, SPAN_NS + 1, 10_000_000))
+    expected["/clock"] = len(stamps)
+    assert received == expected
+
+
 IN_FLIGHT = 0.3  # s
 PAUSE_CLIENT = r"""
 import json, sys, time
@@ -281,6 +357,8 @@ def test_qos_follows_the_recorded_offered_profiles_else_known_latched_topics() -
     from rosbags.interfaces import (
         Connection,
         ConnectionExtRosbag2,
+        MessageDefinition,
+        MessageDefinitionFormat,
         Qos,
         QosDurability,
         QosHistory,
@@ -308,7 +386,8 @@ def test_qos_follows_the_recorded_offered_profiles_else_known_latched_topics() -
             for d in durabilities
         ]
         ext = ConnectionExtRosbag2("cdr", offered)
-        return Connection(1, topic, "std_msgs/msg/String", "", "", 0, ext, None)
+        msgdef = MessageDefinition(MessageDefinitionFormat.NONE, "")
+        return Connection(1, topic, "std_msgs/msg/String", msgdef, "", 0, ext, None)
 
     tl, vol = QosDurability.TRANSIENT_LOCAL, QosDurability.VOLATILE
     latched, volatile = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE

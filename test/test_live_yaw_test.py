@@ -137,6 +137,31 @@ def test_controller_loss_stops_the_rig_with_an_error_and_a_complete_bag(
     assert counts["/rig/actuator_wrench"] in (k, k + 1)
 
 
+def test_rig_without_its_controller_says_once_what_it_waits_for_and_how_long(
+    ros_env: dict[str, str],
+) -> None:
+    rig = subprocess.run(
+        [exe("joint_rig_sim"), "--ros-args", "-p", "wait_timeout:=2.0",
+         "-p", "wait_for_subscribers:=1"],
+        env=ros_env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert rig.returncode == 2, rig.stderr
+    lines = [line for line in rig.stderr.splitlines() if line.strip()]
+    waiting = [i for i, line in enumerate(lines) if "waiting up to" in line]
+    assert len(waiting) == 1, rig.stderr  # once, though it polls the graph for 2 s
+    said = lines[waiting[0]]
+    assert (
+        "waiting up to wait_timeout = 2 s for yaw_controller (a publisher of "
+        "/rig/actuator_wrench that subscribes to /rig/actuator_state) and for 1 recorder(s) "
+        "(wait_for_subscribers = 1) subscribed to /rig/actuator_state, /rig/joint_states, "
+        "/rig/constraint_efforts, /rig/actuator_wrench, /yaw_test/reference"
+    ) in said
+    # then, when the wait is over, the error says what was missing
+    assert lines[-1].startswith("error: after wait_timeout = 2 s: 0 publisher(s) of ")
+    assert "(is yaw_controller running?)" in lines[-1]
+    assert waiting[0] < len(lines) - 1
+
+
 def test_rig_loss_lets_the_controller_exit_cleanly(ros_env: dict[str, str]) -> None:
     ctrl = _start(ros_env, exe("yaw_controller"), "--ros-args", "-p", "idle_timeout:=1.0")
     rig = _start(ros_env, exe("joint_rig_sim"), "--ros-args", "-p", "duration:=60.0")

@@ -1,7 +1,8 @@
 """``bag_player``: replays a rosbag2 bag on ROS 2 topics, used like ``ros2 bag play``.
 
     bag_player BAG [--rate R] [--loop] [--start-offset S] [--topics T ...]
-               [--remap OLD:=NEW ...] [--clock-rate HZ] [--wait-for-subscribers N]
+               [--remap OLD:=NEW ...] [--clock-rate HZ] [--discovery-settle S]
+               [--wait-for-subscribers N] [--wait-timeout S]
 
 Messages go out as recorded (the serialized CDR from the bag, no re-serialisation), each
 at its bag time: message k is due (t_k - t_0 - S) / R of wall time after the start; a late
@@ -10,6 +11,13 @@ right before each message), monotonic across ``--loop`` repetitions (each one of
 the played span); a recorded /clock is not replayed, this one replaces it. The service
 ``~/pause`` (std_srvs/SetBool) pauses and resumes; the pause stops /clock and shifts the
 schedule. SIGINT/SIGTERM stop within a second.
+
+Before playing it lets discovery run for ``--discovery-settle`` s (3.5), then waits for
+``--wait-for-subscribers`` N subscribers per played topic (0: none; for subscribers that
+come later, such as a recorder started after the player), then until each of its
+publishers has matched every subscriber the graph lists on its topic (bounded by
+``--wait-timeout``): a subscriber that runs before the player starts receives every message.
+One line says what it waited for.
 """
 
 from __future__ import annotations
@@ -38,8 +46,11 @@ from vib_twin.nodes.common import (
     log,
     make_executor,
     run_main,
+    split_ros_args,
+    wait_for_matches,
     wait_for_subscribers,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic, describe_qos, summary_line
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
@@ -54,6 +65,10 @@ KNOWN_LATCHED = (CONFIG_TOPIC, "/xy_stage/trajectory")
 SPIN_PERIOD = 0.02  # s: longest time between executor turns (the pause service answers)
 PAUSED_SPIN = 0.05  # s: executor timeout while paused
 ACK_TIMEOUT = 5.0  # s: at the end, wait this long for the subscribers' acknowledgements
+# s of discovery before play, so that a subscriber running before the player is matched
+# first. Fast DDS announces a participant every 3 s (leaseDuration_announcementperiod): the
+# player may hear of a running one only at its next announcement, then the endpoints follow.
+DISCOVERY_SETTLE = 3.5
 
 
 class PlayError(VibTwinError):
@@ -65,24 +80,63 @@ class _Parser(argparse.ArgumentParser):
         raise PlayError(f"{message} (see bag_player --help)")
 
 
-def _parse(argv: list[str]) -> argparse.Namespace:
-    parser = _Parser(prog="bag_player", description=__doc__.split("\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="bag_player", description=summary_line(__doc__))
     parser.add_argument("bag", type=Path, help="rosbag2 bag directory (MCAP or sqlite3)")
-    parser.add_argument("--rate", type=str, default="1", help="speed factor (> 0), default 1")
-    parser.add_argument("--loop", action="store_true", help="repeat until SIGINT")
-    parser.add_argument("--start-offset", type=str, default="0", help="s into the bag")
-    parser.add_argument("--topics", nargs="+", default=None, help="play only these topics")
     parser.add_argument(
-        "--remap", nargs="+", default=[], metavar="OLD:=NEW", help="publish OLD as NEW"
-    )
-    parser.add_argument("--clock-rate", type=str, default="100", help="/clock Hz of bag time")
-    parser.add_argument(
-        "--wait-for-subscribers", type=str, default="0", help="subscribers per topic first"
+        "--rate", type=str, default="1", metavar="R", help="speed factor > 0 (default 1)"
     )
     parser.add_argument(
-        "--wait-timeout", type=str, default="10", help="s to wait for the subscribers"
+        "--loop", action="store_true", help="repeat until SIGINT/SIGTERM; /clock goes on"
     )
-    return parser.parse_args(argv)
+    parser.add_argument(
+        "--start-offset",
+        type=str,
+        default="0",
+        metavar="S",
+        help="s of bag time to skip, >= 0 (default 0)",
+    )
+    parser.add_argument(
+        "--topics", nargs="+", default=None, metavar="T", help="play only these bag topics"
+    )
+    parser.add_argument(
+        "--remap", nargs="+", default=[], metavar="OLD:=NEW", help="publish bag topic OLD as NEW"
+    )
+    parser.add_argument(
+        "--clock-rate",
+        type=str,
+        default="100",
+        metavar="HZ",
+        help="/clock ticks per s of bag time, > 0 (default 100 Hz)",
+    )
+    parser.add_argument(
+        "--discovery-settle",
+        type=str,
+        default=f"{DISCOVERY_SETTLE:g}",
+        metavar="S",
+        help=f"s to let discovery find the subscribers already running, >= 0 (default "
+        f"{DISCOVERY_SETTLE:g} s); each one found is matched by its publisher before play",
+    )
+    parser.add_argument(
+        "--wait-for-subscribers",
+        type=str,
+        default="0",
+        metavar="N",
+        help="then also wait until every played topic has N subscribers, an integer >= 0 "
+        "(default 0), e.g. a recorder started after the player",
+    )
+    parser.add_argument(
+        "--wait-timeout",
+        type=str,
+        default="10",
+        metavar="S",
+        help="s each wait for subscribers may last, > 0 (default 10 s)",
+    )
+    return parser
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    return build_parser().parse_args(argv)
 
 
 def _number(name: str, text: str, valid: str, ok: Any, kind: type = float) -> Any:
@@ -261,28 +315,6 @@ def _plan(reader: AnyReader, args: argparse.Namespace, offset_s: float) -> PlayP
     )
 
 
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(player arguments, ``--ros-args ... [--]`` sections) of a command line.
-
-    Not rclpy's ``remove_ros_args``: rcl also takes a bare ``OLD:=NEW`` outside
-    ``--ros-args`` as a (deprecated) remap rule, which would swallow ``--remap`` values.
-    """
-    own: list[str] = []
-    ros: list[str] = []
-    inside = False
-    for arg in argv:
-        if arg == "--ros-args":
-            inside = True
-            ros.append(arg)
-        elif inside and arg == "--":
-            inside = False
-        elif inside:
-            ros.append(arg)
-        else:
-            own.append(arg)
-    return own, ros
-
-
 def _run(stop: StopFlag) -> int:
     args = _parse(split_ros_args(sys.argv[1:])[0])
     rate = _number("--rate", args.rate, "a number > 0 (1 = recorded speed)", lambda v: v > 0)
@@ -296,13 +328,17 @@ def _run(stop: StopFlag) -> int:
         int,
     )
     timeout = _number("--wait-timeout", args.wait_timeout, "a number > 0 (s)", lambda v: v > 0)
+    settle = _number(
+        "--discovery-settle", args.discovery_settle, "a number >= 0 (s)", lambda v: v >= 0
+    )
     reader = _open(args.bag)
     try:
         plan = _plan(reader, args, offset)
         node = BagPlayerNode(reader, plan, rate, clock_hz)
         executor = make_executor(node)
         try:
-            return _play(node, args, executor, stop, wanted, timeout)
+            _wait_before_play(node, args, executor, stop, settle, wanted, timeout)
+            return _play(node, args, executor, stop)
         finally:
             executor.shutdown(timeout_sec=0.5)
             Node.destroy_node(node)
@@ -310,14 +346,21 @@ def _run(stop: StopFlag) -> int:
         reader.close()
 
 
-def _play(
+def _wait_before_play(
     node: BagPlayerNode,
     args: argparse.Namespace,
     executor: Any,
     stop: StopFlag,
+    settle: float,
     wanted: int,
     timeout: float,
-) -> int:
+) -> None:
+    """Discovery for ``settle`` s, then ``wanted`` subscribers per played topic, then until
+    every publisher (``/clock`` too) has matched each subscriber found; says so in a line."""
+    start = time.monotonic()
+    while not stop.requested and time.monotonic() - start < settle:
+        executor.spin_once(timeout_sec=0.02)
+    settled = time.monotonic()
     plan = node.plan
     bag_topics = {c.topic for c in node.reader.connections}
     played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
@@ -327,6 +370,45 @@ def _play(
         else []
     )
     wait_for_subscribers(node, waited, wanted, timeout, executor, stop)
+    counted = time.monotonic()
+    publishers = [*node.publishers_by_topic.values(), node.clock_pub]
+    counts = wait_for_matches(node, publishers, timeout, executor, stop)
+    end = time.monotonic()
+    if stop.requested:
+        return
+    steps = [f"{settled - start:.2f} s of discovery (--discovery-settle {settle:g})"]
+    if wanted:
+        steps.append(
+            f"{counted - settled:.2f} s for {wanted} subscriber(s) per played topic "
+            f"(--wait-for-subscribers {wanted})"
+        )
+    unmatched = {t: c for t, c in counts.items() if c[0] < c[1]}
+    if unmatched:
+        short = ", ".join(f"{t} {m} of {f}" for t, (m, f) in sorted(unmatched.items()))
+        log(node).warning(
+            "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s "
+            f"(--wait-timeout {timeout:g}) for the matching, which did not finish: matched "
+            f"{short}; playing anyway (those subscribers may miss the first messages)"
+        )
+        return
+    log(node).info(
+        "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s until every "
+        f"subscriber found was matched: {_per_count(counts)}"
+    )
+
+
+def _per_count(counts: dict[str, tuple[int, int]]) -> str:
+    """Matched subscribers, topics grouped by their count: ``1 on /a, /b; 0 on /clock``."""
+    by_count: dict[int, list[str]] = {}
+    for topic, (matched, _) in sorted(counts.items()):
+        by_count.setdefault(matched, []).append(topic)
+    return "; ".join(f"{n} on {', '.join(t)}" for n, t in sorted(by_count.items(), reverse=True))
+
+
+def _play(node: BagPlayerNode, args: argparse.Namespace, executor: Any, stop: StopFlag) -> int:
+    plan = node.plan
+    bag_topics = {c.topic for c in node.reader.connections}
+    played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
     if CLOCK_TOPIC in bag_topics:
         log(node).info("the bag's recorded /clock is not replayed; /clock comes from the player")
     log(node).info(
@@ -363,9 +445,31 @@ def _delivered(publishers: list[Any], stop: StopFlag) -> bool:
     return False
 
 
+INTERFACE = NodeInterface(
+    executable="bag_player",
+    summary=__doc__,
+    options=build_parser,
+    publishes=[
+        NodeTopic(
+            "each played bag topic (--topics, renamed by --remap)",
+            "as recorded",
+            note="the recorded bytes; transient-local (keep last 1) where the recorded "
+            f"publishers were, else {describe_qos(SENSOR_QOS)}",
+        ),
+        NodeTopic(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", SENSOR_QOS, "the bag time"),
+    ],
+    services=[
+        NodeTopic(
+            "~/pause (/bag_player/pause)",
+            "std_srvs/srv/SetBool",
+            note="true pauses playback and /clock, false resumes",
+        )
+    ],
+)
+
+
 def main(args: list[str] | None = None) -> None:
-    ros_args = split_ros_args(sys.argv[1:])[1] if args is None else args
-    sys.exit(run_main(_run, [sys.argv[0], *ros_args]))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

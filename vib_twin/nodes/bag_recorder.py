@@ -51,6 +51,7 @@ from vib_twin.bag.errors import BagWriteError
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import StopFlag, log, make_executor, run_main
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
 
 DISCOVERY_PERIOD = 0.1  # s between graph scans for new topics
 EXCLUDED_FROM_ALL = ("/rosout", "/parameter_events")
@@ -200,13 +201,28 @@ class BagRecorderNode(Node):
         return sorted(self.wanted - set(self._recording))
 
 
-def _parse(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="bag_recorder", description=__doc__.split("\n")[0])
-    parser.add_argument("-o", "--output", required=True, type=Path, help="bag directory")
-    parser.add_argument("topics", nargs="*", help="topics to record")
-    parser.add_argument("-a", "--all", action="store_true", help="record every topic")
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bag_recorder", description=summary_line(__doc__))
     parser.add_argument(
-        "-s", "--storage", choices=[s.value for s in Storage], default=Storage.MCAP.value
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        help="bag directory (refused if it exists, unless --force)",
+    )
+    parser.add_argument("topics", nargs="*", help="topics to record")
+    parser.add_argument(
+        "-a",
+        "--all",
+        action="store_true",
+        help=f"record every topic but {', '.join(EXCLUDED_FROM_ALL)}, also those that appear later",
+    )
+    parser.add_argument(
+        "-s",
+        "--storage",
+        choices=[s.value for s in Storage],
+        default=Storage.MCAP.value,
+        help=f"storage plugin (default {Storage.MCAP.value})",
     )
     parser.add_argument(
         "--compress", action="store_true", help="zstd-compress the MCAP chunks (mcap only)"
@@ -220,32 +236,41 @@ def _parse(argv: list[str]) -> argparse.Namespace:
         "--max-duration",
         type=float,
         metavar="S",
-        help="split the bag: start a new file after S seconds of bag time",
+        help="split the bag: start a new file after S s of bag time, > 0 (default: no split)",
     )
     parser.add_argument(
-        "--max-size", type=int, metavar="BYTES", help="split the bag: new file at BYTES"
+        "--max-size",
+        type=int,
+        metavar="BYTES",
+        help="split the bag: a new file at BYTES bytes, > 0 (default: no split)",
     )
     parser.add_argument(
         "--max-cache-size",
         type=int,
         default=DEFAULT_CACHE_BYTES,
         metavar="BYTES",
-        help=f"write cache bound in bytes (default {DEFAULT_CACHE_BYTES})",
+        help=f"write cache bound in bytes, > 0 (default {DEFAULT_CACHE_BYTES})",
     )
     parser.add_argument(
         "--max-cache-messages",
         type=int,
         default=DEFAULT_CACHE_MESSAGES,
         metavar="N",
-        help=f"write cache bound in messages (default {DEFAULT_CACHE_MESSAGES})",
+        help=f"write cache bound in messages, > 0 (default {DEFAULT_CACHE_MESSAGES})",
     )
     parser.add_argument(
         "--flush-interval",
         type=float,
         default=DEFAULT_FLUSH_INTERVAL,
         metavar="S",
-        help=f"close and flush MCAP chunks at least every S s (default {DEFAULT_FLUSH_INTERVAL})",
+        help=f"close and flush MCAP chunks at least every S s, > 0 "
+        f"(default {DEFAULT_FLUSH_INTERVAL:g} s)",
     )
+    return parser
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not args.topics and not args.all:
         parser.error("give topics to record or --all")
@@ -355,8 +380,23 @@ def _record(node: BagRecorderNode, executor: Any, cache: BatchCache, stop: StopF
                 break
 
 
+INTERFACE = NodeInterface(
+    executable="bag_recorder",
+    summary=__doc__,
+    options=build_parser,
+    subscribes=[
+        NodeTopic(
+            "each TOPIC given, or every topic with --all",
+            "the type its publishers offer",
+            note=f"subscribed as it appears on the graph; reliable, keep last {QUEUE_DEPTH}, "
+            "transient-local where all its publishers are (a latched message is caught late)",
+        )
+    ],
+)
+
+
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ from vib_twin.nodes.common import (
     run_paced,
     wait_for_subscribers,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     INPUT_QOS,
@@ -51,6 +52,21 @@ from vib_twin.ros_interface import (
 )
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
+
+INTERFACE = NodeInterface(
+    executable="cab_seat_sim",
+    summary=__doc__,
+    schema=get_system(SystemName.CAB_SEAT).schema,
+    publishes=topics_of(get_system(SystemName.CAB_SEAT).topics()),
+    subscribes=[
+        NodeTopic(
+            "each topic of mount_imu_topics",
+            "sensor_msgs/msg/Imu",
+            INPUT_QOS,
+            "with -p base_excitation:=mount_imu only: the mount accelerometers, in mount order",
+        )
+    ],
+)
 
 
 class _CabSeatNode(Node):
@@ -301,7 +317,7 @@ def _mount_imu_requested() -> bool:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

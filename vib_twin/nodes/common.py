@@ -20,10 +20,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
 from vib_twin.config import ParameterValue, Schema
 from vib_twin.errors import VibTwinError
+from vib_twin.nodes.node_help import NodeInterface, help_text, wants_help
 
 
 class StopFlag:
@@ -187,6 +189,51 @@ def wait_for_subscribers(
                 f"wait_for_subscribers = {wanted}: after wait_timeout = {timeout:g} s these "
                 f"topics still have fewer subscribers: {missing}"
             )
+        executor.spin_once(timeout_sec=0.02)
+
+
+def compatible_subscribers(node: Node, publisher: Any) -> int:
+    """Subscriptions to the publisher's topic on the graph that it can match: of its type,
+    with a QoS it can serve (one that asks, e.g., transient-local of a volatile publisher, or
+    another type, never matches).
+
+    Both profiles as the graph has them: the publisher's own, with its unset deadline and
+    lease, would read as incompatible with the infinite ones a discovered subscriber shows."""
+    topic = publisher.topic_name
+    subscriptions = node.get_subscriptions_info_by_topic(topic)
+    own = [
+        info
+        for info in node.get_publishers_info_by_topic(topic)
+        if info.node_name == node.get_name() and info.node_namespace == node.get_namespace()
+    ]
+    if not own:  # not in the graph yet: wait for every subscription
+        return len(subscriptions)
+    return sum(
+        1
+        for info in subscriptions
+        if info.topic_type == own[0].topic_type
+        and qos_check_compatible(own[0].qos_profile, info.qos_profile)[0] != QoSCompatibility.ERROR
+    )
+
+
+def wait_for_matches(
+    node: Node, publishers: list[Any], timeout: float, executor: Any, stop: StopFlag
+) -> dict[str, tuple[int, int]]:
+    """Block until every publisher has matched each subscription to its topic that the graph
+    lists and its QoS can match, or ``timeout`` passed; per topic (matched, found).
+
+    The graph lists a subscription before the middleware has matched the writer to it, and
+    what is sent in between never reaches that subscriber (the first ms of a replay were
+    lost so to a subscriber that had run for seconds)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        counts = {
+            p.topic_name: (p.get_subscription_count(), compatible_subscribers(node, p))
+            for p in publishers
+        }
+        done = all(matched >= found for matched, found in counts.values())
+        if done or stop.requested or time.monotonic() > deadline:
+            return counts
         executor.spin_once(timeout_sec=0.02)
 
 
@@ -414,10 +461,58 @@ def run_on_deadlines(
     return timing
 
 
-def run_main(body: Callable[[StopFlag], int], args: Sequence[str] | None = None) -> int:
-    """Run a node body with signal handling; bad input ends with one line and status 2."""
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(the node's own arguments, the ``--ros-args ... [--]`` sections) of a command line.
+
+    Not rclpy's ``remove_ros_args``: rcl also takes a bare ``OLD:=NEW`` outside
+    ``--ros-args`` as a (deprecated) remap rule, which would swallow ``--remap`` values.
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    inside = False
+    for arg in argv:
+        if arg == "--ros-args":
+            inside = True
+            ros.append(arg)
+        elif inside and arg == "--":
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return own, ros
+
+
+def run_main(
+    body: Callable[[StopFlag], int],
+    args: Sequence[str] | None = None,
+    interface: NodeInterface | None = None,
+) -> int:
+    """Run a node body with signal handling; bad input ends with one line and status 2.
+
+    With ``interface``, ``-h``/``--help`` outside ``--ros-args`` prints the node's help and
+    returns 0 before rclpy is initialised (no context, no node, no DDS participant). A node
+    of ROS parameters only (no ``options``) refuses any other argument outside
+    ``--ros-args``, which rcl would silently ignore; an argparse node's own arguments are
+    its body's, and rclpy sees only the ``--ros-args`` sections."""
+    argv = list(sys.argv if args is None else args)
+    own, ros = split_ros_args(argv[1:])
+    ros_args: Sequence[str] | None = args
+    if interface is not None:
+        if wants_help(own):
+            print(help_text(interface), end="")
+            return 0
+        if interface.options is None and own:
+            print(
+                f"error: {interface.executable}: unknown argument {own[0]!r}; parameters are "
+                "given as --ros-args -p NAME:=VALUE (see --help)",
+                file=sys.stderr,
+            )
+            return 2
+        if interface.options is not None:
+            ros_args = argv[:1] + ros
     stop = StopFlag()
-    init_ros(args)
+    init_ros(ros_args)
     try:
         return body(stop)
     except VibTwinError as exc:

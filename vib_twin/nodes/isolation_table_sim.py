@@ -30,6 +30,7 @@ from vib_twin.nodes.common import (
     run_paced,
     wait_for_subscribers,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.ros_interface import CONFIG_TOPIC, LATCHED_QOS, config_message, message_class
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.isolation_table import (
@@ -44,6 +45,20 @@ OWN_TOPICS = ("/clock", "/table/imu", "/table/joint_states", CONFIG_TOPIC)
 # of its steps, so a stray time_from_start of 68 years (2^31 s) must be refused here, not
 # fail (or exhaust memory) when the run starts.
 MAX_RUN_SAMPLES = 10_000_000
+INTERFACE = NodeInterface(
+    executable="isolation_table_sim",
+    summary=__doc__,
+    schema=get_system(SystemName.ISOLATION_TABLE).schema,
+    publishes=topics_of(get_system(SystemName.ISOLATION_TABLE).topics(), OWN_TOPICS),
+    subscribes=[
+        NodeTopic(
+            TRAJECTORY_TOPIC,
+            "trajectory_msgs/msg/JointTrajectory",
+            LATCHED_QOS,
+            "the stage move from stage_trajectory; the run starts when it arrives",
+        )
+    ],
+)
 
 
 class IsolationTableSimNode(Node):
@@ -182,7 +197,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ from vib_twin.nodes.common import (
     make_executor,
     run_main,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     SENSOR_QOS,
@@ -63,6 +64,20 @@ from vib_twin.systems.reflexion_joint import (
 OWN_TOPICS = (CLOCK_TOPIC, ACTUATOR_STATE_TOPIC, JOINT_TOPIC, CONSTRAINT_TOPIC, CONFIG_TOPIC)
 START_SETTLE = 0.2  # s after discovery before the first step: endpoints finish matching
 SERVICE_EVERY = 1000  # steps between executor turns (the loop reads commands directly)
+INTERFACE = NodeInterface(
+    executable="joint_rig_sim",
+    summary=__doc__,
+    schema=RIG_SCHEMA,
+    publishes=topics_of(get_system(SystemName.REFLEXION_JOINT).topics(), OWN_TOPICS),
+    subscribes=[
+        NodeTopic(
+            ACTUATOR_WRENCH_TOPIC,
+            "geometry_msgs/msg/WrenchStamped",
+            SENSOR_QOS,
+            "the command of yaw_controller, stamped like the state it answers",
+        )
+    ],
+)
 
 
 class JointRigNode(Node):
@@ -151,11 +166,15 @@ def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
         REFERENCE_TOPIC: n,
     }
     deadline = time.monotonic() + timeout
+    said = False
     while not stop.requested:
         counts = {t: node.count_subscribers(t) for t in wanted}
         controller = node.count_publishers(ACTUATOR_WRENCH_TOPIC)
         if controller >= 1 and all(counts[t] >= c for t, c in wanted.items()):
             break
+        if not said:  # once: the wait may last wait_timeout with nothing else to read
+            log(node).info(waiting_message(list(wanted), n, timeout))
+            said = True
         if time.monotonic() > deadline:
             short = sorted(t for t, c in wanted.items() if counts[t] < c)
             raise VibTwinError(
@@ -167,6 +186,20 @@ def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
     settle = time.monotonic() + START_SETTLE
     while not stop.requested and time.monotonic() < settle:
         executor.spin_once(timeout_sec=0.02)
+
+
+def waiting_message(recorded: list[str], recorders: int, timeout: float) -> str:
+    """What the rig waits for before its first step, and how long it will."""
+    text = (
+        f"waiting up to wait_timeout = {timeout:g} s for yaw_controller (a publisher of "
+        f"{ACTUATOR_WRENCH_TOPIC} that subscribes to {ACTUATOR_STATE_TOPIC})"
+    )
+    if recorders:
+        text += (
+            f" and for {recorders} recorder(s) (wait_for_subscribers = {recorders}) subscribed "
+            f"to {', '.join(recorded)}"
+        )
+    return text
 
 
 def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag) -> bool:
@@ -288,7 +321,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ from vib_twin.nodes.common import (
     make_executor,
     run_main,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, joint_state_message, stamp_ns
 from vib_twin.systems.isolation_table import (
     STAGE_JOINT_TOPIC,
@@ -53,6 +54,28 @@ SERVICE_PERIOD = 0.1  # s between executor turns
 # of setpoints, while a stage that joined late or stalled still follows the clock.
 MAX_CLOCK_JUMP_S = 60.0
 FILL_CHUNK = 10_000  # setpoints evaluated at once when filling a gap (bounded memory)
+INTERFACE = NodeInterface(
+    executable="stage_trajectory",
+    summary=__doc__,
+    schema=STAGE_SCHEMA,
+    publishes=[
+        NodeTopic(
+            TRAJECTORY_TOPIC,
+            "trajectory_msgs/msg/JointTrajectory",
+            LATCHED_QOS,
+            "the planned move of the scenario, once",
+        ),
+        NodeTopic(
+            STAGE_JOINT_TOPIC,
+            "sensor_msgs/msg/JointState",
+            SENSOR_QOS,
+            "the setpoint at every sample time, following /clock",
+        ),
+    ],
+    subscribes=[
+        NodeTopic("/clock", "rosgraph_msgs/msg/Clock", SENSOR_QOS, "from isolation_table_sim")
+    ],
+)
 
 
 class StageTrajectoryNode(Node):
@@ -146,7 +169,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
 
 from vib_twin.analysis.errors import AnalysisError
@@ -25,9 +26,11 @@ from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import StopFlag, declare_schema, log, make_executor, run_main
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp_ns
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_QOS = QoSProfile(depth=10)  # rclpy's default profile: reliable, volatile
 SCHEMA = Schema(
     [
         ParameterSpec("seat_topics", ParameterKind.STRING_ARRAY, ["/seat/imu"]),
@@ -46,6 +49,30 @@ SCHEMA = Schema(
             exclusive_minimum=True,
         ),  # fmt: skip
     ]
+)
+
+
+INTERFACE = NodeInterface(
+    executable="vibration_monitor",
+    summary=__doc__,
+    schema=SCHEMA,
+    publishes=[
+        NodeTopic(
+            DIAGNOSTICS_TOPIC,
+            "diagnostic_msgs/msg/DiagnosticArray",
+            DIAGNOSTICS_QOS,
+            "one status per topic every publish_period, and a final one per stream",
+        )
+    ],
+    subscribes=[
+        NodeTopic("each topic of seat_topics", "sensor_msgs/msg/Imu", INPUT_QOS, "ISO 2631-1"),
+        NodeTopic(
+            "each topic of table_topics",
+            "sensor_msgs/msg/Imu",
+            INPUT_QOS,
+            "settling against settling_band ('none': no table topic)",
+        ),
+    ],
 )
 
 
@@ -73,7 +100,7 @@ class VibrationMonitorNode(Node):
                 self.create_subscription(Imu, topic, partial(self.on_imu, topic), INPUT_QOS)
         if not self.monitors:
             raise ConfigError("seat_topics and table_topics name no topic; give at least one")
-        self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.last_sample_wall = {t: 0.0 for t in self.monitors}
         self.final_sent: set[str] = set()
         self.rejected = 0
@@ -150,7 +177,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from vib_twin.nodes.common import (
     make_executor,
     run_main,
 )
+from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
 from vib_twin.systems.reflexion_joint import (
     ACTUATOR_STATE_TOPIC,
@@ -43,6 +44,33 @@ from vib_twin.systems.reflexion_joint import (
 )
 
 SERVICE_PERIOD = 0.1  # s between executor turns (states are read directly)
+INTERFACE = NodeInterface(
+    executable="yaw_controller",
+    summary=__doc__,
+    schema=CONTROLLER_SCHEMA,
+    publishes=[
+        NodeTopic(
+            ACTUATOR_WRENCH_TOPIC,
+            "geometry_msgs/msg/WrenchStamped",
+            SENSOR_QOS,
+            "the PD command F_X, F_Z, stamped like the state it answers",
+        ),
+        NodeTopic(
+            REFERENCE_TOPIC,
+            "sensor_msgs/msg/JointState",
+            SENSOR_QOS,
+            "the desired motion, at reference_rate",
+        ),
+    ],
+    subscribes=[
+        NodeTopic(
+            ACTUATOR_STATE_TOPIC,
+            "sensor_msgs/msg/JointState",
+            SENSOR_QOS,
+            "the measured actuator state from joint_rig_sim",
+        )
+    ],
+)
 
 
 class YawControllerNode(Node):
@@ -121,7 +149,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args))
+    sys.exit(run_main(_run, args, INTERFACE))
 
 
 if __name__ == "__main__":
