@@ -158,9 +158,6 @@ def fresh_venv(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Ite
             "install",
             "--quiet",
             "--disable-pip-version-check",
-            # Byte-compiling every installed module is a third of the install's time; the few
-            # modules these commands import compile on first use instead.
-            "--no-compile",
             "-r",
             str(source / "requirements.txt"),
             str(source),
