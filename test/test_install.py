@@ -222,7 +222,10 @@ def test_every_node_is_installed_and_answers_help(
     for name in [*node_names(repo_root), "vib-twin"]:
         exe = fresh_venv / "bin" / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
-    # bag_recorder: its own argparse parser, which starts nothing for --help
+    # a twin node's help comes from its schema and topic list, and starts nothing
+    usage = run(fresh_venv, tmp_path, "cab_seat_sim", "--help").stdout
+    assert usage.startswith("usage: cab_seat_sim")
+    assert "seat_mass = " in usage and "/seat/imu [sensor_msgs/msg/Imu]" in usage
     usage = run(fresh_venv, tmp_path, "bag_recorder", "--help").stdout
     assert usage.startswith("usage: bag_recorder")
     assert "--output" in usage and "--max-cache-size" in usage
