@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import os
 import shutil
 import signal
@@ -19,7 +20,10 @@ import numpy as np
 import pytest
 
 from vib_twin import cli
+from vib_twin.models.linear import DiscreteBaseExcitedSystem
 from vib_twin.ros_domain import release_domain, reserve_free_domain
+from vib_twin.systems.base import load_values
+from vib_twin.systems.cab_seat import CabSeatSystem, CabSeatTwin
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -61,18 +65,84 @@ def ros_env() -> Iterator[dict[str, str]]:
     release_domain(domain)
 
 
-def assert_same_numbers(got: Any, want: Any, what: str, scale: float = 1e-12) -> None:
-    """Equal to rounding: every value within ``scale`` of the largest magnitude in ``want``.
+EPS = float(np.finfo(np.float64).eps)  # unit roundoff of float64 is EPS / 2
 
-    A run stepped sample by sample and one computed over the whole history (modal
-    coordinates, matrix products) give the same numbers up to floating-point rounding, not
-    the same bits; 1e-12 of the signal's scale is ~1e4 ulp, far below anything physical.
+
+def assert_same_numbers(got: Any, want: Any, what: str, *, rounding: float) -> None:
+    """Equal to rounding: every value within ``rounding`` times the largest magnitude in
+    ``want``.
+
+    ``rounding`` is the relative rounding bound of the computation compared (see
+    :func:`modal_rounding`, :func:`sum_rounding`), not a constant: two routes that differ
+    only in the order of their floating-point operations (stepped or modal, one BLAS kernel
+    or another, blocks or the whole record) agree to it on any machine.
     """
     got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
     assert got.shape == want.shape, f"{what}: shapes {got.shape} != {want.shape}"
-    tolerance = scale * float(np.max(np.abs(want)))
+    tolerance = rounding * float(np.max(np.abs(want)))
     worst = float(np.max(np.abs(got - want)))
     assert worst <= tolerance, f"{what}: differs by {worst:.3g} > {tolerance:.3g}"
+
+
+def assert_within(got: Any, want: Any, bound: Any, what: str) -> None:
+    """Elementwise |got - want| <= bound, with ``bound`` (broadcast) derived per element:
+    where the bound is 0 (a structural zero, an exact value) the numbers must be equal."""
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    assert got.shape == want.shape, f"{what}: shapes {got.shape} != {want.shape}"
+    off = np.abs(got - want)
+    bound = np.broadcast_to(np.asarray(bound, dtype=float), off.shape)
+    bad = off > bound
+    if np.any(bad):
+        i = np.unravel_index(int(np.argmax(np.where(bad, off - bound, -np.inf))), off.shape)
+        raise AssertionError(
+            f"{what}: {int(np.count_nonzero(bad))} of {off.size} differ by more than their "
+            f"bound, e.g. at {tuple(int(k) for k in i)}: {off[i]:.3g} > {bound[i]:.3g}"
+        )
+
+
+def modal_rounding(system: DiscreteBaseExcitedSystem, steps: int) -> float:
+    """Relative bound on how far two float64 histories of ``system`` over ``steps`` steps can
+    differ: stepped sample by sample, or computed in the eigen-coordinates of its ``phi``, on
+    one BLAS kernel or another.
+
+    Each route rounds, per step, about as many times as a step has dot-product terms
+    (n = 2 n_dof + 2 n_base: phi x, gamma_0 q, gamma_1 q), each by at most EPS / 2 of the
+    state; the eigen-coordinates V (and eig's own backward error) amplify a rounding by up to
+    cond(V) = ||V|| ||V^-1||; and a rounding persists, decaying, for the memory of the slowest
+    mode, min(steps, 1 / (1 - max|lambda|)) steps (an eigenvalue off by delta drifts the
+    phase by k delta lambda^k, which peaks at the same memory). A factor 2 for the modal
+    route's extra operations (projections in and out, the complex recursion) and 2 for two
+    routes. Outputs are linear (for the cab's IMU angles: smooth) maps of the state,
+    compared against their own scale.
+    """
+    eigenvalues, vectors = np.linalg.eig(system.phi)
+    memory = min(float(steps), 1.0 / (1.0 - float(np.max(np.abs(eigenvalues)))))
+    terms = int(system.phi.shape[1]) + 2 * int(system.gamma_0.shape[1])
+    return 2.0 * terms * EPS * float(np.linalg.cond(vectors)) * memory
+
+
+def cab_seat_rounding(steps: int, **values: Any) -> float:
+    """:func:`modal_rounding` of the cab-seat twin configured by ``values`` (the packaged
+    parameters with these set, as ``--set`` does), at its ``rate_hz``."""
+    twin = CabSeatTwin(load_values(CabSeatSystem(), None, values))
+    return modal_rounding(twin.model.discretize(twin.dt), steps)
+
+
+def sum_rounding(terms: int, partial_sums: int = 1, pairwise: bool = True) -> float:
+    """Relative bound on how far two float64 sums of the same ``terms`` non-negative numbers
+    can differ when each is taken as at most ``partial_sums`` sums added one after the other
+    (a whole record: 1; blocks of it: their count).
+
+    ``np.sum`` of a contiguous run is pairwise: leaves of up to 128 numbers in 8 running sums
+    of 16, added in a tree of 3, and halving above that; so a number passes through at most
+    16 + 3 + ceil(log2(terms)) additions, plus one per partial sum, each rounding by at most
+    EPS / 2 of the sum (non-negative terms: no cancellation). A reduction along another
+    axis, or a running sum, may add one term after the other (``pairwise=False``): up to
+    ``terms`` additions. Each sum is within that of the exact one, so the two are within
+    twice it.
+    """
+    additions = 16 + 3 + math.ceil(math.log2(max(terms, 2))) if pairwise else terms
+    return (additions + partial_sums) * EPS
 
 
 def exe(name: str) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.signal
+from conftest import EPS, sum_rounding
 
 from vib_twin.analysis import iso2631, spectra
 from vib_twin.analysis.cab_seat import sample_rate, signal_summary
@@ -63,11 +64,14 @@ def test_streamed_iso2631_metrics_equal_the_whole_record_ones(
     x = _record(30_000, seed=2)
     got = iso2631.whole_body_metrics(x, FS, weighting, start_at_rest=at_rest)
     want = _whole_record_metrics(x, weighting, at_rest, 0 if at_rest else round(4.0 * FS))
-    # MTVV: the same cumulative sums in the same order; the others: sums in another order
+    # MTVV: the same cumulative sums in the same order; the others: the same terms summed
+    # in blocks, against one sum (their x^4 as (x^2)^2 or x**4: 2 EPS apart per term), then
+    # a root, a quotient and a product (EPS / 2 each)
+    rounding = sum_rounding(x.size, partial_sums=-(-x.size // block) + 1) + 4 * EPS
     assert got.mtvv == want["mtvv"]
     for key in ("a_w", "vdv", "crest_factor"):
-        assert getattr(got, key) == pytest.approx(want[key], rel=1e-12, abs=0.0), key
-    assert got.a8 == pytest.approx(got.a_w * 1.0, rel=1e-15)
+        assert getattr(got, key) == pytest.approx(want[key], rel=rounding, abs=0.0), key
+    assert got.a8 == pytest.approx(got.a_w * 1.0, rel=EPS)  # k sqrt(T / 8) = 1: one product
 
 
 @pytest.mark.parametrize("block_segments", [3, 10**6])
@@ -86,7 +90,12 @@ def test_welch_in_blocks_equals_scipy_over_the_whole_record(
             np.testing.assert_array_equal(got.frequency_hz, f)
             if block_segments >= 10**6:  # one block: scipy's own result
                 np.testing.assert_array_equal(got.psd, want)
-            np.testing.assert_allclose(got.psd, want, rtol=1e-12, atol=0.0)
+            # scipy's own periodograms; their mean (a reduction across segments: not
+            # pairwise) taken as blocks' means times their counts, summed, over the count
+            segments = (x.size - nperseg) // (nperseg - nperseg // 2) + 1
+            blocks = -(-segments // block_segments)
+            rounding = sum_rounding(segments, partial_sums=blocks, pairwise=False) + 2 * EPS
+            np.testing.assert_allclose(got.psd, want, rtol=rounding, atol=0.0)
 
 
 @pytest.mark.parametrize("n", [4_000, 4_001])
@@ -115,7 +124,10 @@ def test_signal_summary_of_a_long_record_is_the_whole_record_analysis(
     f, psd = scipy.signal.welch(x, fs=FS, window="hann", nperseg=4000, noverlap=2000)
     band = f <= 50.0
     np.testing.assert_array_equal(got["psd_0_50hz"]["frequency_hz"], f[band])
-    np.testing.assert_allclose(got["psd_0_50hz"]["psd"], psd[band], rtol=1e-12, atol=0.0)
+    segments = (x.size - 4000) // 2000 + 1
+    blocks = -(-segments // 8)  # (as in the Welch test above)
+    rounding = sum_rounding(segments, partial_sums=blocks, pairwise=False) + 2 * EPS
+    np.testing.assert_allclose(got["psd_0_50hz"]["psd"], psd[band], rtol=rounding, atol=0.0)
     assert got["rms"] == float(np.sqrt(np.mean((x - x.mean()) ** 2)))
     assert got["peak_frequencies_hz"][0] == pytest.approx(2.2, abs=0.02)
     assert sample_rate(np.arange(x.size, dtype=np.int64) * 1_000_000, "/seat/imu") == FS

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import assert_same_numbers, exe, stop, vib_twin
+from conftest import assert_same_numbers, cab_seat_rounding, exe, stop, vib_twin
 from test_live_cab_seat import imu_rows, ns, read_bag
 
 from vib_twin.bag.writer import BagWriter
@@ -106,13 +106,16 @@ def test_replayed_field_data_equals_the_offline_csv_route(
     vib_twin("simulate", "cab_seat", "--excitation-file", str(csv), "--set",
              "drift_removal=causal", "--out", str(offline))  # fmt: skip
     live, off = read_bag(replayed), read_bag(offline)
+    # the same causal integration of the same accelerations in both; the model stepped per
+    # sample or as a whole history in modal coordinates: equal to that rounding
+    rounding = cab_seat_rounding(int(DURATION * RATE), base_excitation="mount_imu")
     for topic in ("/seat/imu", "/cab/imu"):
         a, b = imu_rows(live[topic]), imu_rows(off[topic])
         assert a.shape == b.shape == (int(DURATION * RATE), b.shape[1]), topic
         # stamped like the field data (its clock), k / rate apart
         stamps = [ns(m.header.stamp) for m in live[topic]]
         assert stamps[0] == 1_700_000_000_000_000_000 and set(np.diff(stamps)) == {1_000_000}
-        assert_same_numbers(a[:, 1:], b[:, 1:], topic)  # per-sample vs whole-history
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic, rounding=rounding)
 
 
 def test_causal_and_zero_phase_drift_removal_agree_on_the_seat(

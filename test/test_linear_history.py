@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import assert_same_numbers
+from conftest import assert_same_numbers, modal_rounding
 
 from vib_twin.models.linear import ModalRecursion, discretize_base_excited
 
@@ -49,8 +49,13 @@ def test_modal_history_equals_stepping_light_and_overdamped_modes() -> None:
     assert np.any(recursion.eigenvalues.imag == 0.0), "expected a real (overdamped) pair"
     q, qdot = _base_history(20_000, 1e-3, seed=1)
     x0 = np.array([0.002, -0.001, 0.05, 0.0])
-    got = np.hstack(system.response(x0, q, qdot))
-    assert_same_numbers(got, _stepped(system, x0, q, qdot), "2-DOF chain")
+    # stepping and the modal recursion differ by rounding only, up to a bound from phi's
+    # eigenvectors and the slowest mode's memory: checked per output, against its own scale
+    rounding = modal_rounding(system, q.shape[0])
+    by_steps = system.outputs(system.run_stepwise(x0, q), q, qdot)
+    by_modes = system.response(x0, q, qdot)
+    for name, modal, stepped in zip(("z", "z'", "z''"), by_modes, by_steps, strict=True):
+        assert_same_numbers(modal, stepped, f"2-DOF chain {name}", rounding=rounding)
     np.testing.assert_array_equal(system.run(x0, q)[0], x0)
 
 
@@ -75,4 +80,6 @@ def test_modal_history_keeps_the_free_decay_rate() -> None:
     wn = np.sqrt(k / m)
     wd = wn * np.sqrt(1 - zeta**2)
     exact = 1e-3 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
-    assert_same_numbers(z[:, 0], exact, "free decay")
+    # phi from expm is the exact one but for rounding (its backward error is ~EPS), so the
+    # computed history is the exact free decay to the same modal bound
+    assert_same_numbers(z[:, 0], exact, "free decay", rounding=modal_rounding(system, n))

@@ -17,7 +17,15 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from conftest import StderrLines, assert_same_numbers, child_pid, exe, stop, vib_twin
+from conftest import (
+    StderrLines,
+    assert_same_numbers,
+    cab_seat_rounding,
+    child_pid,
+    exe,
+    stop,
+    vib_twin,
+)
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -122,17 +130,18 @@ def test_live_bag_has_every_sample_uniformly_stamped(live_bag: Path) -> None:
 
 def test_live_bag_equals_offline_simulation(live_bag: Path, offline_bag: Path) -> None:
     live, offline = read_bag(live_bag), read_bag(offline_bag)
+    # the live node steps the discrete model per sample, the offline run does the whole
+    # history in modal coordinates: equal to that computation's rounding
+    rounding = cab_seat_rounding(len(live["/seat/imu"]), scenario=SCENARIO)
     for topic in ("/seat/imu", "/cab/imu"):
         a, b = imu_rows(live[topic]), imu_rows(offline[topic])
         assert a.shape == b.shape
         np.testing.assert_array_equal(a[:, 0], b[:, 0])
-        # the live node steps the discrete model per sample, the offline run does the whole
-        # history in modal coordinates: equal to rounding
-        assert_same_numbers(a[:, 1:], b[:, 1:], topic)
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic, rounding=rounding)
     for topic in ("/cab/joint_states", "/cab/mounts"):
         a, b = joint_rows(live[topic]), joint_rows(offline[topic])
         np.testing.assert_array_equal(a[:, 0], b[:, 0])
-        assert_same_numbers(a[:, 1:], b[:, 1:], topic)
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic, rounding=rounding)
     # and it is a real response: the bumps shake the seat by more than 0.5 m/s^2
     seat_z = imu_rows(live["/seat/imu"])[:, 3]
     assert np.ptp(seat_z) > 0.5
@@ -140,6 +149,7 @@ def test_live_bag_equals_offline_simulation(live_bag: Path, offline_bag: Path) -
 
 def test_msg_examples_match_live_output(live_bag: Path, repo_root: Path) -> None:
     msgs = read_bag(live_bag)
+    rounding = cab_seat_rounding(len(msgs["/seat/imu"]), scenario=SCENARIO)
     for topic in TOPICS + ["/vib_twin/config"]:
         name = topic.strip("/").replace("/", "__") + ".yaml"
         example = yaml.safe_load((repo_root / "msg_examples" / "cab_seat" / name).read_text())
@@ -149,10 +159,14 @@ def test_msg_examples_match_live_output(live_bag: Path, repo_root: Path) -> None
                 yaml.safe_load(live["data"])["system"] == yaml.safe_load(example["data"])["system"]
             )
             continue
-        # the example is the message 5 s into the run (see scripts/make_msg_examples.py)
+        # the example is the message 5 s into the run (see scripts/make_msg_examples.py),
+        # made offline (modal) on another machine: the same numbers to the modal rounding
         live = next(message_to_dict(m) for m in msgs[topic] if ns(_stamp_of(m)) == 5_000_000_000)
         assert _same_structure(example, live), topic
-        np.testing.assert_allclose(_numbers(live), _numbers(example), rtol=1e-9, atol=1e-12)
+        (live_stamp, live_values), (stamp, values) = _split_stamp(live), _split_stamp(example)
+        assert live_stamp == stamp, topic
+        if values:  # /clock is its stamp alone
+            assert_same_numbers(live_values, values, topic, rounding=rounding)
 
 
 def message_to_dict(msg: Any) -> Any:
@@ -180,6 +194,14 @@ def _same_structure(a: Any, b: Any) -> bool:
     if isinstance(a, str):
         return a == b
     return isinstance(b, int | float)
+
+
+def _split_stamp(d: dict[str, Any]) -> tuple[list[float], list[float]]:
+    """A message's numbers as (its stamp: header or clock, every other number): a stamp is
+    exact, the others are signals compared against their own scale."""
+    stamp_keys = {"header", "clock"}
+    stamp = [x for k, v in d.items() if k in stamp_keys for x in _numbers(v)]
+    return stamp, [x for k, v in d.items() if k not in stamp_keys for x in _numbers(v)]
 
 
 def _numbers(d: Any) -> list[float]:

@@ -8,10 +8,40 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import vib_twin
+from conftest import EPS, vib_twin
 from test_live_cab_seat import joint_rows, read_bag
 
+from vib_twin.models.constants import STANDARD_GRAVITY
+from vib_twin.models.isolation_table import MassMotion
+from vib_twin.systems.base import load_values
+from vib_twin.systems.isolation_table import IsolationTableSystem, IsolationTableTwin
+
 SCENARIO = "lcd_inspection_diagonal"
+
+
+def _static_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M, K and F of the scenario's table at rest at t = 0 (what its static equilibrium
+    solves)."""
+    twin = IsolationTableTwin(load_values(IsolationTableSystem(), None, {"scenario": SCENARIO}))
+    trajectory = twin.planned_trajectory()
+    model = twin.model(trajectory)
+    motion = model.mass_motion(trajectory.evaluate, np.zeros(1))
+    still = MassMotion(
+        motion.position, np.zeros_like(motion.velocity), np.zeros_like(motion.acceleration)
+    )
+    m, _, k, f = model.matrices(still)
+    return m[0], k[0], f[0]
+
+
+def _equilibrium_condition_times_size() -> float:
+    """cond(K) |x0| of the static equilibrium K x0 = F."""
+    _, k, f = _static_matrices()
+    return float(np.linalg.cond(k) * np.linalg.norm(np.linalg.solve(k, f)))
+
+
+def _highest_table_omega() -> float:
+    m, k, _ = _static_matrices()
+    return float(np.sqrt(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(m, k))))))
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +134,21 @@ def test_msg_examples_match_live_output(live_bag: Path, repo_root: Path) -> None
 
     msgs = read_bag(live_bag)
     folder = repo_root / "msg_examples" / "isolation_table"
+    # Made on another machine. The run is compiled RK4 and numpy elementwise arithmetic:
+    # the same IEEE operations, the same bits anywhere, but for two things. numpy's SIMD
+    # sin/cos (the IMU's orientation) may differ by an ulp or two: rtol 4 EPS. And the
+    # static equilibrium x0 is a LAPACK solve, backward stable: off by at most
+    # ~6 EPS cond(K) |x0|, to which the table responds as to a step (at most twice it in
+    # displacement, omega_max times that in velocity, omega_max^2 + g in acceleration).
+    shift = 2 * 6 * EPS * _equilibrium_condition_times_size()
+    omega = _highest_table_omega()
+    atol = {
+        "position": shift,
+        "orientation": shift,
+        "velocity": omega * shift,
+        "angular_velocity": omega * shift,
+        "linear_acceleration": (omega**2 + STANDARD_GRAVITY) * shift,
+    }
     for path in sorted(folder.glob("*.yaml")):
         topic = "/" + path.stem.replace("__", "/")
         example = yaml.safe_load(path.read_text())
@@ -116,4 +161,8 @@ def test_msg_examples_match_live_output(live_bag: Path, repo_root: Path) -> None
                 message_to_dict(m) for m in msgs[topic] if ns(_stamp_of(m)) == 5_000_000_000
             )
         assert _same_structure(example, live), topic
-        np.testing.assert_allclose(_numbers(live), _numbers(example), rtol=1e-9, atol=1e-15)
+        for key in example:
+            np.testing.assert_allclose(
+                _numbers(live[key]), _numbers(example[key]), rtol=4 * EPS,
+                atol=atol.get(key, 0.0), err_msg=f"{topic} {key}",
+            )  # fmt: skip

@@ -8,8 +8,10 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import StderrLines, exe, stop, vib_twin
+from conftest import EPS, StderrLines, exe, stop, sum_rounding, vib_twin
 from test_live_cab_seat import read_bag
+
+from vib_twin.analysis import iso2631
 
 
 def test_replay_into_the_monitor_gives_the_analysis_numbers(
@@ -51,11 +53,17 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
     expected = json.loads(vib_twin("analyze", str(bag), "--json").stdout)
     iso = expected["seat_vertical_iso2631"]
     z = expected["topics"]["/seat/imu"]["linear_acceleration"]["z"]
-    assert int(float(final["samples"])) == expected["topics"]["/seat/imu"]["samples"]
+    samples = expected["topics"]["/seat/imu"]["samples"]
+    assert int(float(final["samples"])) == samples
+    # the same functions of the same samples; at most the blocks of their sums differ (and
+    # with them a root, a quotient, a product and x^4's form, EPS / 2 each)
+    blocks = -(-samples // iso2631.BLOCK_SAMPLES) + 1
+    rounding = sum_rounding(samples, partial_sums=blocks) + 4 * EPS
     for key in ("a_w", "mtvv", "vdv", "crest_factor", "a8"):
-        assert float(final[key]) == pytest.approx(iso[key], rel=1e-12), key
+        assert float(final[key]) == pytest.approx(iso[key], rel=rounding), key
     assert final["verdict"] == iso["verdict"]
-    assert float(final["rms_z"]) == pytest.approx(z["rms"], rel=1e-12)
-    assert float(final["total_power_0_50hz_z"]) == pytest.approx(z["total_power_0_50hz"], rel=1e-12)
+    assert float(final["rms_z"]) == pytest.approx(z["rms"], rel=rounding)
+    power = z["total_power_0_50hz"]
+    assert float(final["total_power_0_50hz_z"]) == pytest.approx(power, rel=rounding)
     # A(8) 0.727 m/s^2 > 0.5 (this 400 Hz bag): the action value is exceeded -> WARN
     assert statuses[-1].level == 1 and "action value" in statuses[-1].message

@@ -6,19 +6,20 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from conftest import vib_twin
+from conftest import assert_same_numbers, cab_seat_rounding, vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 REFERENCE = "cab_seat_bumps_both_sides_400hz"
+SCENARIO, RATE_HZ = "bumps_both_sides_4p4kmh", 400
 # How the reference bag was made (also in bags/README.md).
 ARGS = [
     "simulate",
     "cab_seat",
     "--scenario",
-    "bumps_both_sides_4p4kmh",
+    SCENARIO,
     "--set",
-    "rate_hz=400",
+    f"rate_hz={RATE_HZ}",
     "--duration",
     "8",
     "--compress",
@@ -49,7 +50,10 @@ def test_reference_bag_is_small_and_reproducible(repo_root: Path, tmp_path: Path
     vib_twin(*ARGS, "--out", str(fresh))
     a, b = accelerations(ref), accelerations(fresh)
     assert a.keys() == b.keys() == {"/seat/imu", "/cab/imu"}
+    # made on another machine (BLAS kernel, library versions): the same model and the same
+    # operations, so the same numbers but for the rounding of the modal history
+    rounding = cab_seat_rounding(len(a["/seat/imu"]), scenario=SCENARIO, rate_hz=RATE_HZ)
     for topic in a:
-        np.testing.assert_allclose(a[topic], b[topic], rtol=1e-12, atol=1e-12)
+        assert_same_numbers(b[topic], a[topic], topic, rounding=rounding)
     meta = yaml.safe_load((ref / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "mcap"

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_within
 
 from vib_twin.models.errors import ModelError
 from vib_twin.models.joint_rig import RigDynamics, RigIntegrator, _rk4_period
@@ -87,7 +88,7 @@ def free_runs(model: ReflexionJointModel) -> dict[str, SimulationResult]:
 
 
 def test_compiled_dop853_converges_to_a_tight_scipy_reference(
-    free_runs: dict[str, SimulationResult],
+    model: ReflexionJointModel, free_runs: dict[str, SimulationResult]
 ) -> None:
     reference, default, loose = (free_runs[k] for k in ("reference", "default", "loose"))
     assert default.method == "compiled" and reference.method == "DOP853"
@@ -101,8 +102,33 @@ def test_compiled_dop853_converges_to_a_tight_scipy_reference(
     log, expected = default.switch_log, reference.switch_log
     assert log is not None and expected is not None
     assert log[:, 1].tolist() == expected[:, 1].tolist() == [1.0, 0.0]
-    np.testing.assert_allclose(log[:, 0], expected[:, 0], rtol=0, atol=1e-9)
+    # as close as the trajectories: x_G within err of its peak (relative_error's scale)
+    bound = _event_time_bound(model, reference, err * np.abs(reference.state[:, 3]).max())
+    assert_within(log[:, 0], expected[:, 0], bound, "entry and exit times (s)")
     assert 0.0964 < log[0, 0] < log[1, 0] < 0.0970
+
+
+def _event_time_bound(
+    model: ReflexionJointModel, reference: SimulationResult, slider_error: float
+) -> np.ndarray:
+    """How far a run whose slider position x_G is off by ``slider_error`` (m) can place the
+    outer stop's entry and exit of ``reference``: the error of the switching function over
+    its rate of change there, doubled for the velocity's part in it.
+
+    Entry: the gap x_G - level rises through zero at x_G' (free flight before it). Exit: the
+    push k_w eta + c_w eta' falls through zero at k_w x_G' + c_w x_G'' (taken at the last
+    sample inside the stop); its error is k_w times the position's.
+    """
+    p = model.parameters
+    assert reference.switch_log is not None
+    (t_in, t_out), t, state = reference.switch_log[:, 0], reference.time, reference.state
+    before = state[np.searchsorted(t, t_in) - 1]
+    k = np.searchsorted(t, t_out) - 1
+    slider_acceleration = model.rhs(t[k], state[k], None, 1)[7 + 3]
+    push_rate = p.contact_stiffness * state[k, 7 + 3] + p.contact_damping * slider_acceleration
+    entry = slider_error / abs(before[7 + 3])
+    exit_ = p.contact_stiffness * slider_error / abs(push_rate)
+    return 2.0 * np.array([entry, exit_])
 
 
 def test_compiled_free_response_keeps_the_papers_physics(

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import EPS, assert_within
 
 from vib_twin.models.errors import ModelError
 from vib_twin.models.reflexion_joint import (
@@ -13,6 +14,7 @@ from vib_twin.models.reflexion_joint import (
     MM_PER_M,
     ReflexionJointModel,
     ReflexionJointParameters,
+    _kinematics,
     _moment_numerators_printed,
     paper_parameters,
 )
@@ -278,9 +280,18 @@ def test_mass_matrix_spd_and_equal_to_appendix(model: ReflexionJointModel) -> No
             ]
         )
         m = model.mass_matrix(q)
-        np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-12)
+        # M = m1 Jv^T Jv + Jw^T I Jw + m_ball: 3-term dot products (3 EPS / 2 of the sum of
+        # their terms' magnitudes), scaled, summed: within 3 EPS of those magnitudes; M and
+        # M^T may take the terms in other orders (twice that); the printed forms round each
+        # term ~4 times and add 3 (3 EPS more)
+        kin = _kinematics(q)
+        inertia = np.diag(model._inertia_body)
+        terms = p.slider_mass * np.abs(kin.jv).T @ np.abs(kin.jv)
+        terms += np.abs(kin.jw).T @ (inertia[:, None] * np.abs(kin.jw))
+        terms[:3, :3] += p.ball_mass * np.eye(3)
+        assert_within(m, m.T, 6 * EPS * terms, "M - M^T")
         assert np.min(np.linalg.eigvalsh(m)) > 0
-        np.testing.assert_allclose(m, printed_mass_matrix(p, q), rtol=1e-12, atol=1e-12)
+        assert_within(m, printed_mass_matrix(p, q), 6 * EPS * terms, "M - printed M")
 
 
 # -- (6) energy ------------------------------------------------------------------------------

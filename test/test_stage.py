@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import EPS
 from numpy.typing import NDArray
 from scipy.integrate import cumulative_trapezoid  # type: ignore[import-untyped, unused-ignore]
 
@@ -141,7 +142,9 @@ def test_table2_peaks_durations_and_end_positions() -> None:
 
 def test_breakpoints_cover_phases_with_right_limit_accelerations() -> None:
     points = X_MOVE.breakpoints(t0=2.0, p0=0.25)
-    np.testing.assert_allclose([b.time for b in points], [2.0, 2.4, 9.0, 9.4], rtol=1e-15)
+    # each time a sum of the ones before: EPS / 2 of it per addition (and per decimal here)
+    times = len(points) * EPS
+    np.testing.assert_allclose([b.time for b in points], [2.0, 2.4, 9.0, 9.4], rtol=times)
     np.testing.assert_allclose([b.position for b in points], [0.25, 0.29, 1.61, 1.65])
     np.testing.assert_allclose([b.velocity for b in points], [0.0, 0.2, 0.2, 0.0], atol=1e-15)
     # Right limits: the value of the phase that starts at the breakpoint; at rest after.
@@ -189,22 +192,41 @@ EDGE_MOVES = [
 ]
 
 
+def _step_rounding(b0: Breakpoint, h: float) -> Array:
+    """Round-off of one Horner step of the state ``b0`` over ``h`` (position, velocity,
+    acceleration): a few (4) roundings of EPS / 2 of its largest term (|p|, |v| h, |a| h^2,
+    |j| h^3, and for v and a their derivatives)."""
+    v, a, j = abs(b0.velocity), abs(b0.acceleration), abs(b0.jerk)
+    terms = [abs(b0.position) + v * h + a * h**2 + j * h**3, v + a * h + j * h**2, a + j * h]
+    return 2 * EPS * np.array(terms)
+
+
 @pytest.mark.parametrize("move", EDGE_MOVES, ids=repr)
 def test_breakpoints_chain_exactly_and_respect_the_limits(move: AxisMove) -> None:
     points = move.breakpoints(t0=1.0, p0=-0.2)
+    # The times are sums of the phases' durations: each addition, the difference h below
+    # and the move's own sum of its durations round by at most EPS / 2 of the end time.
+    # Each state is the previous one's Horner step over the phase's own h: its round-off
+    # accumulates along the chain (the last position is stored exact, the integrated one
+    # differs by the sum); the h here is off by the time bound, times the rate of change.
+    time = (len(points) + 1) * EPS * max(abs(b.time) for b in points)
+    carried = np.zeros(3)
     for b0, b1 in zip(points, points[1:], strict=False):
         h = b1.time - b0.time
         assert h > TIME_RESOLUTION
+        carried += _step_rounding(b0, h)
+        v_, a_, j_ = abs(b0.velocity), abs(b0.acceleration), abs(b0.jerk)
+        rates = np.array([v_ + a_ * h + j_ * h**2, a_ + j_ * h, j_])
+        position, velocity, acceleration = carried + rates * time
         p = b0.position + b0.velocity * h + b0.acceleration * h**2 / 2 + b0.jerk * h**3 / 6
         v = b0.velocity + b0.acceleration * h + b0.jerk * h**2 / 2
-        assert p == pytest.approx(b1.position, abs=1e-15)
-        assert v == pytest.approx(b1.velocity, abs=1e-15)
+        assert p == pytest.approx(b1.position, abs=position)
+        assert v == pytest.approx(b1.velocity, abs=velocity)
         if move.jerk is not None:  # S-curve: acceleration continuous too
-            # (h from the accumulated times carries ulp(t) of round-off, times jerk)
-            assert b0.acceleration + b0.jerk * h == pytest.approx(b1.acceleration, abs=1e-12)
+            assert b0.acceleration + b0.jerk * h == pytest.approx(b1.acceleration, abs=acceleration)
         assert abs(b0.jerk) in (0.0, move.jerk)
     assert points[-1].position == -0.2 + move.stroke
-    assert points[-1].time - 1.0 == pytest.approx(move.duration, abs=1e-15)
+    assert points[-1].time - 1.0 == pytest.approx(move.duration, abs=time)
     assert move.peak_speed == pytest.approx(move.speed, rel=1e-8)
     assert move.peak_acceleration == pytest.approx(move.acceleration, rel=1e-8)
     assert max(abs(b.velocity) for b in points) == pytest.approx(move.peak_speed, rel=1e-12)
@@ -310,7 +332,9 @@ def test_round_off_between_joint_clocks_is_merged() -> None:
     y = AxisMove(0.01, 0.05, 0.5, dwell_before=0.3)
     assert x.breakpoints()[2].time != y.breakpoints()[1].time
     tr = plan_moves(STAGE_JOINTS, [[x], [y]], (0.0, 0.0))
-    np.testing.assert_allclose(tr.time, [0.0, 0.1, 0.3, 0.4, 0.5, 0.6], rtol=1e-15)
+    # sums of the dwells and phases before: EPS / 2 of the time per addition
+    times = tr.time.size * EPS
+    np.testing.assert_allclose(tr.time, [0.0, 0.1, 0.3, 0.4, 0.5, 0.6], rtol=times)
     np.testing.assert_allclose(tr.peak_acceleration(), [0.5, 0.5], rtol=1e-9)
     t = np.random.default_rng(5).uniform(-0.1, 0.7, 5000)
     p, v, a = tr.evaluate(t)
