@@ -392,3 +392,25 @@ def test_crlf_bom_blank_lines_and_spaces(tmp_path: Path) -> None:
     path.write_bytes(broken.encode("utf-8"))
     message = _error(path)
     assert "line 7:" in message and "'x1'" in message
+
+
+def test_a_file_at_the_twins_rate_is_not_resampled_whatever_its_clock(tmp_path: Path) -> None:
+    # A field logger stamps with its wall clock (~1.7e9 s): t[1] - t[0] of such stamps is
+    # off by ulp(1.7e9) ~ 2e-7 s, 2e-4 of a 1 kHz step, yet the file is at the twin's rate
+    # and its samples are used as they are, as for the same file stamped from 0.
+    from vib_twin.config import as_float
+    from vib_twin.systems.base import load_values
+    from vib_twin.systems.cab_seat import CabSeatSystem, CabSeatTwin
+
+    k = np.arange(6000, dtype=np.float64)
+    acc = np.column_stack([np.sin(2 * np.pi * f * k / 1000.0) for f in (2.0, 3.0, 5.0, 7.0)])
+    for start in (0.0, 1.7e9):
+        path = _write(tmp_path / f"a{start:g}.csv", "t,a1,a2,a3,a4", start + k / 1000.0, acc)
+        twin = CabSeatTwin(load_values(CabSeatSystem(), None, {"excitation_file": str(path)}))
+        file = load_base_motion_csv(
+            path, highpass_hz=as_float(twin.values, "excitation_highpass"),
+            drift_removal=str(twin.values["drift_removal"]),
+        )  # fmt: skip
+        motion = twin.base_motion()
+        assert twin.dt == 1e-3 and motion.time.size == file.time.size, start
+        np.testing.assert_array_equal(motion.displacement, file.displacement, err_msg=f"{start}")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -275,6 +274,21 @@ def load_scenarios(path: Path) -> tuple[dict[str, Scenario], BumpGeometry]:
     return scenarios, geometry
 
 
+def _same_step(time: FloatArray, dt: float) -> bool:
+    """Whether the uniform grid ``time`` steps by ``dt`` to its rounding.
+
+    Its step is its span over its count (t[1] - t[0] of a wall-clock stamp near 1.7e9 s is
+    off by an ulp of the stamp, 2e-4 of a 1 ms step); each end stamp holds EPS / 2 of its
+    magnitude, so the step is known to EPS * max|t| / span (twice that here), and the
+    quotient to a few EPS more.
+    """
+    span = float(time[-1] - time[0])
+    step = span / (time.size - 1)
+    eps = float(np.finfo(np.float64).eps)
+    rounding = 2.0 * eps * max(abs(float(time[0])), abs(float(time[-1]))) / span + 4.0 * eps
+    return abs(step - dt) <= rounding * dt
+
+
 class CabSeatTwin:
     """One configured cab-seat twin: the model, its excitation and its messages."""
 
@@ -348,7 +362,7 @@ class CabSeatTwin:
                     f"excitation_file has {measured.displacement.shape[1]} mount columns "
                     f"but the model has {self.model.n_mounts} mounts"
                 )
-            if not math.isclose(measured.time[1] - measured.time[0], self.dt, rel_tol=1e-9):
+            if not _same_step(measured.time, self.dt):
                 measured = resample(measured, self.dt)
             motion = BaseMotion(
                 time=measured.time - measured.time[0],
