@@ -275,7 +275,8 @@ def load_scenarios(path: Path) -> tuple[dict[str, Scenario], BumpGeometry]:
 
 
 def _same_step(time: FloatArray, dt: float) -> bool:
-    """Whether the uniform grid ``time`` steps by ``dt`` to its rounding.
+    """Whether the uniform grid ``time`` steps by ``dt``: within 1e-9 of it (a rate that
+    close is the rate) or within the grid's rounding, whichever is wider.
 
     Its step is its span over its count (t[1] - t[0] of a wall-clock stamp near 1.7e9 s is
     off by an ulp of the stamp, 2e-4 of a 1 ms step); each end stamp holds EPS / 2 of its
@@ -286,7 +287,7 @@ def _same_step(time: FloatArray, dt: float) -> bool:
     step = span / (time.size - 1)
     eps = float(np.finfo(np.float64).eps)
     rounding = 2.0 * eps * max(abs(float(time[0])), abs(float(time[-1]))) / span + 4.0 * eps
-    return abs(step - dt) <= rounding * dt
+    return abs(step - dt) <= max(1e-9, rounding) * dt
 
 
 class CabSeatTwin:
