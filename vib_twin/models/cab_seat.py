@@ -229,7 +229,8 @@ class CabSeatModel:
 
         The whole history at once (:meth:`DiscreteBaseExcitedSystem.response`); the live node's
         :class:`CabSeatStepper` advances the same discrete model a sample at a time, and the
-        two agree to rounding (1e-12 of the response's scale, tested).
+        two agree to rounding (the modal history's bound of
+        :meth:`DiscreteBaseExcitedSystem.run`, tested).
         """
         time = np.asarray(time, dtype=float)
         q = np.asarray(q, dtype=float)

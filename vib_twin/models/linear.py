@@ -123,9 +123,10 @@ class DiscreteBaseExcitedSystem:
         """States at every sample of the base displacement history ``q`` (N, m).
 
         Vectorised in the eigen-coordinates of ``phi`` (:class:`ModalRecursion`); equal to
-        stepping :meth:`step` sample by sample to rounding (the tests bound it at 1e-12 of
-        the response's scale). Falls back to the step loop if ``phi`` is not safely
-        diagonalisable.
+        stepping :meth:`step` sample by sample to rounding (the tests bound it by
+        2 n eps cond(V) min(N, 1 / (1 - max|lambda|)) of the response's scale: n terms per
+        step, V the eigenvectors of ``phi``). Falls back to the step loop if ``phi`` is not
+        safely diagonalisable.
         """
         q = np.asarray(q, dtype=float)
         recursion = self._recursion
