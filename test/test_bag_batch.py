@@ -323,8 +323,16 @@ def assert_same_bags(batch: Path, per_message: Path) -> None:
             topic, data, old_data = mine[0], mine[6], old[6]
             if topic in shapes:
                 assert_rclpy_agrees(data, old_data, shapes[topic], f"{topic} message {k}")
-            else:  # the configuration: serialized by rclpy on both paths
-                assert data == old_data
+            else:  # the configuration and the trajectory: serialized by rclpy on both paths
+                # rclpy leaves CDR's alignment padding uninitialised (a JointTrajectory's
+                # Duration after its names holds whatever the buffer held), so the bytes may
+                # differ there; every field must be equal, and so must the length.
+                assert len(data) == len(old_data), f"{topic} message {k}"
+                if data != old_data:
+                    msgtype = mine[2]
+                    assert repr(TS.deserialize_cdr(data, msgtype)) == repr(
+                        TS.deserialize_cdr(old_data, msgtype)
+                    ), f"{topic} message {k}"
     meta = [
         yaml.safe_load((b / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         for b in (batch, per_message)
