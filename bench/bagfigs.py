@@ -16,10 +16,12 @@ from mcap.reader import make_reader
 from bench.figures import Check, Figure, figure
 from bench.peak_rss import PEAK_LINE
 from bench.procs import BenchError, executable, run_once
+from bench.reference import REFERENCE_LABEL, reference_speed
 from bench.sizes import Sizes
 
 CAB_SCENARIO = "bumps_both_sides_4p4kmh"
 CAB_SCENARIO_S = 16.5  # simulated length of the scenario
+CAB_RATE_HZ = 1000.0  # its sample rate (the reference loop's step rate)
 # runs of ~50 ms on a shared 2-core machine: the best of 10 filters other processes' bursts
 SIMULATE_REPEATS = 10
 
@@ -70,6 +72,8 @@ def simulate_figure(sizes: Sizes, work: Path) -> Figure:
         "sim s / wall s",
         200.0,
         Check.VALUE_AT_LEAST,
+        baseline=reference_speed(CAB_RATE_HZ),
+        baseline_label=REFERENCE_LABEL,
         note=f"vib-twin simulate cab_seat --scenario {CAB_SCENARIO} in-process: {simulated:g} s "
         f"simulated in {wall * 1e3:.1f} ms wall (best of {len(walls)}, median "
         f"{statistics.median(walls) * 1e3:.1f} ms: model, messages, {size_mb:.1f} MB bag "

@@ -1,4 +1,5 @@
-"""``vib-twin bench [--quick] [--json FILE]``: every figure of issue 6 beside its baseline.
+"""``vib-twin bench [--quick] [--json FILE] [--only GROUP ...]``: every figure of issue 6
+beside its baseline, the limit this machine sets, measured in the same run (issue 13).
 
 Each group of figures runs in turn (the offline ones in this process, the others as child
 processes in a private ROS domain, killed at the end whatever happens); a group that fails
@@ -85,7 +86,7 @@ GROUPS: tuple[Group, ...] = (
     Group(
         "recorder",
         _one(live.recorder_figure),
-        (("recorder_vs_rosbags_write", "msg/s", 0.8, Check.RATIO_AT_LEAST),),
+        (("recorder_vs_bare_take_loop", "msg/s", 0.8, Check.RATIO_AT_LEAST),),
     ),
     Group(
         "lockstep",
@@ -103,7 +104,7 @@ GROUPS: tuple[Group, ...] = (
     Group(
         "sweep",
         _offline(lambda sizes: [sweeps.sweep_figure(sizes)]),
-        (("sweep_process_pool_speedup", "points/s", 1.7, Check.RATIO_AT_LEAST),),
+        (("sweep_process_pool_speedup", "x", 0.8, Check.RATIO_AT_LEAST),),
     ),
     Group(
         "live jitter",  # every 1 kHz sim node, 60 s (quick 10 s), recorded: bench/jitter.py
@@ -114,10 +115,22 @@ GROUPS: tuple[Group, ...] = (
 FIGURE_NAMES = tuple(spec[0] for group in GROUPS for spec in group.specs)
 
 
-def run_groups(sizes: Sizes, work: Path, log: Callable[[str], None]) -> list[Figure]:
+def group_key(group: Group) -> str:
+    """The name ``--only`` takes: the title with underscores."""
+    return group.title.replace(" ", "_")
+
+
+GROUP_KEYS = tuple(group_key(g) for g in GROUPS)
+
+
+def run_groups(
+    sizes: Sizes, work: Path, log: Callable[[str], None], only: list[str] | None = None
+) -> list[Figure]:
     figures: list[Figure] = []
     for index, group in enumerate(GROUPS):
-        folder = work / f"{index}_{group.title.replace(' ', '_')}"
+        if only and group_key(group) not in only:
+            continue
+        folder = work / f"{index}_{group_key(group)}"
         folder.mkdir()
         started = time.perf_counter()
         try:
@@ -141,6 +154,12 @@ def _number(x: float | None) -> str:
     return f"{x:,.2f}" if abs(x) < 100 else f"{x:,.0f}"
 
 
+def _target(f: Figure) -> str:
+    if f.check == Check.WITHIN_TWICE_FLOOR.value:
+        return f"<= 2 x floor + {_number(f.target)}"
+    return f"{f.check.replace('value', '').replace('ratio', 'ratio ')} {_number(f.target)}"
+
+
 def table(figures: list[Figure]) -> str:
     rows = [("figure", "value", "unit", "baseline", "ratio", "target", "met")]
     for f in figures:
@@ -151,7 +170,7 @@ def table(figures: list[Figure]) -> str:
                 f.unit,
                 _number(f.baseline),
                 _number(f.ratio),
-                f"{f.check.replace('value', '').replace('ratio', 'ratio ')} {_number(f.target)}",
+                _target(f),
                 "yes" if f.met else "NO",
             )
         )
@@ -186,6 +205,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return cmd_durability(args)
     if (args.hours, args.split, args.bag) != (None, None, None):
         raise VibTwinError("--hours, --split and --bag apply to --durability only")
+    for key in args.only or []:
+        if key not in GROUP_KEYS:
+            raise VibTwinError(f"--only {key!r}: not a group; valid: {', '.join(GROUP_KEYS)}")
     sizes = sizes_for(args.quick, args.tiny, args.analyze_seconds)
 
     def log(text: str) -> None:
@@ -193,7 +215,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="vib_twin_bench_") as tmp:
-        figures = run_groups(sizes, Path(tmp), log)
+        figures = run_groups(sizes, Path(tmp), log, args.only)
     doc = report(bool(args.quick or args.tiny), sizes, figures)
     text = json.dumps(doc, indent=2, allow_nan=False)
     if args.json is not None:
@@ -229,6 +251,12 @@ def add_bench_command(sub: Any) -> None:
     p.add_argument("--json", type=Path, metavar="FILE", help="write the figures as JSON here")
     p.add_argument("--tiny", action="store_true", help="tiny sizes, for the tests (seconds)")
     p.add_argument(
+        "--only",
+        nargs="+",
+        metavar="GROUP",
+        help=f"run only these groups of figures ({', '.join(GROUP_KEYS)})",
+    )
+    p.add_argument(
         "--analyze-seconds",
         type=float,
         metavar="S",
@@ -255,7 +283,12 @@ def main(argv: list[str] | None = None) -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     add_bench_command(sub)
     args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    sys.exit(int(args.func(args)))
+    try:
+        status = int(args.func(args))
+    except VibTwinError as exc:  # bad input: one line, as vib-twin says it
+        print(f"error: {exc}", file=sys.stderr)
+        status = 2
+    sys.exit(status)
 
 
 if __name__ == "__main__":

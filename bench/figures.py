@@ -9,11 +9,21 @@ from typing import Any
 
 
 class Check(StrEnum):
-    """What the target is compared with, and how."""
+    """What the target is compared with, and how.
+
+    A baseline beside a ``value`` check (a reference loop's speed, the machine's own
+    jitter) is there for the reader: its ratio is computed, the verdict is on the value.
+    """
 
     RATIO_AT_LEAST = "ratio>="  # ours / baseline >= target
     VALUE_AT_LEAST = "value>="  # a rate: value >= target
     VALUE_BELOW = "value<"  # a budget: value < target
+    # a share of late samples against the machine's floor measured beside it:
+    # value <= 2 x baseline + target (target in the value's unit, percentage points)
+    WITHIN_TWICE_FLOOR = "value<=2*baseline+"
+
+
+BASELINE_CHECKS = (Check.RATIO_AT_LEAST, Check.WITHIN_TWICE_FLOOR)  # judged on the baseline
 
 
 @dataclass(frozen=True)
@@ -33,12 +43,20 @@ class Figure:
         return asdict(self)
 
 
-def is_met(check: Check, value: float, ratio: float | None, target: float) -> bool:
-    """The verdict, computed (never stated): a NaN or missing ratio is not met."""
+def is_met(
+    check: Check,
+    value: float,
+    ratio: float | None,
+    target: float,
+    baseline: float | None = None,
+) -> bool:
+    """The verdict, computed (never stated): a NaN or missing ratio or floor is not met."""
     if check is Check.RATIO_AT_LEAST:
         return ratio is not None and math.isfinite(ratio) and ratio >= target
     if not math.isfinite(value):
         return False
+    if check is Check.WITHIN_TWICE_FLOOR:
+        return baseline is not None and math.isfinite(baseline) and value <= 2 * baseline + target
     if check is Check.VALUE_AT_LEAST:
         return value >= target
     return value < target
@@ -55,7 +73,8 @@ def figure(
     baseline_label: str = "",
     note: str = "",
 ) -> Figure:
-    """A figure; ``ratio`` is value / baseline whenever a baseline was measured."""
+    """A figure; ``ratio`` is value / baseline whenever a baseline was measured (NaN, null
+    in the JSON, when the baseline is 0: a floor that was never late)."""
     ratio = None
     if baseline is not None:
         ratio = value / baseline if baseline != 0.0 else math.nan
@@ -66,7 +85,9 @@ def figure(
         baseline=None if baseline is None else float(baseline),
         ratio=ratio,
         target=float(target),
-        met=is_met(check, float(value), ratio, float(target)),
+        met=is_met(
+            check, float(value), ratio, float(target), None if baseline is None else float(baseline)
+        ),
         check=check.value,
         baseline_label=baseline_label,
         note=note,
@@ -81,6 +102,6 @@ def failed(name: str, unit: str, target: float, check: Check, error: str) -> Fig
         unit,
         target,
         check,
-        baseline=math.nan if check is Check.RATIO_AT_LEAST else None,
+        baseline=math.nan if check in BASELINE_CHECKS else None,
         note=f"FAILED: {error}",
     )

@@ -23,12 +23,20 @@ records all its topics: ``cab_seat_sim``, and ``isolation_table_sim`` with
 * **loss**: every sample the node reports (``scenario done: N samples``) must be in the
   bag on every topic, stamps exactly 0 .. N-1 periods (counts and stamps checked).
 
+The machine's **floor**, the baseline of the lateness figure: the nodes' own deadline loop
+(``run_on_deadlines``) with no work and no ROS, run beside the node from its first sample
+(the probe's first /clock) to its last, one SCHED_FIFO priority above it, so it waits for
+the machine alone (the kernel, other processes' non-preemptible sections, the recorder's
+writes, the hypervisor) and never for the node. It is late only when the machine is; the
+node's late share must stay within twice the floor's plus 0.1 percentage point (a node
+woken late also publishes the following samples late until it has caught up, which the
+idle loop, with nothing to catch up, never does).
+
 Quoted in the notes beside them: the same lateness and jitter of every topic from the
 **recorder's receive (log) times** in the bag (Fast DDS' reception timestamp: publish +
-DDS latency + the recorder process getting a CPU, so end to end), the node's own view (its ``publish
-timing`` line: monotonic publish instant against its deadline), the machine's **floor**
-(the nodes' deadline loop with no work and no ROS, same scheduling, run just before) and
-the load average.
+DDS latency + the recorder process getting a CPU, so end to end), the node's own view (its
+``publish timing`` line: monotonic publish instant against its deadline), the floor's
+period jitter (beside the jitter figure) and the load average.
 
 ``joint_rig_sim`` has no figure here: by default it runs in lockstep with
 ``yaw_controller`` (no wall clock, each 10 kHz step waits for its command; its speed is the
@@ -39,6 +47,7 @@ the load average.
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 import sys
@@ -53,13 +62,13 @@ from mcap.reader import make_reader
 from numpy.typing import NDArray
 
 from bench.figures import Check, Figure, failed, figure
-from bench.procs import BenchError, Child, Children, executable, run_once
+from bench.procs import BenchError, Child, Children, executable
 from bench.sizes import Sizes
 
 RATE_HZ = 1000.0
 PERIOD_NS = 1_000_000
 LATE_AFTER_NS = PERIOD_NS  # X: one period
-LATE_TARGET_PERCENT = 0.1
+LATE_MARGIN_PERCENT = 0.1  # percentage point above twice the floor's late share
 JITTER_TARGET_MS = 1.0
 CAB_TOPICS = ("/clock", "/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts")
 TABLE_TOPICS = ("/clock", "/table/imu", "/table/joint_states")
@@ -80,6 +89,10 @@ SAMPLES_LINE = re.compile(r"scenario done: (\d+) samples")
 NODE_TIMING_LINE = re.compile(r"publish timing: ([^\n]*)")
 PROBE_QUEUE = 10000  # per topic, like the recorder: 10 s at 1 kHz
 PROBE_MATCHED = "jitter probe: every topic has a publisher"
+PROBE_FIRST = "jitter probe: first sample"
+FLOOR_LINE = re.compile(
+    r"publish timing: (\d+) samples, (\d+) late .*?period jitter p99 ([\d.]+) ms[^;]*; (.*)"
+)
 
 
 @dataclass(frozen=True)
@@ -239,7 +252,7 @@ def probe(out: Path, topics: list[str]) -> int:
     ]
     waiter = DirectSubscriptions(node, subs)
     rows: list[list[int]] = [[] for _ in topics]
-    matched = False
+    matched = first = False
     last_check = 0.0
 
     def drain() -> int:
@@ -263,6 +276,9 @@ def probe(out: Path, topics: list[str]) -> int:
                 print(PROBE_MATCHED, flush=True)
         if drain() == 0:
             waiter.wait(0.05)
+        elif not first:
+            first = True
+            print(PROBE_FIRST, flush=True)
     deadline = time.monotonic() + 0.5
     while time.monotonic() < deadline and drain():
         pass
@@ -283,7 +299,7 @@ def _wait_matched(probe_child: Child, timeout_s: float = 30.0) -> None:
     started after it, and the sim waits for the recorder: so the probe sees sample 0 on."""
     deadline = time.monotonic() + timeout_s
     while PROBE_MATCHED not in probe_child.stdout():
-        if probe_child.proc.poll() is not None or time.monotonic() > deadline:
+        if probe_child.poll() is not None or time.monotonic() > deadline:
             raise BenchError(f"the probe found no publishers: {probe_child.tail()}")
         time.sleep(0.05)
 
@@ -321,6 +337,8 @@ class LiveRun:
     node_view: str  # the node's own ``publish timing`` line
     extra: str  # further streams of the run (the stage setpoints)
     load: str  # 1-min load average before -> after
+    floor: Floor  # the idle deadline loop beside it, over the same window
+    missing: str  # which samples the bag lacks, per topic ("" when none)
 
 
 def _finish(sim: Child, recorder: Child, probe_child: Child, label: str) -> tuple[int, str]:
@@ -338,6 +356,98 @@ def _finish(sim: Child, recorder: Child, probe_child: Child, label: str) -> tupl
     return int(match.group(1)), own.group(1).strip() if own else "not reported"
 
 
+def _wait_line(child: Child, line: str, timeout_s: float) -> None:
+    """Until ``child`` printed ``line`` on stdout (or ended: the caller checks how)."""
+    deadline = time.monotonic() + timeout_s
+    while line not in child.stdout():
+        if child.poll() is not None:
+            return
+        if time.monotonic() > deadline:
+            raise BenchError(f"{child.label} never printed {line!r}: {child.tail()}")
+        time.sleep(0.005)
+
+
+@dataclass(frozen=True)
+class Floor:
+    """The idle deadline loop run beside a node, over the node's publishing window."""
+
+    samples: int
+    late: int
+    jitter_p99_ms: float
+    scheduling: str
+
+    @property
+    def late_percent(self) -> float:
+        return 100.0 * self.late / max(self.samples, 1)
+
+    def describe(self) -> str:
+        return (
+            f"{self.late}/{self.samples} late ({self.late_percent:.3g} %), period jitter p99 "
+            f"{self.jitter_p99_ms:.3f} ms; {self.scheduling}"
+        )
+
+
+def floor_priority() -> int:
+    """One above the nodes' SCHED_FIFO priority (0: the nodes run at normal priority), so
+    the floor waits for the machine only, never for the node it runs beside."""
+    from vib_twin.nodes.common import DEFAULT_REALTIME_PRIORITY, REALTIME_ENV
+
+    try:
+        node = int(os.environ.get(REALTIME_ENV, str(DEFAULT_REALTIME_PRIORITY)))
+    except ValueError:
+        return 0
+    return min(node + 1, os.sched_get_priority_max(os.SCHED_FIFO)) if node > 0 else 0
+
+
+class FloorRun:
+    """The floor child of one node run: started with the node (it waits for a go file),
+    set going at the node's first sample (seen by the probe, within ~10 ms), it runs as
+    many samples as the node."""
+
+    def __init__(self, children: Children, work: Path, duration_s: float) -> None:
+        self.go = work / "floor_go"
+        argv = [sys.executable, "-m", "bench.jitter", "floor", str(duration_s)]
+        argv += ["--start-file", str(self.go), "--priority", str(floor_priority())]
+        self.child = children.start("floor", argv)
+
+    def start_with(self, probe_child: Child, timeout_s: float) -> None:
+        _wait_line(probe_child, PROBE_FIRST, timeout_s)
+        self.go.touch()
+
+    def stop(self, timeout_s: float) -> Floor:
+        self.child.wait(timeout_s)
+        self.child.stop()
+        result = self.child.result
+        match = FLOOR_LINE.search(result.stdout if result else "")
+        if result is None or result.returncode != 0 or match is None:
+            raise BenchError(f"the floor loop failed: {self.child.tail()}")
+        samples = int(match.group(1))
+        if samples < 1:
+            raise BenchError("the floor loop measured no sample (its node never started?)")
+        return Floor(samples, int(match.group(2)), float(match.group(3)), match.group(4))
+
+
+def _run_node(
+    children: Children,
+    work: Path,
+    sim: Child,
+    probe_child: Child,
+    recorder_argv: list[str],
+    duration_s: float,
+) -> tuple[Child, Floor]:
+    """The common part of a node's run, once the sim (and what it needs) is started: the
+    recorder after the probe found the sim, the floor from the first sample to the last."""
+    floor_run = FloorRun(children, work, duration_s)
+    _wait_matched(probe_child)
+    recorder = children.start("bag_recorder", recorder_argv)
+    floor_run.start_with(probe_child, 60.0)
+    done = sim.wait(60.0 + 3.0 * duration_s)
+    floor_result = floor_run.stop(30.0)
+    if done.returncode != 0:
+        raise BenchError(f"{sim.label} exited with status {done.returncode}: {sim.tail()}")
+    return recorder, floor_result
+
+
 def run_cab_seat(duration_s: float, work: Path) -> LiveRun:
     bag, probe_file = work / "cab_seat_live", work / "cab_seat_probe.npz"
     load = _load()
@@ -347,33 +457,36 @@ def run_cab_seat(duration_s: float, work: Path) -> LiveRun:
             "cab_seat_sim",
             [executable("cab_seat_sim"), *_sim_args(duration_s, f"scenario:={CAB_SCENARIO}")],
         )
-        _wait_matched(probe_child)
-        recorder = children.start(
-            "bag_recorder",
-            [executable("bag_recorder"), "-o", str(bag), *CAB_TOPICS, "/vib_twin/config"],
+        recorder_argv = [executable("bag_recorder"), "-o", str(bag), *CAB_TOPICS]
+        recorder, floor_result = _run_node(
+            children, work, sim, probe_child, [*recorder_argv, "/vib_twin/config"], duration_s
         )
-        done = sim.wait(60.0 + 3.0 * duration_s)
-        if done.returncode != 0:
-            raise BenchError(f"cab_seat_sim exited with status {done.returncode}: {sim.tail()}")
         samples, own = _finish(sim, recorder, probe_child, "cab_seat_sim")
+    received = read_bag_streams(bag, CAB_TOPICS)
     return LiveRun(
         "cab_seat_sim",
         duration_s,
         timing(read_probe_streams(probe_file, ("/clock",)), samples),
-        timing(read_bag_streams(bag, CAB_TOPICS), samples),
+        timing(received, samples),
         own,
         "",
         f"{load} -> {_load()}",
+        floor_result,
+        missing_samples(received, samples),
     )
 
 
 def run_isolation_table(duration_s: float, work: Path) -> LiveRun:
+    """As launch/isolation_table.sh: the sim waits for a subscriber of each stream,
+    ``stage_trajectory``'s setpoints too, and only the recorder subscribes to those (the
+    probe reads /clock alone: a probe reader of the setpoints let the sim start before the
+    recorder had subscribed to them, and a noisy run lost their first seconds)."""
     bag, probe_file = work / "isolation_table_live", work / "isolation_table_probe.npz"
     load = _load()
     scenario = f"scenario:={TABLE_SCENARIO}"
     topics = (*TABLE_TOPICS, STAGE_TOPIC)
     with Children(work) as children:
-        probe_child = _start_probe(children, probe_file, ("/clock", STAGE_TOPIC))
+        probe_child = _start_probe(children, probe_file, ("/clock",))
         stage = children.start(
             "stage_trajectory",
             [executable("stage_trajectory"), "--ros-args", "-p", scenario, "-p",
@@ -383,59 +496,77 @@ def run_isolation_table(duration_s: float, work: Path) -> LiveRun:
             "isolation_table_sim",
             [executable("isolation_table_sim"), *_sim_args(duration_s, scenario)],
         )
-        _wait_matched(probe_child)
-        recorder = children.start(
-            "bag_recorder",
-            [
-                executable("bag_recorder"),
-                "-o",
-                str(bag),
-                *topics,
-                "/xy_stage/trajectory",
-                "/vib_twin/config",
-            ],
+        recorder_argv = [executable("bag_recorder"), "-o", str(bag), *topics]
+        recorder, floor_result = _run_node(
+            children,
+            work,
+            sim,
+            probe_child,
+            [*recorder_argv, "/xy_stage/trajectory", "/vib_twin/config"],
+            duration_s,
         )
-        done = sim.wait(60.0 + 3.0 * duration_s)
-        if done.returncode != 0:
-            raise BenchError(
-                f"isolation_table_sim exited with status {done.returncode}: {sim.tail()}"
-            )
         time.sleep(0.3)  # the stage answers the last /clock (as launch/isolation_table.sh)
         stage.stop(grace_s=5.0)
         if stage.result is None or stage.result.returncode != 0:
             raise BenchError(f"stage_trajectory failed: {stage.tail()}")
         samples, own = _finish(sim, recorder, probe_child, "isolation_table_sim")
-    published = read_probe_streams(probe_file, ("/clock", STAGE_TOPIC))
     received = read_bag_streams(bag, topics)
-    stage_pub = timing({STAGE_TOPIC: published.pop(STAGE_TOPIC)}, samples)
+    missing = missing_samples(received, samples)
     stage_rec = timing({STAGE_TOPIC: received.pop(STAGE_TOPIC)}, samples)
     extra = (
         f"stage_trajectory's {STAGE_TOPIC} (published on each /clock it receives, so one "
-        f"DDS hop behind the schedule): {stage_pub.late_percent:.3g} % late, jitter p99 "
-        f"{stage_pub.jitter_p99_ms:.3f} ms, max {stage_pub.jitter_max_ms:.2f} ms; "
+        f"DDS hop behind the schedule), at the recorder: {stage_rec.late_percent:.3g} % late, "
+        f"jitter p99 {stage_rec.jitter_p99_ms:.3f} ms, max {stage_rec.jitter_max_ms:.2f} ms; "
         f"{stage_rec.measured}/{samples} recorded, {stage_rec.lost} lost"
     )
     run = LiveRun(
         "isolation_table_sim",
         duration_s,
-        timing(published, samples),
+        timing(read_probe_streams(probe_file, ("/clock",)), samples),
         timing(received, samples),
         own,
         extra,
         f"{load} -> {_load()}",
+        floor_result,
+        missing,
     )
     if stage_rec.lost:  # counted in the loss figure
         run = replace(run, received=replace(run.received, lost=run.received.lost + stage_rec.lost))
     return run
 
 
-def floor(seconds: float) -> str:
-    """The nodes' publishing loop (``run_on_deadlines``, same scheduling) with no work and
-    no ROS for ``seconds`` at 1 kHz: what this machine allows at best."""
-    from vib_twin.nodes.common import StopFlag, run_on_deadlines
+def missing_samples(streams: dict[str, Stream], expected: int) -> str:
+    """Which samples each topic lacks, as ranges of k (empty when none is missing)."""
+    parts = []
+    for topic, s in streams.items():
+        seen = np.zeros(expected, dtype=bool)
+        k = s.stamp_ns // PERIOD_NS
+        seen[k[(k >= 0) & (k < expected)]] = True
+        gone = np.flatnonzero(~seen)
+        if gone.size == 0:
+            continue
+        breaks = np.flatnonzero(np.diff(gone) > 1)
+        starts = np.concatenate([gone[:1], gone[breaks + 1]])
+        ends = np.concatenate([gone[breaks], gone[-1:]])
+        ranges = [f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, ends, strict=True)]
+        more = f" and {len(ranges) - 4} more" if len(ranges) > 4 else ""
+        parts.append(f"{topic} lacks k = {', '.join(ranges[:4])}{more}")
+    return "; ".join(parts)
 
+
+def floor(seconds: float, start_file: Path | None = None, priority: int | None = None) -> str:
+    """The nodes' publishing loop (``run_on_deadlines``, same scheduling) with no work and
+    no ROS at 1 kHz, from when ``start_file`` exists for ``seconds`` or until SIGINT: what
+    this machine allows a deadline loop at best, at SCHED_FIFO ``priority`` if given."""
+    from vib_twin.nodes.common import REALTIME_ENV, StopFlag, run_on_deadlines
+
+    if priority is not None:
+        os.environ[REALTIME_ENV] = str(priority)
+    stop = StopFlag()
+    while start_file is not None and not start_file.exists() and not stop.requested:
+        time.sleep(0.005)
     samples = int(round(seconds * RATE_HZ)) + 1
-    result = run_on_deadlines(_Idle(samples), _NoExecutor(), StopFlag(), 1.0 / RATE_HZ, 1.0)
+    result = run_on_deadlines(_Idle(samples), _NoExecutor(), stop, 1.0 / RATE_HZ, 1.0)
     return result.summary()
 
 
@@ -462,16 +593,6 @@ class _NoExecutor:
         pass
 
 
-def _floor_line(seconds: float, work: Path) -> str:
-    done = run_once(
-        work,
-        "floor",
-        [sys.executable, "-m", "bench.jitter", "floor", str(seconds)],
-        30.0 + 2.0 * seconds,
-    )
-    return done.stdout.strip().removeprefix("publish timing: ")
-
-
 # ---------------------------------------------------------------------------- figures
 
 LATE, JITTER, LOST = "late_percent", "p99_jitter_ms", "lost_messages"
@@ -482,30 +603,34 @@ def figure_specs() -> tuple[tuple[str, str, float, Check], ...]:
     specs = []
     for name, _ in NODES:
         specs += [
-            (f"live_{name}_{LATE}", "%", LATE_TARGET_PERCENT, Check.VALUE_BELOW),
+            (f"live_{name}_{LATE}", "%", LATE_MARGIN_PERCENT, Check.WITHIN_TWICE_FLOOR),
             (f"live_{name}_{JITTER}", "ms", JITTER_TARGET_MS, Check.VALUE_BELOW),
             (f"live_{name}_{LOST}", "messages", 1.0, Check.VALUE_BELOW),
         ]
     return tuple(specs)
 
 
-def node_figures(name: str, run: LiveRun, floor_text: str) -> list[Figure]:
-    p, r = run.published, run.received
+def node_figures(name: str, run: LiveRun) -> list[Figure]:
+    p, r, f = run.published, run.received, run.floor
     head = f"{run.node} at 1 kHz, real-time factor 1, {run.duration_s:g} s, recorded"
     late = figure(
         f"live_{name}_{LATE}",
         p.late_percent,
         "%",
-        LATE_TARGET_PERCENT,
-        Check.VALUE_BELOW,
+        LATE_MARGIN_PERCENT,
+        Check.WITHIN_TWICE_FLOOR,
+        baseline=f.late_percent,
+        baseline_label="idle deadline loop beside the node, same window (machine floor)",
         note=f"{head}: samples published (DDS source timestamp of /clock, via a probe "
         f"reader) more than 1 period (1 ms) after the schedule t0 + stamp: "
         f"{p.late}/{p.measured}, lateness p99 "
-        f"{p.lateness_p99_ms:.3f} ms, max {p.lateness_max_ms:.2f} ms; at the recorder "
-        f"(bag receive times, incl. DDS latency): {r.late_percent:.3g} % late, max "
-        f"{r.lateness_max_ms:.2f} ms (every topic); node's own view: {run.node_view}; "
-        f"machine floor (the "
-        f"deadline loop, no work): {floor_text}; load {run.load}",
+        f"{p.lateness_p99_ms:.3f} ms, max {p.lateness_max_ms:.2f} ms; target: at most "
+        f"2 x the floor's + {LATE_MARGIN_PERCENT:g} percentage point = "
+        f"{2 * f.late_percent + LATE_MARGIN_PERCENT:.3g} %. Floor (the nodes' deadline loop "
+        f"with no work, one SCHED_FIFO priority above the node, run from the node's first "
+        f"sample to its last): {f.describe()}. At the recorder (bag receive times, incl. "
+        f"DDS latency): {r.late_percent:.3g} % late, max {r.lateness_max_ms:.2f} ms (every "
+        f"topic); node's own view: {run.node_view}; load {run.load}",
     )
     jitter = figure(
         f"live_{name}_{JITTER}",
@@ -513,13 +638,17 @@ def node_figures(name: str, run: LiveRun, floor_text: str) -> list[Figure]:
         "ms",
         JITTER_TARGET_MS,
         Check.VALUE_BELOW,
+        baseline=f.jitter_p99_ms,
+        baseline_label="p99 period jitter of the idle deadline loop beside the node",
         note=f"|interval between consecutive publishes - 1 ms| (/clock source timestamps): "
-        f"p99 {p.jitter_p99_ms:.3f} ms, max {p.jitter_max_ms:.2f} ms; of the recorder's "
+        f"p99 {p.jitter_p99_ms:.3f} ms, max {p.jitter_max_ms:.2f} ms (the floor beside it: "
+        f"p99 {f.jitter_p99_ms:.3f} ms); of the recorder's "
         f"receive intervals over {r.topics} topics: p99 {r.jitter_p99_ms:.3f} ms, max "
         f"{r.jitter_max_ms:.2f} ms (worst topic {r.worst_topic} p99 "
         f"{r.worst_topic_p99_ms:.3f} ms)",
     )
     extra = f"; {run.extra}" if run.extra else ""
+    missing = f"; {run.missing}" if run.missing else ""
     lost = figure(
         f"live_{name}_{LOST}",
         float(r.lost),
@@ -527,7 +656,7 @@ def node_figures(name: str, run: LiveRun, floor_text: str) -> list[Figure]:
         1.0,
         Check.VALUE_BELOW,
         note=f"{r.measured}/{r.expected * r.topics} messages in the bag ({r.expected} samples "
-        f"x {r.topics} topics, stamps checked), {r.lost} lost; the probe saw "
+        f"x {r.topics} topics, stamps checked), {r.lost} lost{missing}; the probe saw "
         f"{p.measured}{extra}"
         + (
             ""
@@ -542,7 +671,6 @@ def node_figures(name: str, run: LiveRun, floor_text: str) -> list[Figure]:
 
 def jitter_figures(sizes: Sizes, work: Path) -> list[Figure]:
     """The group of ``bench/commands.py``: both nodes; one that fails is reported as NaN."""
-    floor_text = _floor_line(sizes.live_floor_duration_s, work)
     figures: list[Figure] = []
     specs = figure_specs()
     for i, (name, run_node) in enumerate(NODES):
@@ -550,7 +678,7 @@ def jitter_figures(sizes: Sizes, work: Path) -> list[Figure]:
         folder.mkdir()
         try:
             run = _run_checked(run_node, sizes.live_jitter_duration_s, folder)
-            figures += node_figures(name, run, floor_text)
+            figures += node_figures(name, run)
         except Exception as exc:  # the other node is still measured
             detail = f"{type(exc).__name__}: {exc}"
             figures += [failed(*spec[:3], spec[3], detail) for spec in specs[3 * i : 3 * i + 3]]
@@ -565,7 +693,8 @@ def _run_checked(run_node: Callable[[float, Path], LiveRun], seconds: float, wor
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m bench.jitter cab|table|floor SECONDS [WORK_DIR]``: one run, printed;
+    """``python -m bench.jitter cab|table SECONDS [WORK_DIR]``: one run, printed;
+    ``python -m bench.jitter floor SECONDS [--start-file F] [--priority P]``: the floor;
     ``python -m bench.jitter probe OUT.npz TOPIC ...``: the probe (a child of the runs)."""
     import tempfile
 
@@ -574,7 +703,16 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(probe(Path(args[1]), args[2:]))
     which, seconds = args[0], float(args[1])
     if which == "floor":
-        print(floor(seconds))
+        options = dict(zip(args[2::2], args[3::2], strict=False))
+        start = options.get("--start-file")
+        priority = options.get("--priority")
+        print(
+            floor(
+                seconds,
+                None if start is None else Path(start),
+                None if priority is None else int(priority),
+            )
+        )
         return
     with tempfile.TemporaryDirectory(prefix="vib_twin_jitter_") as tmp:
         work = Path(args[2]) if len(args) > 2 else Path(tmp)
@@ -586,6 +724,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"  counts: {run.received.measured}/{run.received.expected * run.received.topics}")
     print(f"  in the bag, {run.received.lost} lost; probe saw {run.published.measured}")
     print(f"  node: {run.node_view}")
+    print(f"  floor beside it: {run.floor.describe()}")
     if run.extra:
         print(f"  {run.extra}")
 

@@ -1,5 +1,6 @@
-"""Offline figures: simulated seconds per wall second of the twins' own integrators, and the
-same equations by plain solve_ivp at matched accuracy (:mod:`bench.ivp`)."""
+"""Offline figures: simulated seconds per wall second of the twins' own integrators, beside
+the reference loop's speed on this machine (:mod:`bench.reference`), and the same equations
+by plain solve_ivp at matched accuracy (:mod:`bench.ivp`)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from scipy.integrate import solve_ivp
 from bench.figures import Check, Figure, figure
 from bench.ivp import ACCURACY_FLOOR, LADDER, _state_scale, matched_solve_ivp, relative_error
 from bench.procs import BenchError
+from bench.reference import REFERENCE_LABEL, reference_speed
 from bench.sizes import Sizes
 from vib_twin.config import as_float
 from vib_twin.models.joint_rig import RigIntegrator, RigState
@@ -32,6 +34,7 @@ from vib_twin.systems.reflexion_joint import (
 CAB_SCENARIO = "bumps_both_sides_4p4kmh"
 TABLE_SCENARIO = "lcd_inspection_diagonal"
 FIRST_BUMP_S = 2.4  # the cab's base starts moving at 2.457 s in this scenario
+TABLE_REPEATS = 20  # a run takes ~30 ms: best of 20 filters other processes' bursts
 
 
 def best_wall(repeats: int, work: Callable[[], Any]) -> float:
@@ -69,12 +72,15 @@ def cab_seat_figures(sizes: Sizes) -> list[Figure]:
     motion, response = result["motion"], result["response"]
     simulated = float(motion.time[-1] - motion.time[0])
     ours = simulated / wall
+    dt = float(motion.time[1] - motion.time[0])
     speed = figure(
         "cab_seat_offline_speed",
         ours,
         "sim s / wall s",
         20_000.0,
         Check.VALUE_AT_LEAST,
+        baseline=reference_speed(1.0 / dt),
+        baseline_label=REFERENCE_LABEL,
         note=f"CabSeatModel.simulate() of {CAB_SCENARIO} (z, z', z'' of 4 DOF at 1 kHz from "
         f"the mounts' base motion), {simulated:g} s, best of {repeats}: {wall * 1e3:.2f} ms. "
         f"The excitation (road, tractor body, mount base motion) takes {road_wall * 1e3:.2f} ms "
@@ -86,7 +92,6 @@ def cab_seat_figures(sizes: Sizes) -> list[Figure]:
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-stiffness, -damping]])
     b_q = np.vstack([np.zeros_like(model.base_stiffness), minv @ model.base_stiffness])
     b_v = np.vstack([np.zeros_like(model.base_damping), minv @ model.base_damping])
-    dt = float(motion.time[1] - motion.time[0])
     k0 = min(int(round(FIRST_BUMP_S / dt)), motion.time.size - 2)
     k1 = min(k0 + int(round(sizes.cab_window_s / dt)), motion.time.size - 1)
     times = motion.time[k0 : k1 + 1]
@@ -127,7 +132,8 @@ def isolation_table_figures(sizes: Sizes) -> list[Figure]:
         sim = twin.simulation(trajectory)
         result["sim"], result["run"] = sim, sim.run()
 
-    wall = best_wall(sizes.repeats, run)
+    repeats = max(sizes.repeats, TABLE_REPEATS)
+    wall = best_wall(repeats, run)
     sim = result["sim"]
     position, velocity, _ = result["run"]
     simulated = float(sim.time[-1])
@@ -138,8 +144,10 @@ def isolation_table_figures(sizes: Sizes) -> list[Figure]:
         "sim s / wall s",
         500.0,
         Check.VALUE_AT_LEAST,
+        baseline=reference_speed(1.0 / twin.dt),
+        baseline_label=REFERENCE_LABEL,
         note=f"TableSimulation.run() of {TABLE_SCENARIO}, {simulated:g} s at "
-        f"{1 / twin.dt:g} Hz (RK4), best of {sizes.repeats}: {wall * 1e3:.1f} ms",
+        f"{1 / twin.dt:g} Hz (RK4), best of {repeats}: {wall * 1e3:.1f} ms",
     )
     model = twin.model(trajectory)
     offset = sim.equilibrium
@@ -195,6 +203,8 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
         "sim s / wall s",
         2.0,
         Check.VALUE_AT_LEAST,
+        baseline=reference_speed(1e9 / twin.control_ns),
+        baseline_label=REFERENCE_LABEL,
         note=f"yaw_test_run over {sizes.yaw_duration_s:g} s (10 kHz control, 10 RK4 "
         f"substeps, compiled), messages built, best of {sizes.repeats}: {wall:.3f} s",
     )
@@ -305,6 +315,8 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
         "sim s / wall s",
         5.0,
         Check.VALUE_AT_LEAST,
+        baseline=reference_speed(1.0 / OUTPUT_STEP),
+        baseline_label=REFERENCE_LABEL,
         note=f"ReflexionJointModel.simulate (compiled DOP853, rtol {COMPILED_RTOL:g}, contact "
         f"switches located) of free_response over {sizes.free_duration_s:g} s at 10 kHz, "
         f"best of {sizes.repeats}: {free_wall * 1e3:.1f} ms, {run.rhs_evaluations} RHS calls",

@@ -72,27 +72,32 @@ class Child:
         )
         self.result: Finished | None = None
 
-    def wait(self, timeout_s: float) -> Finished:
-        """Reap with wait4 (for the child's peak RSS); BenchError after ``timeout_s``."""
+    def poll(self) -> Finished | None:
+        """The result if the child has ended (reaped with wait4, for its peak RSS), else
+        None; never reaps it without keeping the result (as ``Popen.poll`` would)."""
         if self.result is not None:
             return self.result
-        deadline = time.monotonic() + timeout_s
-        while True:
-            pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
-            if pid != 0:
-                break
-            if time.monotonic() > deadline:
-                raise BenchError(
-                    f"{self.label} ({' '.join(self.argv[:3])} ...) still running after "
-                    f"{timeout_s:g} s; last output: {self.tail()}"
-                )
-            time.sleep(0.005)
+        pid, status, usage = os.wait4(self.proc.pid, os.WNOHANG)
+        if pid == 0:
+            return None
         wall = time.perf_counter() - self.started
         self.proc.returncode = os.waitstatus_to_exitcode(status)
         self.result = Finished(
             self.proc.returncode, wall, usage.ru_maxrss / 1024.0, self.stdout(), self.stderr()
         )
         return self.result
+
+    def wait(self, timeout_s: float) -> Finished:
+        """Reap with wait4 (for the child's peak RSS); BenchError after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while (result := self.poll()) is None:
+            if time.monotonic() > deadline:
+                raise BenchError(
+                    f"{self.label} ({' '.join(self.argv[:3])} ...) still running after "
+                    f"{timeout_s:g} s; last output: {self.tail()}"
+                )
+            time.sleep(0.005)
+        return result
 
     def stdout(self) -> str:
         self._out.flush()
@@ -110,15 +115,13 @@ class Child:
 
     def stop(self, grace_s: float = 5.0) -> None:
         """SIGINT the process group (a node's clean stop), SIGKILL after ``grace_s``."""
-        if self.result is None and self.proc.poll() is None:
+        if self.poll() is None:
             _signal_group(self.proc.pid, signal.SIGINT)
             try:
                 self.wait(grace_s)
             except BenchError:
                 _signal_group(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
-        elif self.result is None:
-            self.proc.wait()
         # anything the child left behind in its group
         _signal_group(self.proc.pid, signal.SIGKILL)
         self._out.close()

@@ -26,11 +26,13 @@ class Sizes:
     recorder_duration_s: float  # recorder load: duration x 30,000 pre-serialized cab messages
     lockstep_duration_s: float
     pingpong_round_trips: int
+    lockstep_rounds: int  # lockstep and ping-pong runs, alternated: the best of each
+    recorder_ladder_runs: int  # runs per subscriber at most (the offered rate stepped down)
     analyze_duration_s: float  # simulated seconds in the analysed cab bag
     sweep_points: int  # points of the mount-stiffness sweep (geometric over 0.5-8 MN/m)
     sweep_duration_s: float  # simulated seconds per point
+    sweep_rounds: int  # serial and pool timings, interleaved: the best of each
     live_jitter_duration_s: float  # each 1 kHz sim node at real-time factor 1, recorded
-    live_floor_duration_s: float  # the bare deadline loop (the machine's timing floor)
 
 
 FULL = Sizes(
@@ -46,11 +48,13 @@ FULL = Sizes(
     recorder_duration_s=20.0,
     lockstep_duration_s=4.0,
     pingpong_round_trips=40_000,
+    lockstep_rounds=2,
+    recorder_ladder_runs=3,
     analyze_duration_s=830.0,  # a 1 GB bag (1.15 MB per simulated second)
     sweep_points=32,
     sweep_duration_s=40.0,
+    sweep_rounds=3,
     live_jitter_duration_s=60.0,
-    live_floor_duration_s=20.0,
 )
 QUICK = replace(
     FULL,
@@ -63,10 +67,9 @@ QUICK = replace(
     lockstep_duration_s=1.0,
     pingpong_round_trips=10_000,
     analyze_duration_s=20.0,
-    sweep_points=16,
+    sweep_points=32,
     sweep_duration_s=20.0,
     live_jitter_duration_s=10.0,
-    live_floor_duration_s=5.0,
 )
 TINY = replace(
     QUICK,
@@ -82,11 +85,13 @@ TINY = replace(
     recorder_duration_s=0.5,
     lockstep_duration_s=0.1,
     pingpong_round_trips=1000,
+    lockstep_rounds=1,
+    recorder_ladder_runs=1,
     analyze_duration_s=1.0,
     sweep_points=2,
     sweep_duration_s=1.0,
+    sweep_rounds=1,
     live_jitter_duration_s=1.0,
-    live_floor_duration_s=0.5,
 )
 
 

@@ -36,6 +36,7 @@ from vib_twin.nodes.common import (
     declare_schema,
     log,
     make_executor,
+    prefer_asynchronous_publication,
     run_main,
     run_on_deadlines,
     run_paced,
@@ -317,6 +318,7 @@ def _mount_imu_requested() -> bool:
 
 
 def main(args: list[str] | None = None) -> None:
+    prefer_asynchronous_publication()
     sys.exit(run_main(_run, args, INTERFACE))
 
 

@@ -483,6 +483,19 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return own, ros
 
 
+PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
+
+
+def prefer_asynchronous_publication() -> None:
+    """Fast DDS sends from its own thread in this process (unless the user chose a mode):
+    for the deadline loops of the 1 kHz sims. Published synchronously, /clock (a bounded
+    message type) stalls the loop for milliseconds once every history depth or so of
+    samples on a small machine, and the samples after the stall go out late;
+    asynchronously, ``publish`` only queues the sample (its source timestamp is still
+    taken there). Call before ``rclpy.init``."""
+    os.environ.setdefault(PUBLICATION_MODE_ENV, "ASYNCHRONOUS")
+
+
 def run_main(
     body: Callable[[StopFlag], int],
     args: Sequence[str] | None = None,

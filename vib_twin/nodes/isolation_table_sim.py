@@ -25,6 +25,7 @@ from vib_twin.nodes.common import (
     declare_schema,
     log,
     make_executor,
+    prefer_asynchronous_publication,
     run_main,
     run_on_deadlines,
     run_paced,
@@ -197,6 +198,7 @@ def _run(stop: StopFlag) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
+    prefer_asynchronous_publication()
     sys.exit(run_main(_run, args, INTERFACE))
 
 
