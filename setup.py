@@ -18,11 +18,11 @@ NODES = {
     "vibration_monitor": "vib_twin.nodes.vibration_monitor:main",
 }
 
-# Every third-party package vib_twin and bench import at run time (function-level imports
-# included), so `pip install .` alone gives a working vib-twin and every node. requirements.txt
-# pins the versions tested. Lower bounds: numpy 2 (np.trapezoid) and the first releases of the
-# numerics packages built for it; Jazzy's series of the ROS wheels; rosbags' tested minor series
-# (its 0.x API changes between minors); mcap's and backports.zstd's 1.x API.
+# Every third-party package vib_twin imports at run time (its benchmark and function-level
+# imports included), so `pip install .` alone gives a working vib-twin and every node.
+# requirements.txt pins the versions tested. Lower bounds: numpy 2 (np.trapezoid) and the first
+# releases of the numerics packages built for it; Jazzy's series of the ROS wheels; rosbags'
+# tested minor series (its 0.x API changes between minors); mcap's and backports.zstd's 1.x API.
 RUNTIME_REQUIREMENTS = [
     "ros-jazzy-rclpy[fastrtps]>=7.1",
     "ros-jazzy-common-interfaces>=5.3",
@@ -42,7 +42,7 @@ RUNTIME_REQUIREMENTS = [
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "bench", "bench.*"]),
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

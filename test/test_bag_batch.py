@@ -195,7 +195,7 @@ def test_wrench_bytes_of_the_streamed_yaw_test_equal_rosbags_and_rclpy(frame_id:
 
     from vib_twin.bag.cdr import wrench_stamped_layout
     from vib_twin.ros_interface import stamp
-    from vib_twin.systems.yaw_stream import wrench_rows
+    from vib_twin.systems.reflexion_joint import wrench_rows
 
     rng = np.random.default_rng(len(frame_id) + 11)
     n = 30

@@ -12,8 +12,8 @@ from typing import Any
 
 import pytest
 
-from bench.commands import FIGURE_NAMES, GROUPS
-from bench.figures import BASELINE_CHECKS, Check, figure, is_met
+from vib_twin.bench.commands import FIGURE_NAMES, GROUPS
+from vib_twin.bench.figures import BASELINE_CHECKS, Check, figure, is_met
 
 KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
 # the figures judged on a baseline, as the runner declares them
@@ -30,7 +30,7 @@ NO_MACHINE_LIMIT = {
 def tiny_report(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("bench") / "bench.json"
     result = subprocess.run(
-        [sys.executable, "-m", "bench.commands", "--quick", "--tiny", "--json", str(out)],
+        [sys.executable, "-m", "vib_twin.cli", "bench", "--quick", "--tiny", "--json", str(out)],
         cwd=repo_root,
         capture_output=True,
         text=True,
@@ -82,6 +82,14 @@ def test_ratios_and_verdicts_are_consistent(tiny_report: dict[str, Any]) -> None
     assert judged == JUDGED_ON_BASELINE
 
 
+def test_bench_options_name_the_runners_groups() -> None:
+    """``vib-twin bench --only`` is defined without importing the runner (a light start-up):
+    its list of groups is the runner's."""
+    from vib_twin.bench import arguments, commands
+
+    assert arguments.GROUP_KEYS == commands.GROUP_KEYS
+
+
 def test_verdict_is_computed_never_given() -> None:
     assert figure("x", 3.0, "u", 2.0, Check.RATIO_AT_LEAST, baseline=1.0).met
     assert not figure("x", 1.0, "u", 2.0, Check.RATIO_AT_LEAST, baseline=1.0).met
@@ -102,11 +110,11 @@ def test_verdict_is_computed_never_given() -> None:
 
 
 def test_live_timing_definitions() -> None:
-    """bench/jitter.py's late / jitter / loss on a synthetic stream (no live run)."""
+    """vib_twin/bench/jitter.py's late / jitter / loss on a synthetic stream (no live run)."""
     import numpy as np
 
-    from bench.jitter import PERIOD_NS, Stream, timing
-    from bench.procs import BenchError
+    from vib_twin.bench.jitter import PERIOD_NS, Stream, timing
+    from vib_twin.bench.procs import BenchError
 
     stamps = np.delete(np.arange(10) * PERIOD_NS, 5)  # sample 5 lost
     times = stamps + 50_000  # a constant latency is no lateness
@@ -135,7 +143,7 @@ def test_publish_timing_of_the_deadline_loop() -> None:
 def test_reference_loop_integrates_the_oscillator() -> None:
     """The reference loop really steps the damped oscillator: RK4's global error after n
     steps is about n (omega h)^5 / 120 of the amplitude (its local error per step)."""
-    from bench.reference import OMEGA, ZETA, _rk4_oscillator
+    from vib_twin.bench.reference import OMEGA, ZETA, _rk4_oscillator
 
     steps, h = 1000, 1e-3
     t = steps * h
@@ -150,7 +158,7 @@ def test_recorder_ladders_step_down_and_pick_the_zero_loss_rate() -> None:
     """Both subscribers start as fast as the publisher can; a run that lost messages or
     fell behind is repeated at RATE_STEP of what it published; the zero-loss rate is the
     fastest loss-free run's."""
-    from bench.live import RATE_STEP, LoadRun, ladders, zero_loss
+    from vib_twin.bench.live import RATE_STEP, LoadRun, ladders, zero_loss
 
     asked: tuple[list[float], list[float]] = ([], [])
 
@@ -181,7 +189,7 @@ def test_recorder_ladders_step_down_and_pick_the_zero_loss_rate() -> None:
 def test_missing_samples_are_named_as_ranges() -> None:
     import numpy as np
 
-    from bench.jitter import PERIOD_NS, Stream, missing_samples
+    from vib_twin.bench.jitter import PERIOD_NS, Stream, missing_samples
 
     k = np.array([2, 3, 4, 8, 9], dtype=np.int64)
     streams = {"/a": Stream(k * PERIOD_NS, k), "/b": Stream(np.arange(11) * PERIOD_NS, k)}
@@ -189,7 +197,7 @@ def test_missing_samples_are_named_as_ranges() -> None:
 
 
 def test_floor_line_is_read_from_the_deadline_loop_summary() -> None:
-    from bench.jitter import FLOOR_LINE
+    from vib_twin.bench.jitter import FLOOR_LINE
     from vib_twin.nodes.common import PublishTiming
 
     timing = PublishTiming(1e6)

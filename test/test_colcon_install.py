@@ -19,7 +19,6 @@ PACKAGE_FILES = [
     "setup.cfg",
     "resource",
     "vib_twin",
-    "bench",
     "config",
     "launch",
     "msg_examples",
@@ -86,12 +85,15 @@ def test_installed_command_runs_from_the_install_tree(install_dir: Path, tmp_pat
     env["PYTHONPATH"] = str(site / "site-packages")
     env["AMENT_PREFIX_PATH"] = f"{install_dir}{os.pathsep}{env.get('AMENT_PREFIX_PATH', '')}"
     env.pop("VIB_TWIN_CONFIG_DIR", None)
-    # bench too: vib-twin's parser imports it, and it is installed as a top-level package.
+    # The benchmark too (vib-twin's bench verb runs it): it is installed inside vib_twin, and
+    # no top-level package `bench` is.
     where = subprocess.run(
         [
             sys.executable,
             "-c",
-            "import bench, vib_twin.config as c; print(c.__file__, c.config_dir(), bench.__file__)",
+            "import importlib.util, vib_twin.bench, vib_twin.config as c; "
+            "print(c.__file__, c.config_dir(), vib_twin.bench.__file__, "
+            "importlib.util.find_spec('bench'))",
         ],
         cwd=tmp_path,
         env=env,
@@ -102,6 +104,7 @@ def test_installed_command_runs_from_the_install_tree(install_dir: Path, tmp_pat
     assert where[0].startswith(str(install_dir)), where
     assert where[1] == str(install_dir / "share" / "vib_twin" / "config")
     assert where[2].startswith(str(install_dir)), where
+    assert where[3] == "None", where
     result = subprocess.run(
         [str(install_dir / "lib" / "vib_twin" / "vib-twin"), "modes", "cab_seat", "--json"],
         cwd=tmp_path,

@@ -3,9 +3,9 @@ from the runtime requirements alone (requirements.txt, none of the dev requireme
 working ``vib-twin`` and every node. No ROS 2 graph is started (no DDS), so this runs in the
 suite's first pass.
 
-Also, without installing anything: every third-party module vib_twin and bench import (at
-module level or inside a function) comes from a package setup.py declares, and requirements.txt
-pins the same packages.
+Also, without installing anything: every third-party module vib_twin imports (its benchmark,
+vib_twin/bench, included; at module level or inside a function) comes from a package setup.py
+declares, and requirements.txt pins the same packages.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ NOT_SOURCE = shutil.ignore_patterns(
     "*.egg-info",
     ".*_cache",
 )
-FIRST_PARTY = {"vib_twin", "bench", "test"}
+FIRST_PARTY = {"vib_twin", "test"}
 # Standard library from Python 3.14 on; before it the code imports backports.zstd instead.
 LATER_STDLIB = {"compression"}
 DURATION_S = 2.0
@@ -74,21 +74,20 @@ def pinned_requirements(repo_root: Path) -> list[Requirement]:
 
 
 def imported_modules(repo_root: Path) -> dict[str, str]:
-    """Each third-party top-level module imported under vib_twin/ and bench/, with one place."""
+    """Each third-party top-level module imported under vib_twin/, with one place."""
     found: dict[str, str] = {}
-    for folder in ("vib_twin", "bench"):
-        for path in sorted((repo_root / folder).rglob("*.py")):
-            for node in ast.walk(ast.parse(path.read_text())):
-                if isinstance(node, ast.Import):
-                    names = [alias.name for alias in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                    names = [node.module]
-                else:
-                    continue
-                for name in names:
-                    top = name.split(".")[0]
-                    if top not in sys.stdlib_module_names and top not in FIRST_PARTY:
-                        found.setdefault(top, f"{path.relative_to(repo_root)}:{node.lineno}")
+    for path in sorted((repo_root / "vib_twin").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.split(".")[0]
+                if top not in sys.stdlib_module_names and top not in FIRST_PARTY:
+                    found.setdefault(top, f"{path.relative_to(repo_root)}:{node.lineno}")
     return found
 
 
@@ -209,11 +208,13 @@ def test_only_runtime_packages_are_installed(fresh_venv: Path, tmp_path: Path) -
         tmp_path,
         "python",
         "-c",
-        "import bench, vib_twin, vib_twin.config as c; "
-        "print(vib_twin.__file__, bench.__file__, c.config_dir())",
+        "import importlib.util, vib_twin, vib_twin.bench, vib_twin.config as c; "
+        "print(vib_twin.__file__, vib_twin.bench.__file__, c.config_dir(), "
+        "importlib.util.find_spec('bench'))",
     ).stdout.split()
-    assert all(Path(p).is_relative_to(fresh_venv) for p in where), where
+    assert all(Path(p).is_relative_to(fresh_venv) for p in where[:3]), where
     assert Path(where[2]) == fresh_venv / "share" / "vib_twin" / "config"
+    assert where[3] == "None"  # the benchmark is vib_twin.bench, no top-level package of its own
 
 
 def test_every_node_is_installed_and_answers_help(

@@ -13,10 +13,10 @@ import pytest
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
-from bench.durability import check_bag, expected_files
-from bench.mcap_scan import FileScan, ScanError
 from vib_twin.bag import metadata
 from vib_twin.bag.writer import typestore
+from vib_twin.bench.durability import check_bag, expected_files
+from vib_twin.bench.mcap_scan import FileScan, ScanError
 from vib_twin.cli import build_parser, main
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import message_class
@@ -187,7 +187,7 @@ def test_bad_max_duration_is_refused_before_any_bag(
 def test_durability_benchmark_smallest_run_reads_its_bag_back(tmp_path: Path) -> None:
     """``bench --durability`` on its shortest run (3 s, a file per second): the bag's
     figures are computed from what was read back (timing and memory are not asserted)."""
-    from bench.durability import durability_run
+    from vib_twin.bench.durability import durability_run
 
     bag = tmp_path / "durability"
     figures = {f.name: f for f in durability_run(3 / 3600, 1.0, bag)}

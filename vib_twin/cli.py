@@ -455,9 +455,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_restoring_moment)
 
-    from bench.commands import add_bench_command
     from vib_twin.analysis.report_commands import add_report_commands
     from vib_twin.bag.commands import add_bag_commands
+    from vib_twin.bench.arguments import add_bench_command
 
     add_bag_commands(sub)
     add_report_commands(sub)

@@ -6,7 +6,7 @@ time (default 60) with zstd chunks, as ``vib-twin simulate reflexion_joint --sce
 yaw_test --duration 3600 --max-duration 60 --compress`` writes it. After every segment (1 s
 simulated) the wall clock, the CPU time, the resident memory (VmRSS of this process) and a
 fixed probe of the machine's speed are sampled; afterwards every message of every file is
-read back from the data (:mod:`bench.mcap_scan`). Not part of the default or quick
+read back from the data (:mod:`vib_twin.bench.mcap_scan`). Not part of the default or quick
 benchmark run, nor of CI.
 
 Figures (each with its target, the verdict computed):
@@ -49,10 +49,10 @@ from typing import Any
 
 import numpy as np
 
-from bench.figures import Check, Figure, figure
-from bench.mcap_scan import FileScan
 from vib_twin.bag import metadata
 from vib_twin.bag.writer import BagWriter, Storage
+from vib_twin.bench.figures import Check, Figure, figure
+from vib_twin.bench.mcap_scan import FileScan
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import CONFIG_TOPIC

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
+import json
 import re
-import shutil
 import statistics
 import sys
 import time
@@ -13,11 +11,11 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from bench.figures import Check, Figure, figure
-from bench.peak_rss import PEAK_LINE
-from bench.procs import BenchError, executable, run_once
-from bench.reference import REFERENCE_LABEL, reference_speed
-from bench.sizes import Sizes
+from vib_twin.bench.figures import Check, Figure, figure
+from vib_twin.bench.peak_rss import PEAK_LINE
+from vib_twin.bench.procs import BenchError, executable, run_once
+from vib_twin.bench.reference import REFERENCE_LABEL, reference_speed
+from vib_twin.bench.sizes import Sizes
 
 CAB_SCENARIO = "bumps_both_sides_4p4kmh"
 CAB_SCENARIO_S = 16.5  # simulated length of the scenario
@@ -26,39 +24,29 @@ CAB_RATE_HZ = 1000.0  # its sample rate (the reference loop's step rate)
 SIMULATE_REPEATS = 10
 
 
-def simulate_in_process_s(argv: list[str]) -> float:
-    """Wall time of one ``vib-twin simulate`` in this process: arguments parsed, model run,
-    messages made, bag written and closed (imports and process start not included)."""
-    from vib_twin import cli
-
-    parser = cli.build_parser()
-    start = time.perf_counter()
-    args = parser.parse_args(argv)
-    with contextlib.redirect_stdout(io.StringIO()):
-        status = args.func(args)
-    wall = time.perf_counter() - start
-    if status != 0:
-        raise BenchError(f"vib-twin {' '.join(argv)} returned status {status}")
-    return wall
-
-
 def simulate_figure(sizes: Sizes, work: Path) -> Figure:
     """Simulated seconds per wall second of ``vib-twin simulate cab_seat`` to a bag, end to
-    end in this process (best of ``SIMULATE_REPEATS``, after a short warm-up run that pays
-    the one-off imports); the same command as a child process is in the note."""
+    end inside one process (best of ``SIMULATE_REPEATS``, after a short warm-up run that pays
+    the one-off imports: :mod:`vib_twin.bench.simulate_walls`); the same command as a process
+    of its own is in the note."""
     argv = ["simulate", "cab_seat", "--scenario", CAB_SCENARIO]
     simulated = CAB_SCENARIO_S
     if sizes.simulate_duration_s > 0:
         argv += ["--duration", str(sizes.simulate_duration_s)]
         simulated = sizes.simulate_duration_s
-    simulate_in_process_s([*argv[:4], "--duration", "0.1", "--out", str(work / "warm_up")])
-    walls = []
-    size_mb = 0.0
-    for i in range(SIMULATE_REPEATS):
-        out = work / f"simulated_{i}"
-        walls.append(simulate_in_process_s([*argv, "--out", str(out)]))
-        size_mb = sum(f.stat().st_size for f in out.iterdir()) / 1e6
-        shutil.rmtree(out)  # ~20 MB each
+    timed = run_once(
+        work,
+        "simulate_walls",
+        [sys.executable, "-m", "vib_twin.bench.simulate_walls", str(SIMULATE_REPEATS),
+         str(work), *argv],
+        timeout_s=600.0,
+    )  # fmt: skip
+    lines = timed.stdout.strip().splitlines()
+    if not lines:
+        raise BenchError("simulate_walls printed nothing")
+    measured = json.loads(lines[-1])
+    walls: list[float] = measured["walls_s"]
+    size_mb = float(measured["bag_mb"])
     wall = min(walls)
     done = run_once(
         work,
@@ -116,8 +104,8 @@ def analyze_figures(sizes: Sizes, work: Path) -> list[Figure]:
     done = run_once(
         work,
         "analyze",
-        [sys.executable, "-m", "bench.peak_rss", executable("vib-twin"), "analyze", str(bag),
-         "--json"],
+        [sys.executable, "-m", "vib_twin.bench.peak_rss", executable("vib-twin"), "analyze",
+         str(bag), "--json"],
         3600.0,
     )  # fmt: skip
     peak = re.search(rf"{PEAK_LINE} (\d+)", done.stderr)
@@ -141,7 +129,7 @@ def analyze_figures(sizes: Sizes, work: Path) -> list[Figure]:
         "MB",
         300.0,
         Check.VALUE_BELOW,
-        note=f"peak RSS (wait4 ru_maxrss, through bench.peak_rss) of vib-twin analyze on the "
-        f"{size_mb:.1f} MB bag ({sizes.analyze_duration_s:g} s; the full run: 1 GB)",
+        note=f"peak RSS (wait4 ru_maxrss, through vib_twin.bench.peak_rss) of vib-twin analyze "
+        f"on the {size_mb:.1f} MB bag ({sizes.analyze_duration_s:g} s; the full run: 1 GB)",
     )
     return [throughput, memory]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from bench.procs import BenchError
+from vib_twin.bench.procs import BenchError
 from vib_twin.models.linear import FloatArray
 
 Rhs = Callable[[float, FloatArray], FloatArray]

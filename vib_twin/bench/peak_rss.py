@@ -1,4 +1,4 @@
-"""``python -m bench.peak_rss CMD ...``: run a command, then print its own peak RSS.
+"""``python -m vib_twin.bench.peak_rss CMD ...``: run a command, then print its own peak RSS.
 
 Linux carries a process's ``ru_maxrss`` over fork and exec: a child of the benchmark process
 (hundreds of MB by the time the analysis figure runs) reports at least the benchmark's RSS.

@@ -61,9 +61,9 @@ import numpy as np
 from mcap.reader import make_reader
 from numpy.typing import NDArray
 
-from bench.figures import Check, Figure, failed, figure
-from bench.procs import BenchError, Child, Children, executable
-from bench.sizes import Sizes
+from vib_twin.bench.figures import Check, Figure, failed, figure
+from vib_twin.bench.procs import BenchError, Child, Children, executable
+from vib_twin.bench.sizes import Sizes
 
 RATE_HZ = 1000.0
 PERIOD_NS = 1_000_000
@@ -290,7 +290,7 @@ def probe(out: Path, topics: list[str]) -> int:
 
 def _start_probe(children: Children, out: Path, topics: tuple[str, ...]) -> Child:
     return children.start(
-        "jitter_probe", [sys.executable, "-m", "bench.jitter", "probe", str(out), *topics]
+        "jitter_probe", [sys.executable, "-m", "vib_twin.bench.jitter", "probe", str(out), *topics]
     )
 
 
@@ -406,7 +406,7 @@ class FloorRun:
 
     def __init__(self, children: Children, work: Path, duration_s: float) -> None:
         self.go = work / "floor_go"
-        argv = [sys.executable, "-m", "bench.jitter", "floor", str(duration_s)]
+        argv = [sys.executable, "-m", "vib_twin.bench.jitter", "floor", str(duration_s)]
         argv += ["--start-file", str(self.go), "--priority", str(floor_priority())]
         self.child = children.start("floor", argv)
 
@@ -670,7 +670,7 @@ def node_figures(name: str, run: LiveRun) -> list[Figure]:
 
 
 def jitter_figures(sizes: Sizes, work: Path) -> list[Figure]:
-    """The group of ``bench/commands.py``: both nodes; one that fails is reported as NaN."""
+    """The group of :mod:`vib_twin.bench.commands`: both nodes; one that fails is NaN."""
     figures: list[Figure] = []
     specs = figure_specs()
     for i, (name, run_node) in enumerate(NODES):
@@ -693,9 +693,9 @@ def _run_checked(run_node: Callable[[float, Path], LiveRun], seconds: float, wor
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m bench.jitter cab|table SECONDS [WORK_DIR]``: one run, printed;
-    ``python -m bench.jitter floor SECONDS [--start-file F] [--priority P]``: the floor;
-    ``python -m bench.jitter probe OUT.npz TOPIC ...``: the probe (a child of the runs)."""
+    """``python -m vib_twin.bench.jitter cab|table SECONDS [WORK_DIR]``: one run, printed;
+    ``python -m vib_twin.bench.jitter floor SECONDS [--start-file F] [--priority P]``: the floor;
+    ``python -m vib_twin.bench.jitter probe OUT.npz TOPIC ...``: the probe (a child of the runs)."""
     import tempfile
 
     args = sys.argv[1:] if argv is None else argv

@@ -1,7 +1,8 @@
 """Bare rclpy ping-pong, the baseline of the rig/controller lockstep.
 
-    python -m bench.pingpong pong                # answers every state with a wrench
-    python -m bench.pingpong ping ROUND_TRIPS    # prints "pingpong: N round trips in T s (R/s)"
+    python -m vib_twin.bench.pingpong pong              # answers every state with a wrench
+    python -m vib_twin.bench.pingpong ping ROUND_TRIPS  # prints "pingpong: N round trips in
+                                                        #   T s (R/s)"
 
 The same messages as the lockstep (``sensor_msgs/JointState`` of the actuator state one
 way, ``geometry_msgs/WrenchStamped`` stamped alike back), built the same way (one message
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     body = _body(args)
     if body is None:
-        print("usage: python -m bench.pingpong ping ROUND_TRIPS | pong", file=sys.stderr)
+        print("usage: python -m vib_twin.bench.pingpong ping ROUND_TRIPS | pong", file=sys.stderr)
         sys.exit(2)
     sys.exit(run_main(body, []))
 

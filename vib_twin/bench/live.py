@@ -15,12 +15,12 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from bench.figures import Check, Figure, figure
-from bench.procs import BenchError, Child, Children, Finished, executable, run_once
-from bench.publisher import thread_cpu
-from bench.sizes import Sizes
 from vib_twin.bag.reader import topics as bag_topics
 from vib_twin.bag.writer import BagWriter
+from vib_twin.bench.figures import Check, Figure, figure
+from vib_twin.bench.procs import BenchError, Child, Children, Finished, executable, run_once
+from vib_twin.bench.publisher import thread_cpu
+from vib_twin.bench.sizes import Sizes
 from vib_twin.nodes.bag_recorder import QUEUE_DEPTH
 
 CAB_TOPICS = ["/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts", "/clock"]
@@ -88,7 +88,7 @@ TAKE_LINE = re.compile(
 
 @dataclass(frozen=True)
 class LoadRun:
-    """One run of ``bench.publisher publish`` into a subscriber process (the recorder or
+    """One run of ``vib_twin.bench.publisher publish`` into a subscriber process (the recorder or
     the bare take loop): what was sent, what arrived, and what it cost."""
 
     asked: float  # msg/s the publisher was paced at, 0: as fast as it can
@@ -132,7 +132,14 @@ def _source_bag(work: Path) -> Path:
 
 
 def _publish_argv(source: Path, count: int, rate: float) -> list[str]:
-    return [sys.executable, "-m", "bench.publisher", "publish", str(source), str(count)] + [
+    return [
+        sys.executable,
+        "-m",
+        "vib_twin.bench.publisher",
+        "publish",
+        str(source),
+        str(count),
+    ] + [
         "--rate",
         f"{rate:.0f}",
         "--topics",
@@ -204,11 +211,11 @@ def _record_run(work: Path, source: Path, count: int, rate: float) -> tuple[Load
 
 
 def _take_run(work: Path, source: Path, count: int, rate: float) -> LoadRun:
-    """The bare take loop (``bench.publisher take``) under the publisher, paced at ``rate``
+    """The bare take loop (``vib_twin.bench.publisher take``) under the publisher, paced at ``rate``
     msg/s (0: as fast as it can publish)."""
     work.mkdir(parents=True)
     specs = [f"{topic}:{msgtype}" for topic, (msgtype, _) in bag_topics(source).items()]
-    argv = [sys.executable, "-m", "bench.publisher", "take", str(count), *specs]
+    argv = [sys.executable, "-m", "vib_twin.bench.publisher", "take", str(count), *specs]
     with _load_children(work) as children:
         taker = children.start("take", argv)
         publisher = children.start("publisher", _publish_argv(source, count, rate))
@@ -301,8 +308,8 @@ def recorder_figure(sizes: Sizes, work: Path) -> Figure:
     value = best.rate if best is not None else 0.0
     baseline = take_best.rate if take_best is not None else math.nan
     note = (
-        f"bench.publisher (raw publish of pre-serialized cab_seat messages, 5 topics, reliable, "
-        f"depth {QUEUE_DEPTH}), {count} messages a run. Bare rclpy take loop: "
+        f"vib_twin.bench.publisher (raw publish of pre-serialized cab_seat messages, 5 topics, "
+        f"reliable, depth {QUEUE_DEPTH}), {count} messages a run. Bare rclpy take loop: "
         + "; ".join(r.describe() for r in takes)
         + ("" if take_best is not None else "; no run was loss-free, no baseline")
         + ". bag_recorder: "
@@ -360,10 +367,16 @@ def _pingpong_run(sizes: Sizes, work: Path) -> tuple[int, float]:
     """Round trips and wall seconds of the bare ping-pong."""
     work.mkdir(parents=True)
     with Children(work) as children:
-        children.start("pong", [sys.executable, "-m", "bench.pingpong", "pong"])
+        children.start("pong", [sys.executable, "-m", "vib_twin.bench.pingpong", "pong"])
         ping = children.start(
             "ping",
-            [sys.executable, "-m", "bench.pingpong", "ping", str(sizes.pingpong_round_trips)],
+            [
+                sys.executable,
+                "-m",
+                "vib_twin.bench.pingpong",
+                "ping",
+                str(sizes.pingpong_round_trips),
+            ],
         )
         pinged = ping.wait(60.0 + sizes.pingpong_round_trips / 200.0)
         if pinged.returncode != 0:

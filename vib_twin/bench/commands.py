@@ -22,12 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bench import bagfigs, live, offline, sweeps
-from bench.figures import Check, Figure, failed
-from bench.jitter import figure_specs as live_jitter_specs
-from bench.jitter import jitter_figures
-from bench.machine import machine_info
-from bench.sizes import Sizes, sizes_for
+from vib_twin.bench import bagfigs, live, offline, sweeps
+from vib_twin.bench.figures import Check, Figure, failed
+from vib_twin.bench.jitter import figure_specs as live_jitter_specs
+from vib_twin.bench.jitter import jitter_figures
+from vib_twin.bench.machine import machine_info
+from vib_twin.bench.sizes import Sizes, sizes_for
 from vib_twin.errors import VibTwinError
 
 GroupRun = Callable[[Sizes, Path], list[Figure]]
@@ -107,7 +107,7 @@ GROUPS: tuple[Group, ...] = (
         (("sweep_process_pool_speedup", "x", 0.8, Check.RATIO_AT_LEAST),),
     ),
     Group(
-        "live jitter",  # every 1 kHz sim node, 60 s (quick 10 s), recorded: bench/jitter.py
+        "live jitter",  # every 1 kHz sim node, 60 s (quick 10 s), recorded: jitter.py
         jitter_figures,
         live_jitter_specs(),
     ),
@@ -226,8 +226,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_durability(args: argparse.Namespace) -> int:
-    """``--durability``: only the long yaw run of bench/durability.py (issue 7)."""
-    from bench.durability import durability_run
+    """``--durability``: only the long yaw run of vib_twin/bench/durability.py (issue 7)."""
+    from vib_twin.bench.durability import durability_run
 
     started = time.perf_counter()
     figures = durability_run(args.hours, args.split, args.bag)
@@ -242,54 +242,3 @@ def cmd_durability(args: argparse.Namespace) -> int:
     print(table(figures))
     print(f"\ndurability run, {time.perf_counter() - started:.0f} s")
     return 0
-
-
-def add_bench_command(sub: Any) -> None:
-    """Register ``bench`` on the ``vib-twin`` subparsers."""
-    p = sub.add_parser("bench", help="performance figures of issue 6, each beside a baseline")
-    p.add_argument("--quick", action="store_true", help="smaller sizes (< 3 min on 2 cores)")
-    p.add_argument("--json", type=Path, metavar="FILE", help="write the figures as JSON here")
-    p.add_argument("--tiny", action="store_true", help="tiny sizes, for the tests (seconds)")
-    p.add_argument(
-        "--only",
-        nargs="+",
-        metavar="GROUP",
-        help=f"run only these groups of figures ({', '.join(GROUP_KEYS)})",
-    )
-    p.add_argument(
-        "--analyze-seconds",
-        type=float,
-        metavar="S",
-        help="simulated seconds of the analysed cab bag (~1.2 MB per s: 1 GB ~ 830 s; "
-        "default 120 full, 20 quick)",
-    )
-    p.add_argument(
-        "--durability",
-        action="store_true",
-        help="only the long run: the yaw test streamed for --hours into a bag split every "
-        "--split s (issue 7; not in the default or quick run; 1 h ~ 20 min on 2 cores)",
-    )
-    p.add_argument("--hours", type=float, metavar="H", help="--durability: simulated h (1)")
-    p.add_argument("--split", type=float, metavar="S", help="--durability: s per bag file (60)")
-    p.add_argument(
-        "--bag", type=Path, metavar="DIR", help="--durability: keep the bag here (default: removed)"
-    )
-    p.set_defaults(func=cmd_bench)
-
-
-def main(argv: list[str] | None = None) -> None:
-    """``python -m bench.commands`` works before the command is wired into vib-twin."""
-    parser = argparse.ArgumentParser(prog="bench")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_bench_command(sub)
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        status = int(args.func(args))
-    except VibTwinError as exc:  # bad input: one line, as vib-twin says it
-        print(f"error: {exc}", file=sys.stderr)
-        status = 2
-    sys.exit(status)
-
-
-if __name__ == "__main__":
-    main()

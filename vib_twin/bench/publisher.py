@@ -1,7 +1,8 @@
-"""Load generator and bare take loop of the recorder figure (``bench.live.recorder_figure``).
+"""Load generator and bare take loop of the recorder figure (:func:`.live.recorder_figure`).
 
-    python -m bench.publisher publish BAG COUNT [--rate R] [--topics T ...] [--subscribers N]
-    python -m bench.publisher take COUNT TOPIC:TYPE ... [--start-file PATH]
+    python -m vib_twin.bench.publisher publish BAG COUNT [--rate R] [--topics T ...]
+                                       [--subscribers N]
+    python -m vib_twin.bench.publisher take COUNT TOPIC:TYPE ... [--start-file PATH]
 
 ``publish`` reads the serialized messages of BAG once (``vib-twin simulate`` output) and
 publishes COUNT of them, cycling through them in bag order, with the raw publish that
@@ -224,7 +225,7 @@ def _take_cpu() -> tuple[float, float]:
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m bench.publisher")
+    parser = argparse.ArgumentParser(prog="python -m vib_twin.bench.publisher")
     sub = parser.add_subparsers(dest="mode", required=True)
     pub = sub.add_parser("publish")
     pub.add_argument("bag", type=Path)

@@ -1,6 +1,6 @@
 """Offline figures: simulated seconds per wall second of the twins' own integrators, beside
-the reference loop's speed on this machine (:mod:`bench.reference`), and the same equations
-by plain solve_ivp at matched accuracy (:mod:`bench.ivp`)."""
+the reference loop's speed on this machine (:mod:`vib_twin.bench.reference`), and the same equations
+by plain solve_ivp at matched accuracy (:mod:`vib_twin.bench.ivp`)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,17 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from bench.figures import Check, Figure, figure
-from bench.ivp import ACCURACY_FLOOR, LADDER, _state_scale, matched_solve_ivp, relative_error
-from bench.procs import BenchError
-from bench.reference import REFERENCE_LABEL, reference_speed
-from bench.sizes import Sizes
+from vib_twin.bench.figures import Check, Figure, figure
+from vib_twin.bench.ivp import (
+    ACCURACY_FLOOR,
+    LADDER,
+    _state_scale,
+    matched_solve_ivp,
+    relative_error,
+)
+from vib_twin.bench.procs import BenchError
+from vib_twin.bench.reference import REFERENCE_LABEL, reference_speed
+from vib_twin.bench.sizes import Sizes
 from vib_twin.config import as_float
 from vib_twin.models.joint_rig import RigIntegrator, RigState
 from vib_twin.models.linear import FloatArray

@@ -19,9 +19,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from bench.figures import Check, Figure, figure
-from bench.procs import BenchError
-from bench.sizes import Sizes
+from vib_twin.bench.figures import Check, Figure, figure
+from vib_twin.bench.procs import BenchError
+from vib_twin.bench.sizes import Sizes
 from vib_twin.sweep import run_sweep
 from vib_twin.systems import get_system, load_values
 
