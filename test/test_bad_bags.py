@@ -325,5 +325,9 @@ def test_a_damaged_chunk_is_named_with_the_file_and_the_last_message_read(
     file.write_bytes(bytes(data))
     for argv in (["analyze", str(bag)], ["bag", "info", str(bag)],
                  ["export", str(bag), "--out", str(tmp_path / "x")]):  # fmt: skip
-        err = refused(argv, f"bag {bag}: zstd.mcap is damaged: reading stopped after ")
-        assert "copy the file again" in err
+        refused(
+            argv,
+            f"bag {bag}: zstd.mcap: chunk at offset {chunks[1].chunk_start_offset} "
+            "does not decompress (",
+            f"`vib-twin bag reindex {bag}` keeps every other chunk",
+        )

@@ -14,7 +14,7 @@ from pathlib import Path
 def cmd_bag_info(args: argparse.Namespace) -> int:
     from vib_twin.bag.info import bag_info, format_info
 
-    info = bag_info(args.bag)
+    info = bag_info(args.bag, check=args.check)
     print(json.dumps(info.as_dict(), indent=2) if args.json else format_info(info))
     return 0
 
@@ -56,6 +56,11 @@ def add_bag_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
     p = bag_sub.add_parser("info", help="topics, types, counts, rates, duration, size")
     p.add_argument("bag", type=Path)
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="read every chunk and check its CRC; exit 2 naming a damaged one",
+    )
     p.set_defaults(func=cmd_bag_info)
 
     p = bag_sub.add_parser(

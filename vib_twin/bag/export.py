@@ -30,7 +30,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from vib_twin.bag import reader
+from vib_twin.bag import chunk_crc, reader
 from vib_twin.bag.errors import BagError
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import message_class
@@ -227,6 +227,9 @@ def export(
     for path in existing:
         if not path.is_file():
             raise ExportError(f"{path} exists and is not a file; not overwriting it")
+    # every chunk checked before the first table: a damaged one would stop the export
+    # part-way, with some tables written
+    chunk_crc.check_files(Path(bag), reader.check_bag(bag).paths())
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     for topic, path in paths.items():

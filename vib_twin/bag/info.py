@@ -9,7 +9,7 @@ from typing import Any
 
 from mcap.reader import make_reader
 
-from vib_twin.bag import metadata
+from vib_twin.bag import chunk_crc, metadata
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import _open, check_bag
 
@@ -35,6 +35,7 @@ class BagInfo:
     duration_s: float
     message_count: int
     topics: list[TopicInfo]
+    chunks: tuple[int, int] | None = None  # checked: MCAP chunks, of them with a CRC
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -63,7 +64,9 @@ def _compression(bag: Path, files: list[Path], storage: str, info: dict[str, Any
     return ", ".join(f"{k} (chunks)" for k in sorted(kinds))
 
 
-def bag_info(bag: Path) -> BagInfo:
+def bag_info(bag: Path, check: bool = False) -> BagInfo:
+    """The bag's description; with ``check``, every chunk of its MCAP files is read and its
+    CRC checked first (BagError naming the first damaged one)."""
     bag = Path(bag)
     # the analysis's checks, with their one-line messages: a missing, stale or unreadable
     # metadata.yaml, a file cut short (each names the bag and file, and `bag reindex`)
@@ -73,6 +76,7 @@ def bag_info(bag: Path) -> BagInfo:
     info = metadata.read(bag)
     storage = str(info.get("storage_identifier", ""))
     files = [bag / Path(p).name for p in info.get("relative_file_paths", [])]
+    chunks = chunk_crc.check_files(bag, files) if check else None
     reader = _open(bag)
     try:
         first: dict[int, int] = {}
@@ -106,6 +110,7 @@ def bag_info(bag: Path) -> BagInfo:
         duration_s=(end - start) * 1e-9,
         message_count=sum(t.count for t in topics),
         topics=topics,
+        chunks=chunks,
     )
 
 
@@ -135,6 +140,20 @@ def format_info(i: BagInfo) -> str:
         f"Messages:          {i.message_count}",
         "Topic information:",
     ]
+    if i.chunks is not None:
+        chunks, with_crc = i.chunks
+        if not chunks:
+            verdict = f"no MCAP chunk to check ({i.storage} storage)"
+        elif not with_crc:
+            verdict = f"{chunks} chunks read: none has a CRC (not computed)"
+        elif with_crc < chunks:
+            verdict = (
+                f"{chunks} chunks read: every CRC matches "
+                f"({chunks - with_crc} without CRC: not computed)"
+            )
+        else:
+            verdict = f"{chunks} chunks read: every CRC matches"
+        lines.insert(-1, f"Check:             {verdict}")
     width = max((len(t.topic) for t in i.topics), default=0)
     for t in i.topics:
         rate = f"{t.rate_hz:10.3f} Hz" if t.rate_hz is not None else f"{'-':>10s} Hz"

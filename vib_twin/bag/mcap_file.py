@@ -14,8 +14,9 @@ record per channel in every row. A block is cut into chunks of whole rows (~1 Mi
 chunk size) and goes to the file as slices of the one array; the message indexes are
 computed, not collected: record j of a row sits at a fixed offset from the row's start.
 
-CRCs are written as 0 ("not computed", which the spec allows; rosbags does the same): a
-CRC-32 of the 19 MB of the cab's bump run takes ~8 ms here, more than writing the file.
+Every chunk carries the CRC-32 of its uncompressed records (rosbag2's MCAP writer writes
+them too), so a damaged chunk that still decompresses is caught where it is read
+(:mod:`vib_twin.bag.chunk_crc`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from numpy.typing import NDArray
 
 from vib_twin import __version__
 from vib_twin.bag import metadata
+from vib_twin.bag.chunk_crc import records_crc
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.writer import MCAP_MAGIC, typestore
 
@@ -243,12 +245,13 @@ class McapBulkWriter:
             return
         if not chunk.index:  # schemas and channels only: no times to state
             chunk.start_ns = chunk.end_ns = 0
+        crc = records_crc(chunk.pieces)
         if self.compression:
             stored: list[bytes | memoryview] = [zstd.compress(b"".join(chunk.pieces))]
         else:
             stored = chunk.pieces
         stored_size = sum(len(p) if isinstance(p, bytes) else p.nbytes for p in stored)
-        head = struct.pack("<QQQI", chunk.start_ns, chunk.end_ns, chunk.size, 0)
+        head = struct.pack("<QQQI", chunk.start_ns, chunk.end_ns, chunk.size, crc)
         head += _string(self.compression) + struct.pack("<Q", stored_size)
         chunk_start = self._file.tell()
         self._file.write(struct.pack("<BQ", OP_CHUNK, len(head) + stored_size) + head)

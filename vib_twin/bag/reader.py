@@ -25,6 +25,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Reader as StorageFileReader
 
+from vib_twin.bag import chunk_crc
 from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.writer import typestore
@@ -79,6 +80,12 @@ class CheckedBag:
     path: Path
     files: tuple[StorageFile, ...]
     probed: bool = True  # False: whole-file compression, the files' contents are not known
+
+    def paths(self) -> list[Path]:
+        """The storage files, in reading order."""
+        if self.path.is_file():
+            return [self.path]
+        return [self.path / f.name for f in self.files]
 
     def count(self, topic: str) -> int:
         return sum(f.counts.get(topic, 0) for f in self.files)
@@ -293,8 +300,9 @@ def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
 
 class CheckedReader(AnyReader):
     """rosbags' reader of a checked bag whose message stream, should a file turn out to be
-    damaged mid-way (a chunk that does not decompress or match its CRC), fails with a
-    BagError naming the file and the last message read whole, not rosbags' own exception."""
+    damaged mid-way, fails with a BagError, not rosbags' own exception: a chunk that fails
+    its CRC (rosbags checks it) or does not decompress is named by file and offset, other
+    damage by the file and the last message read whole."""
 
     def __init__(self, checked: CheckedBag) -> None:
         super().__init__([checked.path], default_typestore=typestore())
@@ -321,6 +329,10 @@ class CheckedReader(AnyReader):
     def _damaged(
         self, read: dict[str, int], connections: Collection[Connection], exc: Exception
     ) -> BagError:
+        # rosbags names no chunk: find the one that fails its CRC or does not decompress
+        found = chunk_crc.first_fault(self.checked.paths())
+        if found is not None:
+            return BagError(chunk_crc.fault_message(self.checked.path, found[0].name, found[1]))
         topics = {c.topic for c in connections or self.connections}
         last = [f"{topic} message {n - 1}" for topic, n in read.items() if n]
         after = f" after {', '.join(last)}" if last else " before its first message"

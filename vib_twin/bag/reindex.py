@@ -6,6 +6,8 @@ file of the bag is read record by record from the start (our own parser of the M
 framing, so a truncated end only ends the scan): every complete message is kept, with its
 channel, schema, log time and serialized bytes; an uncompressed chunk cut short still gives
 the complete messages in it, a zstd chunk cut short what the decompressor can decode. A
+whole chunk that fails its CRC or does not decompress is left out and named (the file's
+summary, if it has one, still gives the channels it may have held). A
 damaged file is renamed ``*.mcap.damaged`` (never deleted) and written again, valid and
 indexed, with rosbags' Writer; intact files are kept as they are. ``metadata.yaml`` is then
 written from the files' contents (an old one is kept as ``metadata.yaml.bak``).
@@ -15,13 +17,16 @@ from __future__ import annotations
 
 import struct
 import sys
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
 
 from mcap.reader import make_reader
 
 from vib_twin.bag import metadata
+from vib_twin.bag.chunk_crc import ChunkCheck, first_fault
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.writer import BagWriter, Storage, typestore
 
@@ -72,6 +77,12 @@ class ScanResult:
     complete: bool = False  # reached the footer: the file is intact
     end_reason: str = ""  # why the scan stopped before a footer
     truncated_bytes: int = 0  # bytes of the last, incomplete record
+    left_out: list[ChunkCheck] = field(default_factory=list)  # whole chunks that fail checks
+
+    def reason(self) -> str:
+        """Why the file was rewritten: the chunks left out, how the scan ended."""
+        parts = [f"chunk at offset {c.offset} {c.problem}, left out" for c in self.left_out]
+        return "; ".join([*parts, self.end_reason] if self.end_reason else parts)
 
 
 @dataclass
@@ -155,13 +166,17 @@ def _records_in(data: memoryview) -> Iterator[Record]:
             yield record
 
 
-def _chunk_records(body: memoryview, whole: bool) -> Iterator[Record]:
-    """Records of a chunk record; ``whole`` False: the chunk was cut short."""
+def _chunk_records(
+    body: memoryview, whole: bool, offset: int, result: ScanResult
+) -> Iterator[Record]:
+    """Records of the chunk record at ``offset``; ``whole`` False: the chunk was cut short.
+    A whole chunk that fails its CRC or does not decompress gives none (it is noted in
+    ``result``); a cut one cannot be checked and gives what it holds whole."""
     b = _Buf(body)
     try:
         b.u64(), b.u64()
         uncompressed_size = b.u64()
-        b.u32()
+        crc = b.u32()
         compression = b.string()
         size = b.u64()
     except EOFError:
@@ -176,11 +191,18 @@ def _chunk_records(body: memoryview, whole: bool) -> Iterator[Record]:
                 if whole
                 else zstd.ZstdDecompressor().decompress(bytes(stored))
             )
-        except zstd.ZstdError:
+        except zstd.ZstdError as exc:
+            if whole:
+                result.left_out.append(ChunkCheck(offset, crc, None, str(exc)))
             return
         data = memoryview(raw[:uncompressed_size])
     else:
         raise ReindexError(f"chunk compression {compression!r} is not supported (zstd or none)")
+    if whole and crc:
+        computed = zlib.crc32(data)
+        if computed != crc:
+            result.left_out.append(ChunkCheck(offset, crc, computed))
+            return
     yield from _records_in(data)
 
 
@@ -208,11 +230,11 @@ def scan(path: Path, result: ScanResult) -> Iterator[Record]:
             )
             result.truncated_bytes = b.left() + 9
             if opcode == OP_CHUNK:
-                yield from _chunk_records(b.take(b.left()), whole=False)
+                yield from _chunk_records(b.take(b.left()), False, b.pos - 9, result)
             return
         body = b.take(length)
         if opcode == OP_CHUNK:
-            yield from _chunk_records(body, whole=True)
+            yield from _chunk_records(body, True, b.pos - 9 - length, result)
         elif opcode in (OP_FOOTER, OP_DATA_END):
             result.complete = opcode == OP_FOOTER or _has_footer(data)
             return
@@ -288,7 +310,7 @@ def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[s
     writer = BagWriter(tmp_bag, Storage.MCAP)
     writer.open()
     try:
-        for record in scan(damaged, result):
+        for record in chain(_summary_records(damaged), scan(damaged, result)):
             if isinstance(record, SchemaRecord):
                 schemas[record.id] = record
             elif isinstance(record, ChannelRecord):
@@ -315,6 +337,26 @@ def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[s
     written.rename(target)
     _remove_tree(tmp_bag)
     return result, dict(writer.counts)
+
+
+def _summary_records(path: Path) -> list[SchemaRecord | ChannelRecord]:
+    """The schemas and channels of a file's summary, if it has one: a chunk left out may
+    have held the records of channels whose messages are in other chunks."""
+    try:
+        with path.open("rb") as f:
+            summary = make_reader(f).get_summary()
+    except Exception:  # no footer or summary: the scan finds what there is
+        return []
+    if summary is None:
+        return []
+    records: list[SchemaRecord | ChannelRecord] = [
+        SchemaRecord(s.id, s.name, s.encoding, bytes(s.data)) for s in summary.schemas.values()
+    ]
+    for c in summary.channels.values():
+        records.append(
+            ChannelRecord(c.id, c.schema_id, c.topic, c.message_encoding, dict(c.metadata))
+        )
+    return records
 
 
 def _remove_tree(path: Path) -> None:
@@ -354,7 +396,7 @@ def reindex(bag: Path) -> ReindexReport:
     reports: list[FileReport] = []
     metas: list[metadata.FileMeta] = []
     for path in files:
-        if is_intact(path):
+        if is_intact(path) and first_fault([path]) is None:
             meta = mcap_file_meta(path)
             reports.append(FileReport(path, False, meta.message_count, counts=_counts(meta)))
             metas.append(meta)
@@ -376,10 +418,10 @@ def reindex(bag: Path) -> ReindexReport:
         total = sum(counts.values())
         if total == 0:
             path.unlink()  # an empty file we wrote; the damaged original stays aside
-            reports.append(FileReport(path, True, 0, damaged, result.end_reason, counts))
+            reports.append(FileReport(path, True, 0, damaged, result.reason(), counts))
             continue
         meta = mcap_file_meta(path)
-        reports.append(FileReport(path, True, total, damaged, result.end_reason, counts))
+        reports.append(FileReport(path, True, total, damaged, result.reason(), counts))
         metas.append(meta)
     if not any(m.message_count for m in metas):
         for r in reports:

@@ -34,6 +34,7 @@ import shutil
 import sqlite3
 import struct
 import time
+import zlib
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, suppress
@@ -270,16 +271,18 @@ class _NamedMcapWriter(McapWriter):
         return self.bio.tell() + self.chunk.bio.tell()
 
     def close_chunk(self) -> None:
-        """rosbags' ``close_chunk`` (0.11.9), the same bytes, with each channel's message
-        index packed in one call instead of two calls per message (a third of the write
-        cost per message on the batch path)."""
+        """rosbags' ``close_chunk`` (0.11.9), the same bytes but for the chunk's CRC (rosbags
+        writes 0, "not computed"), with each channel's message index packed in one call
+        instead of two calls per message (a third of the write cost per message on the
+        batch path)."""
         pending = self.chunk
+        records = pending.bio.getvalue()
         rec = BytesIO()
         write_uint64(rec, pending.message_start_time)
         write_uint64(rec, pending.message_end_time)
         write_uint64(rec, pending.bio.tell())
-        write_uint32(rec, 0)
-        compressed = self.compressor(pending.bio.getvalue())
+        write_uint32(rec, zlib.crc32(records))
+        compressed = self.compressor(records)
         write_string(rec, self.compression)
         write_uint64(rec, len(compressed))
         rec.write(compressed)

@@ -35,9 +35,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, QosDurability
+from rosbags.rosbag2.storage_mcap import McapReader
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool
 
+from vib_twin.bag.chunk_crc import check_files
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import (
@@ -288,7 +290,24 @@ def _open(bag: Path) -> AnyReader:
         reader.open()
     except Exception as exc:  # rosbags raises several types on bad bags
         raise PlayError(f"bag {str(bag)!r} cannot be read as a rosbag2 bag: {exc}") from None
+    # every chunk's CRC before the first message goes out: rosbags would stop mid-play
+    try:
+        check_files(bag, _storage_files(reader))
+    except BaseException:
+        reader.close()
+        raise
     return reader
+
+
+def _storage_files(reader: AnyReader) -> list[Path]:
+    """The MCAP files rosbags opened (a bag directory's storages, or the one file given)."""
+    files = []
+    for bag_reader in reader.readers:
+        storage: Any = getattr(bag_reader, "storage", None)
+        for file_reader in getattr(storage, "storages", [storage]):
+            if isinstance(file_reader, McapReader):
+                files.append(Path(str(file_reader.path)))
+    return files
 
 
 def _plan(reader: AnyReader, args: argparse.Namespace, offset_s: float) -> PlayPlan:
