@@ -25,7 +25,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from vib_twin import cli
+from vib_twin import cli, systems
 from vib_twin.bag import reader
 from vib_twin.bag.batch import SerializedMessage, write_run
 from vib_twin.bag.cdr import CdrLayout
@@ -262,7 +262,8 @@ def simulate(out: Path, *args: str, per_message: bool = False, twin: list[str] =
     printed = io.StringIO()
     with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(printed):
         if per_message:
-            patch.setattr(cli, "get_system", lambda name: PerMessageOnly(get_system(name)))
+            # the verb looks the twin up in the registry when it runs
+            patch.setattr(systems, "get_system", lambda name: PerMessageOnly(get_system(name)))
         assert parsed.func(parsed) == 0
     return printed.getvalue()
 

@@ -212,10 +212,14 @@ HEAVY_PACKAGES = ("numba", "llvmlite", "matplotlib", "mcap", "dask", "distribute
 BENCH_OPTIONS = {"vib_twin.bench", "vib_twin.bench.arguments"}
 
 
-def is_heavy(module: str) -> bool:
+# `vib-twin --help` builds the parser only: no model, no numerics, no ROS.
+PARSER_ONLY_EXTRA = ("numpy", "scipy", "rclpy")
+
+
+def is_heavy(module: str, extra: tuple[str, ...] = ()) -> bool:
     if module.startswith("vib_twin.bench"):
         return module not in BENCH_OPTIONS
-    return module.split(".")[0] in HEAVY_PACKAGES
+    return module.split(".")[0] in (*HEAVY_PACKAGES, *extra)
 
 
 # Builds the parser and runs the verb as `vib-twin` does, then lists what is loaded.
@@ -231,8 +235,15 @@ LOADED = (
 )
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["modes", "cab_seat"], ["bench", "--help"]])
-def test_light_verbs_load_no_heavy_module(argv: list[str]) -> None:
+@pytest.mark.parametrize(
+    ("argv", "extra"),
+    [
+        (["--help"], PARSER_ONLY_EXTRA),
+        (["bench", "--help"], PARSER_ONLY_EXTRA),
+        (["modes", "cab_seat"], ()),
+    ],
+)
+def test_light_verbs_load_no_heavy_module(argv: list[str], extra: tuple[str, ...]) -> None:
     result = subprocess.run(
         [sys.executable, "-c", LOADED, *argv], capture_output=True, text=True, timeout=120
     )
@@ -241,5 +252,15 @@ def test_light_verbs_load_no_heavy_module(argv: list[str]) -> None:
     assert doc["status"] == 0
     modules: list[str] = doc["modules"]
     assert "vib_twin.cli" in modules
-    heavy = [m for m in modules if is_heavy(m)]
+    heavy = [m for m in modules if is_heavy(m, extra)]
     assert heavy == [], f"vib-twin {' '.join(argv)} loads {heavy[:10]}"
+
+
+def test_the_parsers_twin_names_are_the_registry() -> None:
+    """`vib-twin` lists the twins from vib_twin.system_names (light); the registry holds the
+    same ones, each under its own name."""
+    from vib_twin import cli
+    from vib_twin.systems import SYSTEMS, get_system
+
+    assert cli.SYSTEM_NAMES == [name.value for name in SYSTEMS]
+    assert all(get_system(name).name.value == name for name in cli.SYSTEM_NAMES)

@@ -10,22 +10,21 @@ import os
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+# The parser is built on every call: nothing of the models, ROS or the numerics is imported
+# here, each verb imports what it needs (`vib-twin --help` loads none of it; test_imports.py).
 from vib_twin.config import parse_overrides
 from vib_twin.errors import VibTwinError
-from vib_twin.models.modes import Mode, ModeKind
-from vib_twin.systems import SYSTEMS, TwinSystem, get_system, load_values
-from vib_twin.systems.base import (
-    BatchOfflineRun,
-    OfflineBatch,
-    ReferenceMode,
-    TopicMessage,
-    pair_with_reference,
-)
-from vib_twin.systems.streamed import StreamedOfflineRun, StreamedRun
+from vib_twin.system_names import SystemName
 
-SYSTEM_NAMES = [s.value for s in SYSTEMS]
+if TYPE_CHECKING:
+    from vib_twin.models.modes import Mode
+    from vib_twin.systems import TwinSystem
+    from vib_twin.systems.base import OfflineBatch, ReferenceMode, TopicMessage
+    from vib_twin.systems.streamed import StreamedRun
+
+SYSTEM_NAMES = [s.value for s in SystemName]
 
 
 def as_json(doc: Any) -> str:
@@ -45,6 +44,8 @@ def as_json(doc: Any) -> str:
 
 
 def _values(system: TwinSystem, args: argparse.Namespace, extra: dict[str, Any]) -> Any:
+    from vib_twin.systems import load_values
+
     overrides = parse_overrides(args.set or [])
     return load_values(system, args.config, {**overrides, **extra})
 
@@ -54,6 +55,8 @@ def compare_with_reference(
 ) -> list[dict[str, Any]]:
     """Each paper mode against the oscillatory model mode paired with it
     (:func:`pair_with_reference`); ``model_mode`` is that mode's 1-based number or None."""
+    from vib_twin.systems.base import pair_with_reference
+
     rows = []
     for ref, index in zip(reference, pair_with_reference(modes, reference), strict=True):
         model_hz = None if index is None else modes[index].frequency_hz
@@ -98,6 +101,8 @@ def _zeta(value: float) -> str:
 
 def mode_text(mode: Mode) -> str:
     """A mode in words: a pair by its frequencies, a real eigenvalue by its time constant."""
+    from vib_twin.models.modes import ModeKind
+
     tail = f"  dominant {mode.dominant}"
     tau = mode.time_constant_s
     hz, damped_hz, zeta = mode.frequency_hz, mode.damped_frequency_hz, mode.damping_ratio
@@ -114,6 +119,8 @@ def mode_text(mode: Mode) -> str:
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
+    from vib_twin.systems import get_system
+
     system = get_system(args.system)
     values = _values(system, args, {})
     modes = system.modes(values)
@@ -157,6 +164,10 @@ def _unpaired(modes: list[Mode], dominant: str) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from vib_twin.systems import get_system
+    from vib_twin.systems.base import BatchOfflineRun
+    from vib_twin.systems.streamed import StreamedOfflineRun
+
     system = get_system(args.system)
     extra: dict[str, Any] = {}
     if args.scenario:
@@ -222,7 +233,7 @@ def _write_stream(
 def _one_segment(batch: OfflineBatch) -> StreamedRun:
     """A whole batch run as one segment of a stream (for a split bag)."""
     from vib_twin.bag.encode import encode_bytes
-    from vib_twin.systems.streamed import Segment, TopicBatch
+    from vib_twin.systems.streamed import Segment, StreamedRun, TopicBatch
 
     stamps = batch.samples.stamp_ns
     batches = [
@@ -304,6 +315,7 @@ def _write_messages(
 
 def cmd_analyze(args: argparse.Namespace) -> int:
     from vib_twin.bag import reader
+    from vib_twin.systems import get_system
 
     config = reader.read_config(args.bag) or {}
     name = config.get("system")
@@ -322,6 +334,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from vib_twin.systems import get_system
+
     system = get_system(args.system)
     extra: dict[str, Any] = {"scenario": args.scenario} if args.scenario else {}
     values = _values(system, args, extra)

@@ -30,8 +30,6 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
-from scipy import signal  # type: ignore[import-untyped, unused-ignore]
-from scipy.integrate import cumulative_trapezoid  # type: ignore[import-untyped, unused-ignore]
 
 from vib_twin.excitation.errors import ExcitationError, ExcitationFileError
 
@@ -193,6 +191,10 @@ def integrate_acceleration(
             f"highpass_hz = {highpass_hz!r} is invalid; it must be below the Nyquist "
             f"frequency {nyquist:.6g} Hz of dt = {dt!r} s"
         )
+    # imported here: scipy.signal is most of the start-up of every vib-twin verb otherwise
+    from scipy import signal  # type: ignore[import-untyped, unused-ignore]
+    from scipy.integrate import cumulative_trapezoid  # type: ignore[import-untyped, unused-ignore]
+
     n = acc.shape[0]
     vel = np.asarray(cumulative_trapezoid(acc, dx=dt, axis=0, initial=0.0), dtype=np.float64)
     disp = np.asarray(cumulative_trapezoid(vel, dx=dt, axis=0, initial=0.0), dtype=np.float64)

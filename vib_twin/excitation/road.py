@@ -19,7 +19,6 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline  # type: ignore[import-untyped, unused-ignore]
 
 from vib_twin.excitation.checks import as_real
 from vib_twin.excitation.errors import ExcitationError
@@ -298,6 +297,9 @@ class PeriodicProfile:
             )
         y.flags.writeable = False
         knots = self.step * np.arange(y.size + 1, dtype=np.float64)
+        # imported here, not for every twin's start-up (vib-twin modes needs no road)
+        from scipy.interpolate import CubicSpline  # type: ignore[import-untyped, unused-ignore]
+
         spline = CubicSpline(knots, np.append(y, y[0]), bc_type="periodic")
         object.__setattr__(self, "samples", y)
         object.__setattr__(self, "_spline", spline)

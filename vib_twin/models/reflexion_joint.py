@@ -98,14 +98,13 @@ viscous model exact (loss factor gamma, i.e. damping ratio gamma/2) at that mode
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.integrate
-import scipy.optimize
 from numpy.typing import NDArray
 
 from vib_twin.models.compiled import kernel
@@ -635,6 +634,8 @@ class ReflexionJointModel:
         q = np.zeros(N_DOF)
         q[3], q[6] = xg, roll
         free = [0, 1, 2, 4, 5]
+        import scipy.optimize  # here: the registry imports this module for every twin
+
         sol = scipy.optimize.root(self._static_res, np.zeros(5), args=(xg, roll), method="hybr")
         if not sol.success:
             raise ModelError(f"equilibrium with x_G = {xg!r} m: {sol.message}")
@@ -773,6 +774,8 @@ class ReflexionJointModel:
                 t_span, x0, force, rtol, atol, t_eval, max_step, split_at_contact
             )
 
+        import scipy.integrate  # here: the registry imports this module for every twin
+
         compiled = force is None or isinstance(force, HarmonicForce)
         k = self._constants
         amplitude, omega = _force_arguments(force if isinstance(force, HarmonicForce) else None)
@@ -904,8 +907,7 @@ class ReflexionJointModel:
             np.broadcast_to(np.asarray(atol, dtype=np.float64), (2 * N_DOF,)).copy(),
             FIRST_STEP,
             float(max_step),
-            _DOP853_TABLEAU,
-            _DOP853_ERRORS,
+            *_dop853_tables(),
             out,
             log,
             counts,
@@ -1003,9 +1005,11 @@ def _kernel_constants(model: ReflexionJointModel) -> FloatArray:
     return c
 
 
+@functools.cache
 def _dop853_tables() -> tuple[FloatArray, FloatArray]:
     """(14, 12) tableau (A rows 0-11, B row 12, C row 13) and (2, 13) error rows (E5, E3)
-    of Hairer's DOP853, the values scipy's DOP853 uses."""
+    of Hairer's DOP853, the values scipy's DOP853 uses (built on the first compiled run:
+    scipy.integrate is not imported for every twin's start-up)."""
     from scipy.integrate._ivp import dop853_coefficients as d
 
     tableau = np.zeros((14, 12))
@@ -1013,9 +1017,6 @@ def _dop853_tables() -> tuple[FloatArray, FloatArray]:
     tableau[12] = d.B
     tableau[13] = d.C[:12]
     return tableau, np.array([d.E5, d.E3], dtype=np.float64)
-
-
-_DOP853_TABLEAU, _DOP853_ERRORS = _dop853_tables()
 
 
 @kernel

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from vib_twin.errors import ConfigError
-from vib_twin.systems.base import SystemName, TwinSystem, load_values
+from vib_twin.system_names import SystemName
+from vib_twin.systems.base import TwinSystem, load_values
 from vib_twin.systems.cab_seat import CabSeatSystem
 from vib_twin.systems.isolation_table import IsolationTableSystem
 from vib_twin.systems.reflexion_joint import ReflexionJointSystem

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -14,12 +13,7 @@ from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file
 from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
 from vib_twin.ros_interface import SampleColumns, TopicSpec
-
-
-class SystemName(StrEnum):
-    CAB_SEAT = "cab_seat"
-    ISOLATION_TABLE = "isolation_table"
-    REFLEXION_JOINT = "reflexion_joint"
+from vib_twin.system_names import SystemName
 
 
 @dataclass(frozen=True)

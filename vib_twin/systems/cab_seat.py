@@ -57,11 +57,11 @@ from vib_twin.ros_interface import (
     imu_message,
     joint_state_message,
 )
+from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     OfflineBatch,
     ReferenceMode,
     SweepPoint,
-    SystemName,
     TopicMessage,
     check_supports_span_a_plane,
     refuse_options,

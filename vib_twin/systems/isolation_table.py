@@ -59,11 +59,11 @@ from vib_twin.ros_interface import (
     joint_state_message,
     stamp,
 )
+from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     OfflineBatch,
     ReferenceMode,
     SweepPoint,
-    SystemName,
     TopicMessage,
     check_supports_span_a_plane,
     refuse_options,

@@ -63,7 +63,8 @@ from vib_twin.ros_interface import (
     joint_state_message,
     stamp,
 )
-from vib_twin.systems.base import ReferenceMode, SweepPoint, SystemName, TopicMessage
+from vib_twin.system_names import SystemName
+from vib_twin.systems.base import ReferenceMode, SweepPoint, TopicMessage
 from vib_twin.systems.streamed import Segment, StreamedRun, TopicBatch
 
 F = ParameterKind.FLOAT
