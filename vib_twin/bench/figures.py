@@ -11,15 +11,15 @@ from typing import Any
 class Check(StrEnum):
     """What the target is compared with, and how.
 
-    A baseline beside a ``value`` check (a reference loop's speed, the machine's own
-    jitter) is there for the reader: its ratio is computed, the verdict is on the value.
+    A baseline beside a ``value`` check (a reference loop's speed) is there for the reader:
+    its ratio is computed, the verdict is on the value.
     """
 
     RATIO_AT_LEAST = "ratio>="  # ours / baseline >= target
     VALUE_AT_LEAST = "value>="  # a rate: value >= target
     VALUE_BELOW = "value<"  # a budget: value < target
-    # a share of late samples against the machine's floor measured beside it:
-    # value <= 2 x baseline + target (target in the value's unit, percentage points)
+    # a live timing figure (late share, period jitter) against the machine's floor measured
+    # beside it: value <= 2 x baseline + target (target in the value's unit)
     WITHIN_TWICE_FLOOR = "value<=2*baseline+"
 
 

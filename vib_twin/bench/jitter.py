@@ -69,7 +69,7 @@ RATE_HZ = 1000.0
 PERIOD_NS = 1_000_000
 LATE_AFTER_NS = PERIOD_NS  # X: one period
 LATE_MARGIN_PERCENT = 0.1  # percentage point above twice the floor's late share
-JITTER_TARGET_MS = 1.0
+JITTER_MARGIN_MS = 0.1  # ms above twice the floor's p99 period jitter
 CAB_TOPICS = ("/clock", "/seat/imu", "/cab/imu", "/cab/joint_states", "/cab/mounts")
 TABLE_TOPICS = ("/clock", "/table/imu", "/table/joint_states")
 STAGE_TOPIC = "/xy_stage/joint_states"
@@ -604,7 +604,7 @@ def figure_specs() -> tuple[tuple[str, str, float, Check], ...]:
     for name, _ in NODES:
         specs += [
             (f"live_{name}_{LATE}", "%", LATE_MARGIN_PERCENT, Check.WITHIN_TWICE_FLOOR),
-            (f"live_{name}_{JITTER}", "ms", JITTER_TARGET_MS, Check.VALUE_BELOW),
+            (f"live_{name}_{JITTER}", "ms", JITTER_MARGIN_MS, Check.WITHIN_TWICE_FLOOR),
             (f"live_{name}_{LOST}", "messages", 1.0, Check.VALUE_BELOW),
         ]
     return tuple(specs)
@@ -636,13 +636,15 @@ def node_figures(name: str, run: LiveRun) -> list[Figure]:
         f"live_{name}_{JITTER}",
         p.jitter_p99_ms,
         "ms",
-        JITTER_TARGET_MS,
-        Check.VALUE_BELOW,
+        JITTER_MARGIN_MS,
+        Check.WITHIN_TWICE_FLOOR,
         baseline=f.jitter_p99_ms,
         baseline_label="p99 period jitter of the idle deadline loop beside the node",
         note=f"|interval between consecutive publishes - 1 ms| (/clock source timestamps): "
         f"p99 {p.jitter_p99_ms:.3f} ms, max {p.jitter_max_ms:.2f} ms (the floor beside it: "
-        f"p99 {f.jitter_p99_ms:.3f} ms); of the recorder's "
+        f"p99 {f.jitter_p99_ms:.3f} ms; target: at most 2 x the floor's + "
+        f"{JITTER_MARGIN_MS:g} ms = {2 * f.jitter_p99_ms + JITTER_MARGIN_MS:.3g} ms); of the "
+        f"recorder's "
         f"receive intervals over {r.topics} topics: p99 {r.jitter_p99_ms:.3f} ms, max "
         f"{r.jitter_max_ms:.2f} ms (worst topic {r.worst_topic} p99 "
         f"{r.worst_topic_p99_ms:.3f} ms)",
