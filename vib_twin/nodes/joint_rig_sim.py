@@ -92,8 +92,8 @@ class JointRigNode(Node):
                 "with `vib-twin simulate reflexion_joint`)"
             )
         self.rig = self.twin.rig()
-        # the compiled step loads from numba's cache at its first call (~0.7 s on a 2-core
-        # VM): paid here, at start-up, not inside the test between its first two steps
+        # the compiled step loads from numba's cache at its first call: paid here, at
+        # start-up, not inside the test between its first two steps
         self.rig.integrator.advance(self.rig.state, 0.0, 0.0)
         system = get_system(SystemName.REFLEXION_JOINT)
         self.publishers_by_topic: dict[str, Any] = {
