@@ -10,11 +10,12 @@ import array
 import importlib
 import math
 from collections.abc import Collection, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
 from numpy.typing import NDArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -163,6 +164,18 @@ def joint_state_message(
     return msg
 
 
+def wrench_stamped_message(
+    ns: int, frame_id: str, force: Values, torque: Values = (0.0, 0.0, 0.0)
+) -> WrenchStamped:
+    msg = WrenchStamped()
+    msg.header.stamp = stamp(ns)
+    msg.header.frame_id = frame_id
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = (float(v) for v in force)
+    m.x, m.y, m.z = (float(v) for v in torque)
+    return msg
+
+
 def message_to_dict(msg: Any) -> Any:
     """A message as plain Python data (the YAML form ``ros2 topic pub`` takes)."""
     if hasattr(msg, "get_fields_and_field_types"):
@@ -178,11 +191,10 @@ def message_to_dict(msg: Any) -> Any:
     return msg
 
 
-# --- Whole runs as columns --------------------------------------------------------------
-# An offline run knows every sample before it writes the first message; the bag layer then
-# encodes a topic's messages all at once (vib_twin.bag.batch) instead of building one
-# message object per sample. ``message(k)`` builds message k with the builders above, so the
-# columns and the per-message path describe the very same messages (tested byte for byte).
+# --- Messages as columns ------------------------------------------------------------------
+# Row k of a topic's columns is its message k. Offline runs encode whole columns at once
+# (vib_twin.bag.encode, one CDR layout per kind); the live nodes publish ``message(k)`` of
+# one-row columns, built by the same twin code: one definition of every message's fields.
 
 StampArray = NDArray[np.int64]
 
@@ -294,7 +306,45 @@ class JointStateColumns:
         )
 
 
-MessageColumns = ClockColumns | ImuColumns | JointStateColumns
+@dataclass(frozen=True)
+class WrenchColumns:
+    """geometry_msgs/WrenchStamped of one frame: row k of each array is message k (see
+    ``wrench_stamped_message``)."""
+
+    msgtype: ClassVar[str] = "geometry_msgs/msg/WrenchStamped"
+    stamp_ns: StampArray
+    frame_id: str
+    force: FloatArray  # (N, 3)
+    torque: FloatArray  # (N, 3)
+
+    def __post_init__(self) -> None:
+        _check_rows(
+            f"WrenchStamped columns of frame {self.frame_id!r}",
+            len(self),
+            force=self.force,
+            torque=self.torque,
+        )
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    def message(self, k: int) -> WrenchStamped:
+        return wrench_stamped_message(
+            int(self.stamp_ns[k]), self.frame_id, self.force[k], self.torque[k]
+        )
+
+
+MessageColumns = ClockColumns | ImuColumns | JointStateColumns | WrenchColumns
+
+
+def rows(columns: MessageColumns, start: int, stop: int) -> MessageColumns:
+    """Messages ``start`` .. ``stop - 1`` of ``columns`` (views of its arrays)."""
+    parts = {
+        f.name: value[start:stop]
+        for f in fields(columns)
+        if isinstance(value := getattr(columns, f.name), np.ndarray)
+    }
+    return replace(columns, **parts)
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,9 @@ from vib_twin.bag.cdr import (
     joint_state_layout,
     row_bytes,
     set_stamps,
+    wrench_stamped_layout,
 )
-from vib_twin.ros_interface import ClockColumns, ImuColumns, MessageColumns
+from vib_twin.ros_interface import ClockColumns, ImuColumns, MessageColumns, WrenchColumns
 
 ALL = slice(None)
 
@@ -29,6 +30,8 @@ def layout_of(columns: MessageColumns) -> CdrLayout:
         return clock_layout()
     if isinstance(columns, ImuColumns):
         return imu_layout(columns.frame_id)
+    if isinstance(columns, WrenchColumns):
+        return wrench_stamped_layout(columns.frame_id)
     return joint_state_layout(
         columns.names,
         columns.position.shape[1],
@@ -65,6 +68,10 @@ def fill(rows: Rows, columns: MessageColumns, what: str, part: slice = ALL) -> N
         rows["orientation"] = columns.orientation_xyzw[part]
         rows["angular_velocity"] = columns.angular_velocity[part]
         rows["linear_acceleration"] = columns.linear_acceleration[part]
+        return
+    if isinstance(columns, WrenchColumns):
+        rows["force"] = columns.force[part]
+        rows["torque"] = columns.torque[part]
         return
     for name, values in (
         ("position", columns.position),
