@@ -339,7 +339,7 @@ MessageColumns = ClockColumns | ImuColumns | JointStateColumns | WrenchColumns
 
 def rows(columns: MessageColumns, start: int, stop: int) -> MessageColumns:
     """Messages ``start`` .. ``stop - 1`` of ``columns`` (views of its arrays)."""
-    parts = {
+    parts: dict[str, Any] = {
         f.name: value[start:stop]
         for f in fields(columns)
         if isinstance(value := getattr(columns, f.name), np.ndarray)

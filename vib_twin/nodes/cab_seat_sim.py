@@ -256,7 +256,7 @@ class CabSeatSimNode(_CabSeatNode):
         z, zdot, zddot = self.stepper.outputs(q[k], qdot[k])
         return [
             (self.publishers_by_topic[topic], msg)
-            for topic, msg in self.twin.sample_messages(k, z, zdot, zddot, q[k], qdot[k])
+            for topic, msg in self.twin.live_messages(k, z, zdot, zddot, q[k], qdot[k])
         ]
 
     def publish_until(self, k_end: int) -> None:

@@ -132,7 +132,7 @@ class IsolationTableSimNode(Node):
         x, v, a = self.sim.outputs()
         return [
             (self.publishers_by_topic[topic], msg)
-            for topic, msg in self.twin.table_messages(k, x, v, a)
+            for topic, msg in self.twin.live_messages(k, x, v, a)
         ]
 
     def publish_until(self, k_end: int) -> None:

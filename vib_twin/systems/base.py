@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,10 +10,12 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from vib_twin.bag.encode import encode_bytes
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
-from vib_twin.ros_interface import SampleColumns, TopicSpec
+from vib_twin.ros_interface import MessageColumns, SampleColumns, TopicSpec, rows
+from vib_twin.runs import Run, Segment, TopicBatch
 from vib_twin.system_names import SystemName
 
 
@@ -88,6 +91,12 @@ class TwinSystem(Protocol):
 
     def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]: ...
 
+    def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
+        """The offline run: what the live nodes would publish, as segments of about
+        ``segment_s`` simulated seconds (default :data:`DEFAULT_SEGMENT_S`). Bad input
+        fails here or at the first segment, before a bag is made of it."""
+        ...
+
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]: ...
@@ -118,6 +127,31 @@ class BatchOfflineRun(Protocol):
     the bag from them in bulk (``vib_twin.bag.batch``) instead of message by message."""
 
     def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch: ...
+
+
+DEFAULT_SEGMENT_S = 1.0  # simulated s per segment: a few MB of encoded messages
+
+
+def segment_steps(segment_s: float | None, step_s: float) -> int:
+    """Time steps per segment of ``segment_s`` seconds (at least one)."""
+    seconds = DEFAULT_SEGMENT_S if segment_s is None else segment_s
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ConfigError(f"segment length {seconds!r} s; it must be > 0")
+    return max(1, round(seconds / step_s))
+
+
+def column_segments(topics: Sequence[tuple[str, MessageColumns]], steps: int) -> Iterator[Segment]:
+    """Columns of a whole run (every topic one message per time step, in publishing
+    order) encoded ``steps`` time steps at a time: the memory of one segment's messages."""
+    n = len(topics[0][1])
+    for start in range(0, n, steps):
+        stop = min(n, start + steps)
+        yield Segment(encoded([(t, rows(c, start, stop)) for t, c in topics]), stop - start)
+
+
+def encoded(topics: Sequence[tuple[str, MessageColumns]]) -> tuple[TopicBatch, ...]:
+    """Each topic's columns as CDR rows (``vib_twin.bag.encode``), in the given order."""
+    return tuple(TopicBatch(t, c.stamp_ns, encode_bytes(c, t)) for t, c in topics)
 
 
 def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:

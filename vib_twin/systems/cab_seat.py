@@ -50,13 +50,12 @@ from vib_twin.ros_interface import (
     ClockColumns,
     ImuColumns,
     JointStateColumns,
+    MessageColumns,
     SampleColumns,
     TopicSpec,
-    clock_message,
     config_message,
-    imu_message,
-    joint_state_message,
 )
+from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     OfflineBatch,
@@ -64,7 +63,9 @@ from vib_twin.systems.base import (
     SweepPoint,
     TopicMessage,
     check_supports_span_a_plane,
+    column_segments,
     refuse_options,
+    segment_steps,
 )
 
 F = ParameterKind.FLOAT
@@ -408,7 +409,38 @@ class CabSeatTwin:
             )
         )
 
-    def sample_messages(
+    def sample_columns(
+        self,
+        stamps: StampArray,
+        z: FloatArray,
+        zdot: FloatArray,
+        zddot: FloatArray,
+        q: FloatArray,
+        qdot: FloatArray,
+    ) -> tuple[tuple[str, MessageColumns], ...]:
+        """The messages of samples stamped ``stamps`` (rows of coordinates and their rates,
+        base displacement and velocity), per topic in the order the node publishes them."""
+        roll, pitch = z[:, 1], z[:, 2]
+        variances = (
+            as_float(self.values, "imu.orientation_variance"),
+            as_float(self.values, "imu.angular_velocity_variance"),
+            as_float(self.values, "imu.linear_acceleration_variance"),
+        )
+        quat = orientation_quaternion(roll, pitch)
+        gyro = body_angular_velocity(roll, zdot[:, 2], zdot[:, 1])
+        cab_f = imu_specific_force(zddot[:, 0], roll, pitch)
+        seat_f = imu_specific_force(zddot[:, 3], roll, pitch)
+        mounts = tuple(f"mount_{i + 1}" for i in range(q.shape[1]))
+        seat_frame, cab_frame = str(self.values["seat_frame"]), str(self.values["cab_frame"])
+        return (
+            (CLOCK_TOPIC, ClockColumns(stamps)),
+            (SEAT_IMU_TOPIC, ImuColumns(stamps, seat_frame, quat, gyro, seat_f, variances)),
+            (CAB_IMU_TOPIC, ImuColumns(stamps, cab_frame, quat, gyro, cab_f, variances)),
+            (JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, z, zdot)),
+            (MOUNT_TOPIC, JointStateColumns(stamps, mounts, q, qdot)),
+        )
+
+    def live_messages(
         self,
         k: int,
         z: FloatArray,
@@ -418,66 +450,11 @@ class CabSeatTwin:
         qdot: FloatArray,
         start_ns: int = 0,
     ) -> list[tuple[str, Any]]:
-        """The messages of sample ``k`` (one row of coordinates and base motion), stamped
-        k / rate_hz after ``start_ns``."""
-        ns = start_ns + self.stamp_ns(k)
-        roll, pitch = z[1], z[2]
-        variances = (
-            as_float(self.values, "imu.orientation_variance"),
-            as_float(self.values, "imu.angular_velocity_variance"),
-            as_float(self.values, "imu.linear_acceleration_variance"),
-        )
-        quat = orientation_quaternion(roll, pitch)
-        gyro = body_angular_velocity(roll, zdot[2], zdot[1])
-        cab_f = imu_specific_force(zddot[0], roll, pitch)
-        seat_f = imu_specific_force(zddot[3], roll, pitch)
-        mounts = tuple(f"mount_{i + 1}" for i in range(len(q)))
-        return [
-            (CLOCK_TOPIC, clock_message(ns)),
-            (
-                SEAT_IMU_TOPIC,
-                imu_message(ns, str(self.values["seat_frame"]), quat, gyro, seat_f, variances),
-            ),
-            (
-                CAB_IMU_TOPIC,
-                imu_message(ns, str(self.values["cab_frame"]), quat, gyro, cab_f, variances),
-            ),
-            (JOINT_TOPIC, joint_state_message(ns, DOF_NAMES, z, zdot)),
-            (MOUNT_TOPIC, joint_state_message(ns, mounts, q, qdot)),
-        ]
-
-    def sample_columns(self, motion: BaseMotion, response: CabSeatResponse) -> SampleColumns:
-        """The messages of every sample at once: message k of each topic is the one
-        ``sample_messages(k, ...)`` builds from row k (tested byte for byte)."""
-        n = motion.time.size
-        stamps = np.rint(np.arange(n) * self.dt_ns).astype(np.int64)  # = stamp_ns(k)
-        z, zdot, zddot = response.position, response.velocity, response.acceleration
-        roll, pitch = z[:, 1], z[:, 2]
-        variances = (
-            as_float(self.values, "imu.orientation_variance"),
-            as_float(self.values, "imu.angular_velocity_variance"),
-            as_float(self.values, "imu.linear_acceleration_variance"),
-        )
-        # the per-sample functions applied to whole columns: the same elementwise operations
-        quat = orientation_quaternion(roll, pitch)
-        gyro = body_angular_velocity(roll, zdot[:, 2], zdot[:, 1])
-        cab_f = imu_specific_force(zddot[:, 0], roll, pitch)
-        seat_f = imu_specific_force(zddot[:, 3], roll, pitch)
-        mounts = tuple(f"mount_{i + 1}" for i in range(motion.displacement.shape[1]))
-        seat_frame, cab_frame = str(self.values["seat_frame"]), str(self.values["cab_frame"])
-        return SampleColumns(
-            stamps,
-            (
-                (CLOCK_TOPIC, ClockColumns(stamps)),
-                (SEAT_IMU_TOPIC, ImuColumns(stamps, seat_frame, quat, gyro, seat_f, variances)),
-                (CAB_IMU_TOPIC, ImuColumns(stamps, cab_frame, quat, gyro, cab_f, variances)),
-                (JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, z, zdot)),
-                (
-                    MOUNT_TOPIC,
-                    JointStateColumns(stamps, mounts, motion.displacement, motion.velocity),
-                ),
-            ),
-        )
+        """The messages of sample ``k`` (one row of each), stamped k / rate_hz after
+        ``start_ns``: message 0 of :meth:`sample_columns` of that row."""
+        stamps = np.array([start_ns + self.stamp_ns(k)], dtype=np.int64)
+        rows = (np.asarray(r, dtype=np.float64)[None, :] for r in (z, zdot, zddot, q, qdot))
+        return [(topic, c.message(0)) for topic, c in self.sample_columns(stamps, *rows)]
 
     def simulate(self) -> tuple[BaseMotion, CabSeatResponse]:
         motion = self.base_motion()
@@ -552,9 +529,16 @@ class MountStream:
             else:
                 self.stepper.advance(q)
             z, zdot, zddot = self.stepper.outputs(q, qdot)
-            out += self.twin.sample_messages(j, z, zdot, zddot, q, qdot, self.start_ns)
+            out += self.twin.live_messages(j, z, zdot, zddot, q, qdot, self.start_ns)
         self.k, self.last_acc = k, acc
         return out
+
+
+def _whole_run(twin: CabSeatTwin) -> tuple[StampArray, tuple[tuple[str, MessageColumns], ...]]:
+    motion, response = twin.simulate()
+    stamps = np.rint(np.arange(motion.time.size) * twin.dt_ns).astype(np.int64)  # stamp_ns(k)
+    z, zdot, zddot = response.position, response.velocity, response.acceleration
+    return stamps, twin.sample_columns(stamps, z, zdot, zddot, motion.displacement, motion.velocity)
 
 
 class _Shifted:
@@ -616,7 +600,7 @@ class CabSeatSystem:
         yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
         for k in range(motion.time.size):
             ns = twin.stamp_ns(k)
-            for topic, msg in twin.sample_messages(
+            for topic, msg in twin.live_messages(
                 k,
                 response.position[k],
                 response.velocity[k],
@@ -629,9 +613,17 @@ class CabSeatSystem:
     def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
         """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
         twin = CabSeatTwin(values)
-        motion, response = twin.simulate()
+        stamps, topics = _whole_run(twin)
         config = TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
-        return OfflineBatch((config,), twin.sample_columns(motion, response))
+        return OfflineBatch((config,), SampleColumns(stamps, topics))
+
+    def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
+        """The whole base motion and response first (bad input fails here), then its
+        messages encoded a segment at a time."""
+        twin = CabSeatTwin(values)
+        _, topics = _whole_run(twin)
+        config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text()))
+        return Run((config,), column_segments(topics, segment_steps(segment_s, twin.dt)))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

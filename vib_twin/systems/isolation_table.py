@@ -51,14 +51,13 @@ from vib_twin.ros_interface import (
     ClockColumns,
     ImuColumns,
     JointStateColumns,
+    MessageColumns,
     SampleColumns,
     TopicSpec,
-    clock_message,
     config_message,
-    imu_message,
-    joint_state_message,
     stamp,
 )
+from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     OfflineBatch,
@@ -66,7 +65,9 @@ from vib_twin.systems.base import (
     SweepPoint,
     TopicMessage,
     check_supports_span_a_plane,
+    column_segments,
     refuse_options,
+    segment_steps,
 )
 
 F = ParameterKind.FLOAT
@@ -346,19 +347,6 @@ def trajectory_from_message(msg: Any) -> StageTrajectory:
         raise VibTwinError(f"{TRAJECTORY_TOPIC}: {exc}") from None
 
 
-def rpy_quaternion(rpy: FloatArray) -> FloatArray:
-    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll): one row of :func:`rpy_quaternions`
-    (the live node's sample and the offline batch go through the same expressions)."""
-    result: FloatArray = rpy_quaternions(np.asarray(rpy, dtype=float)[None, :])[0]
-    return result
-
-
-def rpy_matrix(rpy: FloatArray) -> FloatArray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll): one slice of :func:`rpy_matrices`."""
-    result: FloatArray = rpy_matrices(np.asarray(rpy, dtype=float)[None, :])[0]
-    return result
-
-
 def rpy_quaternions(rpy: FloatArray) -> FloatArray:
     """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll) for every row of ``rpy`` (N, 3): (N, 4)."""
     hr, hp, hy = (rpy[:, i] / 2 for i in range(3))
@@ -437,35 +425,11 @@ class IsolationTableTwin:
             )
         )
 
-    def table_messages(
-        self, k: int, x: FloatArray, v: FloatArray, a: FloatArray
-    ) -> list[tuple[str, Any]]:
-        ns = self.stamp_ns(k)
-        rot = rpy_matrix(x[3:])
-        specific_force = rot.T @ (a[:3] + np.array([0.0, 0.0, STANDARD_GRAVITY]))
-        variances = (
-            as_float(self.values, "imu.orientation_variance"),
-            as_float(self.values, "imu.angular_velocity_variance"),
-            as_float(self.values, "imu.linear_acceleration_variance"),
-        )
-        frame = str(self.values["table_frame"])
-        return [
-            (CLOCK_TOPIC, clock_message(ns)),
-            # rates of the small rotation vector are the body rates to first order
-            (
-                TABLE_IMU_TOPIC,
-                imu_message(ns, frame, rpy_quaternion(x[3:]), v[3:], specific_force, variances),
-            ),
-            (TABLE_JOINT_TOPIC, joint_state_message(ns, DOF_NAMES, x, v)),
-        ]
-
-    def sample_columns(
-        self, x: FloatArray, v: FloatArray, a: FloatArray, trajectory: StageTrajectory
-    ) -> SampleColumns:
-        """Every sample's messages at once: message k of each topic is what
-        ``table_messages(k, x[k], v[k], a[k])`` and ``stage_message(k, trajectory)`` build."""
-        n = x.shape[0]
-        stamps = np.rint(np.arange(n) * self.dt_ns).astype(np.int64)  # = stamp_ns(k)
+    def table_columns(
+        self, stamps: StampArray, x: FloatArray, v: FloatArray, a: FloatArray
+    ) -> tuple[tuple[str, MessageColumns], ...]:
+        """The node's messages of the samples stamped ``stamps`` (rows of the table's
+        coordinates, rates and accelerations), in the order it publishes them."""
         gravity = a[:, :3] + np.array([0.0, 0.0, STANDARD_GRAVITY])
         rotation_t = rpy_matrices(x[:, 3:]).transpose(0, 2, 1)
         specific_force = np.matmul(rotation_t, gravity[:, :, None])[:, :, 0]
@@ -475,32 +439,32 @@ class IsolationTableTwin:
             as_float(self.values, "imu.linear_acceleration_variance"),
         )
         frame = str(self.values["table_frame"])
-        stage_q, stage_qd, _ = trajectory.evaluate(stamps * 1e-9)
+        # rates of the small rotation vector are the body rates to first order
         imu = ImuColumns(
-            stamps,
-            frame,
-            rpy_quaternions(x[:, 3:]),
-            v[:, 3:],
-            specific_force,
-            variances,
+            stamps, frame, rpy_quaternions(x[:, 3:]), v[:, 3:], specific_force, variances
         )
-        return SampleColumns(
-            stamps,
-            (
-                (CLOCK_TOPIC, ClockColumns(stamps)),
-                (TABLE_IMU_TOPIC, imu),
-                (TABLE_JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, x, v)),
-                (
-                    STAGE_JOINT_TOPIC,
-                    JointStateColumns(stamps, trajectory.joint_names, stage_q, stage_qd),
-                ),
-            ),
+        return (
+            (CLOCK_TOPIC, ClockColumns(stamps)),
+            (TABLE_IMU_TOPIC, imu),
+            (TABLE_JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, x, v)),
         )
 
-    def stage_message(self, k: int, trajectory: StageTrajectory) -> Any:
-        ns = self.stamp_ns(k)
-        q, qd, _ = trajectory.evaluate(np.array([ns * 1e-9]))
-        return joint_state_message(ns, trajectory.joint_names, q[0], qd[0])
+    def live_messages(
+        self, k: int, x: FloatArray, v: FloatArray, a: FloatArray
+    ) -> list[tuple[str, Any]]:
+        """The node's messages of sample ``k``: message 0 of :meth:`table_columns` of its row."""
+        stamps = np.array([self.stamp_ns(k)], dtype=np.int64)
+        rows = (np.asarray(r, dtype=np.float64)[None, :] for r in (x, v, a))
+        return [(topic, c.message(0)) for topic, c in self.table_columns(stamps, *rows)]
+
+    def run_columns(self, trajectory: StageTrajectory) -> tuple[tuple[str, MessageColumns], ...]:
+        """Every message of the offline run (the run simulated whole first): the table's,
+        then the stage's setpoints (``stage_trajectory`` publishes them live)."""
+        x, v, a = self.simulation(trajectory).run()  # the same bits as step by step
+        stamps = np.rint(np.arange(x.shape[0]) * self.dt_ns).astype(np.int64)  # stamp_ns(k)
+        stage_q, stage_qd, _ = trajectory.evaluate(stamps * 1e-9)
+        stage = JointStateColumns(stamps, trajectory.joint_names, stage_q, stage_qd)
+        return (*self.table_columns(stamps, x, v, a), (STAGE_JOINT_TOPIC, stage))
 
 
 class IsolationTableSystem:
@@ -536,30 +500,30 @@ class IsolationTableSystem:
         ]
 
     def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]:
-        twin = IsolationTableTwin(values)
-        trajectory = twin.planned_trajectory()
-        sim = twin.simulation(trajectory)
-        yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
-        yield TopicMessage(0, TRAJECTORY_TOPIC, trajectory_message(trajectory))
-        for k in range(sim.steps + 1):
-            if k > 0:
-                sim.advance()
-            x, v, a = sim.outputs()
-            ns = twin.stamp_ns(k)
-            for topic, msg in twin.table_messages(k, x, v, a):
-                yield TopicMessage(ns, topic, msg)
-            yield TopicMessage(ns, STAGE_JOINT_TOPIC, twin.stage_message(k, trajectory))
+        yield from self.offline_batch(values).messages()
 
     def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
         """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
         twin = IsolationTableTwin(values)
         trajectory = twin.planned_trajectory()
-        x, v, a = twin.simulation(trajectory).run()  # the same bits as step by step
+        topics = twin.run_columns(trajectory)
         leading = (
             TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text())),
             TopicMessage(0, TRAJECTORY_TOPIC, trajectory_message(trajectory)),
         )
-        return OfflineBatch(leading, twin.sample_columns(x, v, a, trajectory))
+        return OfflineBatch(leading, SampleColumns(topics[0][1].stamp_ns, topics))
+
+    def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
+        """The whole run simulated first (bad input fails here), then its messages encoded
+        a segment at a time; the configuration and the planned trajectory lead."""
+        twin = IsolationTableTwin(values)
+        trajectory = twin.planned_trajectory()
+        topics = twin.run_columns(trajectory)
+        leading = (
+            one_message(CONFIG_TOPIC, 0, config_message(twin.config_text())),
+            one_message(TRAJECTORY_TOPIC, 0, trajectory_message(trajectory)),
+        )
+        return Run(leading, column_segments(topics, segment_steps(segment_s, twin.dt)))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

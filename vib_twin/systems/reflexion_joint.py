@@ -16,7 +16,7 @@ the joint coordinates keep the seed's names so the numbers read as the paper's):
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -24,11 +24,9 @@ from typing import Any
 import numpy as np
 import yaml
 from geometry_msgs.msg import WrenchStamped
-from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
 
 from vib_twin import __version__
-from vib_twin.bag.cdr import row_bytes, set_stamps, wrench_stamped_layout
-from vib_twin.bag.encode import encode_bytes
 from vib_twin.config import (
     ParameterKind,
     ParameterSpec,
@@ -56,16 +54,25 @@ from vib_twin.ros_interface import (
     SENSOR_QOS,
     ClockColumns,
     JointStateColumns,
+    MessageColumns,
     TopicSpec,
     Values,
+    WrenchColumns,
     clock_message,
     config_message,
     joint_state_message,
-    stamp,
 )
+from vib_twin.runs import Run, Segment, StampArray, one_message
 from vib_twin.system_names import SystemName
-from vib_twin.systems.base import ReferenceMode, SweepPoint, TopicMessage
-from vib_twin.systems.streamed import Segment, StreamedRun, TopicBatch
+from vib_twin.systems.base import (
+    ReferenceMode,
+    SweepPoint,
+    TopicMessage,
+    column_segments,
+    encoded,
+    segment_steps,
+)
+from vib_twin.systems.streamed import StreamedRun
 
 F = ParameterKind.FLOAT
 CLOCK_TOPIC = "/clock"
@@ -333,8 +340,15 @@ def decimation(control_ns: int, rate_hz: float, name: str) -> int:
 # -- messages (the live nodes and the offline run build the same ones) ---------------------
 
 
-def actuator_state_message(ns: int, measured: tuple[float, float, float, float]) -> Any:
-    return joint_state_message(ns, ACTUATOR_NAMES, measured[:2], measured[2:], frame_id=FRAME)
+def actuator_state_columns(stamps: StampArray, measured: FloatArray) -> JointStateColumns:
+    """/rig/actuator_state of rows (X_E, Z_E, X_E', Z_E')."""
+    return JointStateColumns(
+        stamps, ACTUATOR_NAMES, measured[:, :2], measured[:, 2:], frame_id=FRAME
+    )
+
+
+def actuator_state_message(ns: int, measured: tuple[float, float, float, float]) -> JointState:
+    return _one(actuator_state_columns, ns, measured)
 
 
 class ActuatorStateMessage:
@@ -374,16 +388,14 @@ def measured_from_message(msg: Any) -> tuple[float, float, float, float]:
     return values
 
 
+def wrench_columns(stamps: StampArray, wrench: FloatArray) -> WrenchColumns:
+    """/rig/actuator_wrench of rows [F_X, F_Y, F_Z, M_X, M_Y, M_Z] at E (N, N m)."""
+    return WrenchColumns(stamps, FRAME, wrench[:, :3], wrench[:, 3:])
+
+
 def wrench_message(ns: int, force: Values) -> WrenchStamped:
     """Force [F_X, F_Y, F_Z] and moment [M_X, M_Y, M_Z] at E (N, N m); a missing moment is 0."""
-    force = [*(float(v) for v in force), *([0.0] * (6 - len(force)))]
-    msg = WrenchStamped()
-    msg.header.stamp = stamp(ns)
-    msg.header.frame_id = FRAME
-    f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z = (float(v) for v in force[:3])
-    m.x, m.y, m.z = (float(v) for v in force[3:6])
-    return msg
+    return _one(wrench_columns, ns, [*(float(v) for v in force), *([0.0] * (6 - len(force)))])
 
 
 class WrenchMessage:
@@ -422,19 +434,36 @@ def reference_values(ns: int, controller: YawTestController) -> tuple[float, ...
     return phi, x_e, z_e, rate, xd_e, zd_e
 
 
-def reference_message(ns: int, controller: YawTestController) -> Any:
-    values = reference_values(ns, controller)
-    return joint_state_message(ns, REFERENCE_NAMES, values[:3], values[3:])
+def reference_columns(stamps: StampArray, values: FloatArray) -> JointStateColumns:
+    """/yaw_test/reference of rows of :func:`reference_values`."""
+    return JointStateColumns(stamps, REFERENCE_NAMES, values[:, :3], values[:, 3:])
+
+
+def reference_message(ns: int, controller: YawTestController) -> JointState:
+    return _one(reference_columns, ns, reference_values(ns, controller))
+
+
+def output_columns(
+    stamps: StampArray, position: FloatArray, velocity: FloatArray, constraint: FloatArray
+) -> tuple[tuple[str, MessageColumns], ...]:
+    """The rig's outputs: joint coordinates and rates, the constraint forces (efforts)."""
+    empty = np.zeros((len(stamps), 0))
+    return (
+        (JOINT_TOPIC, JointStateColumns(stamps, JOINT_NAMES, position, velocity)),
+        (CONSTRAINT_TOPIC, JointStateColumns(stamps, CONSTRAINT_NAMES, empty, empty, constraint)),
+    )
 
 
 def rig_messages(ns: int, out: RigOutputs) -> list[tuple[str, Any]]:
-    return [
-        (JOINT_TOPIC, joint_state_message(ns, JOINT_NAMES, out.position, out.velocity)),
-        (
-            CONSTRAINT_TOPIC,
-            joint_state_message(ns, CONSTRAINT_NAMES, [], [], effort=out.constraint),
-        ),
-    ]
+    """The live rig's outputs at ``ns``: message 0 of :func:`output_columns` of one row."""
+    stamps = np.array([ns], dtype=np.int64)
+    rows = (np.array([v], dtype=np.float64) for v in (out.position, out.velocity, out.constraint))
+    return [(topic, c.message(0)) for topic, c in output_columns(stamps, *rows)]
+
+
+def _one(columns: Callable[[StampArray, FloatArray], MessageColumns], ns: int, row: Values) -> Any:
+    """The message of one row through a topic's columns (the live nodes' messages)."""
+    return columns(np.array([ns], dtype=np.int64), np.array([row], dtype=np.float64)).message(0)
 
 
 class ReflexionJointTwin:
@@ -531,28 +560,40 @@ def free_run(twin: ReflexionJointTwin) -> Iterator[TopicMessage]:
             yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, force(t)))
 
 
-# The yaw test streamed: the durability run of any length. ``yaw_test_run`` builds a message
-# object per message, ~7x the cost of the closed loop itself; here the same loop (the same rig
-# object, controller and order of float operations) keeps each segment's numbers in columns and
-# encodes them a topic at a time (vib_twin.bag.encode). Everything the loop carries from one
-# control period to the next (the rig's integrator state, the step index, the last reference
-# sample) lives in YawTestLoop across segments, so the messages do not depend on where the run
-# is cut (tested bit for bit against one segment, and field for field against yaw_test_run).
+def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator[Segment]:
+    """The unconstrained 7-DOF joint (free or forced) by the model's compiled DOP853, whole
+    (here, before the first segment: bad input fails before a bag exists), then encoded a
+    segment at a time: the joint coordinates every output period, and the applied force."""
+    scenario = twin.scenario
+    out_ns = round(1e9 / as_float(twin.values, "output_rate"))
+    n = int(round(twin.duration * 1e9 / out_ns))
+    times = np.arange(n + 1, dtype=np.float64) * (out_ns * 1e-9)
+    force = None
+    if scenario.kind == "forced":
+        force = HarmonicForce(scenario.force_at_e, scenario.force_frequency)
+    result = twin.model.simulate((0.0, times[-1]), twin.initial_state(), force, t_eval=times)
+    stamps = np.arange(n + 1, dtype=np.int64) * out_ns
+    topics: list[tuple[str, MessageColumns]] = [
+        (
+            JOINT_TOPIC,
+            JointStateColumns(
+                stamps, JOINT_NAMES, result.state[:, :N_DOF], result.state[:, N_DOF:]
+            ),
+        )
+    ]
+    if force is not None:
+        topics.append(
+            (ACTUATOR_WRENCH_TOPIC, wrench_columns(stamps, np.array([force(t) for t in times])))
+        )
+    return column_segments(topics, segment_steps(segment_s, out_ns * 1e-9))
+
+
+# The yaw test a segment at a time: the durability run of any length. The closed loop keeps
+# each segment's numbers in columns and encodes them a topic at a time (vib_twin.bag.encode).
+# Everything the loop carries from one control period to the next (the rig's integrator state,
+# the step index, the last reference sample) lives in YawTestLoop across segments, so the
+# messages do not depend on where the run is cut (tested bit for bit against one segment).
 # Memory: one segment whatever the run's duration.
-StampArray = NDArray[np.int64]
-DEFAULT_SEGMENT_S = 1.0  # simulated s per segment: ~7 MB, ~0.3 s of work on 2 cores
-
-
-def wrench_rows(stamp_ns: StampArray, force_xz: FloatArray, frame_id: str) -> NDArray[np.uint8]:
-    """CDR of ``wrench_message(ns, (F_X, 0, F_Z))`` for every row: (n, message size) bytes."""
-    layout = wrench_stamped_layout(frame_id)
-    rows = layout.empty(len(stamp_ns))  # F_Y and the torque stay the template's zeros
-    set_stamps(rows, stamp_ns, ACTUATOR_WRENCH_TOPIC)
-    rows["force"][:, 0] = force_xz[:, 0]
-    rows["force"][:, 2] = force_xz[:, 1]
-    return row_bytes(rows)
-
-
 @dataclass(frozen=True)
 class YawColumns:
     """Consecutive control periods of the closed loop, stamped ``stamp_ns``, as columns."""
@@ -569,52 +610,17 @@ class YawColumns:
 
     def segment(self) -> Segment:
         """The messages, in the live run's topic order, as CDR rows."""
-        fast, slow, out = self.stamp_ns, self.reference_ns, self.output_ns
-        empty = np.zeros((len(out), 0))
-        columns: list[tuple[str, NDArray[np.uint8]]] = [
-            (CLOCK_TOPIC, encode_bytes(ClockColumns(fast), CLOCK_TOPIC)),
-            (
-                ACTUATOR_STATE_TOPIC,
-                encode_bytes(
-                    JointStateColumns(
-                        fast,
-                        ACTUATOR_NAMES,
-                        self.measured[:, :2],
-                        self.measured[:, 2:],
-                        frame_id=FRAME,
-                    ),
-                    ACTUATOR_STATE_TOPIC,
-                ),
-            ),
-            (ACTUATOR_WRENCH_TOPIC, wrench_rows(fast, self.command, FRAME)),
-            (
-                REFERENCE_TOPIC,
-                encode_bytes(
-                    JointStateColumns(
-                        slow, REFERENCE_NAMES, self.reference[:, :3], self.reference[:, 3:]
-                    ),
-                    REFERENCE_TOPIC,
-                ),
-            ),
-            (
-                JOINT_TOPIC,
-                encode_bytes(
-                    JointStateColumns(out, JOINT_NAMES, self.position, self.velocity),
-                    JOINT_TOPIC,
-                ),
-            ),
-            (
-                CONSTRAINT_TOPIC,
-                encode_bytes(
-                    JointStateColumns(out, CONSTRAINT_NAMES, empty, empty, self.constraint),
-                    CONSTRAINT_TOPIC,
-                ),
-            ),
-        ]
-        stamps = {CLOCK_TOPIC: fast, ACTUATOR_STATE_TOPIC: fast, ACTUATOR_WRENCH_TOPIC: fast}
-        stamps |= {REFERENCE_TOPIC: slow, JOINT_TOPIC: out, CONSTRAINT_TOPIC: out}
-        batches = tuple(TopicBatch(topic, stamps[topic], raw) for topic, raw in columns)
-        return Segment(batches, len(fast))
+        fast, n = self.stamp_ns, len(self.stamp_ns)
+        wrench = np.zeros((n, 6))
+        wrench[:, 0], wrench[:, 2] = self.command[:, 0], self.command[:, 1]
+        topics: tuple[tuple[str, MessageColumns], ...] = (
+            (CLOCK_TOPIC, ClockColumns(fast)),
+            (ACTUATOR_STATE_TOPIC, actuator_state_columns(fast, self.measured)),
+            (ACTUATOR_WRENCH_TOPIC, wrench_columns(fast, wrench)),
+            (REFERENCE_TOPIC, reference_columns(self.reference_ns, self.reference)),
+            *output_columns(self.output_ns, self.position, self.velocity, self.constraint),
+        )
+        return Segment(encoded(topics), n)
 
 
 class YawTestLoop:
@@ -746,25 +752,38 @@ class ReflexionJointSystem:
     def offline_stream(
         self, values: Mapping[str, ParameterValue], segment_s: float | None = None
     ) -> StreamedRun | None:
-        """The yaw test as segments of ``segment_s`` simulated seconds (default 1 s): the
-        messages of ``offline_run`` in a quarter of the time to a bag (measured 0.5 against
-        2.1 CPU s per simulated s) and the memory of one segment; None for the free and
-        forced runs (``offline_run`` writes those)."""
+        """The yaw test as a stream; None for the free and forced runs."""
         twin = ReflexionJointTwin(values)
         if twin.scenario.kind != "yaw_test":
             return None
-        seconds = DEFAULT_SEGMENT_S if segment_s is None else segment_s
-        if not (math.isfinite(seconds) and seconds > 0):
-            raise ConfigError(f"segment length {seconds!r} s; it must be > 0")
+        run = self.run(values, segment_s)
+        config = TopicMessage(0, CONFIG_TOPIC, config_message(self._config_text(twin, values)))
+        return StreamedRun((config,), run.segments)
+
+    def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
+        """Free and forced runs: the compiled DOP853 over the whole run, then its outputs a
+        segment at a time. The yaw test: the lockstep closed loop of the live rig and
+        controller, run a segment of ``segment_s`` simulated seconds at a time, so any
+        duration takes the memory of one segment."""
+        twin = ReflexionJointTwin(values)
+        config = one_message(CONFIG_TOPIC, 0, config_message(self._config_text(twin, values)))
+        if twin.scenario.kind != "yaw_test":
+            return Run((config,), free_segments(twin, segment_s))
         prefix = f"{CONTROLLER_NODE}."
-        controller_values = {
-            k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)
-        }
         controller = controller_from(values, prefix)
         loop = YawTestLoop(twin, controller, as_float(values, prefix + "reference_rate"))
-        steps = max(1, round(seconds * 1e9 / twin.control_ns))
-        config = TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text(controller_values)))
-        return StreamedRun((config,), yaw_test_segments(loop, steps))
+        steps = segment_steps(segment_s, twin.control_ns * 1e-9)
+        return Run((config,), yaw_test_segments(loop, steps))
+
+    @staticmethod
+    def _config_text(twin: ReflexionJointTwin, values: Mapping[str, ParameterValue]) -> str:
+        """The run's description; the yaw test's names the controller's parameters too."""
+        if twin.scenario.kind != "yaw_test":
+            return twin.config_text()
+        prefix = f"{CONTROLLER_NODE}."
+        return twin.config_text(
+            {k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)}
+        )
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

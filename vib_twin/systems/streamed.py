@@ -21,40 +21,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
 
 from vib_twin.bag.errors import BagError
 from vib_twin.config import ParameterValue
+from vib_twin.runs import Segment as Segment  # re-exported until the module goes (issue 14)
+from vib_twin.runs import TopicBatch as TopicBatch
 from vib_twin.systems.base import TopicMessage
 
 if TYPE_CHECKING:  # the bag writer (rosbags) is loaded only when a bag is written
     from vib_twin.bag.writer import BagWriter, Storage
-
-StampArray = NDArray[np.int64]
-
-
-@dataclass(frozen=True)
-class TopicBatch:
-    """Messages of one topic: ``raw[k]`` is the CDR of the message logged at ``stamp_ns[k]``
-    (stamps non-decreasing)."""
-
-    topic: str
-    stamp_ns: StampArray
-    raw: NDArray[np.uint8]  # (n, message size)
-
-    def datas(self, start: int, stop: int) -> list[bytes]:
-        size = self.raw.shape[1]
-        blob = self.raw[start:stop].tobytes()
-        return [blob[i : i + size] for i in range(0, len(blob), size)]
-
-
-@dataclass(frozen=True)
-class Segment:
-    """One stretch of a run: a batch per topic (in the order the live run publishes them)
-    and how many time steps of the run it covers."""
-
-    batches: tuple[TopicBatch, ...]
-    steps: int
 
 
 @dataclass
