@@ -29,7 +29,7 @@ from vib_twin import cli, systems
 from vib_twin.bag import reader
 from vib_twin.bag.batch import SerializedMessage, write_run
 from vib_twin.bag.cdr import CdrLayout
-from vib_twin.bag.encode import encode, layout_of
+from vib_twin.bag.encode import encode, encode_bytes, layout_of
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.mcap_file import CHUNK_SIZE
 from vib_twin.bag.writer import Storage
@@ -194,13 +194,14 @@ def test_wrench_bytes_of_the_streamed_yaw_test_equal_rosbags_and_rclpy(frame_id:
     from geometry_msgs.msg import WrenchStamped
 
     from vib_twin.bag.cdr import wrench_stamped_layout
-    from vib_twin.ros_interface import stamp
-    from vib_twin.systems.reflexion_joint import wrench_rows
+    from vib_twin.ros_interface import WrenchColumns, stamp
 
     rng = np.random.default_rng(len(frame_id) + 11)
     n = 30
     ns, force_xz = stamps(rng, n), values(rng, n, 2)
-    raw = wrench_rows(ns, force_xz, frame_id)
+    force = np.zeros((n, 3))
+    force[:, 0], force[:, 2] = force_xz[:, 0], force_xz[:, 1]
+    raw = encode_bytes(WrenchColumns(ns, frame_id, force, np.zeros((n, 3))))
     layout = wrench_stamped_layout(frame_id)
     vector = TS.types["geometry_msgs/msg/Vector3"]
     for k in range(n):
