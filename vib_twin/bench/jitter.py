@@ -234,7 +234,8 @@ def probe(out: Path, topics: list[str]) -> int:
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from vib_twin.nodes.common import DirectSubscriptions, StopFlag, init_ros
+    from vib_twin.nodes.common import StopFlag, init_ros
+    from vib_twin.nodes.take import Inbox
     from vib_twin.ros_interface import message_class
 
     stop = StopFlag()
@@ -250,22 +251,18 @@ def probe(out: Path, topics: list[str]) -> int:
         node.create_subscription(message_class(TOPIC_TYPES[t]), t, lambda *_: None, qos, raw=True)
         for t in topics
     ]
-    waiter = DirectSubscriptions(node, subs)
+    inbox = Inbox(node, subs)
     rows: list[list[int]] = [[] for _ in topics]
     matched = first = False
     last_check = 0.0
 
     def drain() -> int:
         taken = 0
-        for i, sub in enumerate(subs):
-            while True:
-                with sub.handle:
-                    item = sub.handle.take_message(sub.msg_type, True)
-                if item is None:
-                    break
-                data, info = item
-                rows[i] += (_stamp(data), int(info["source_timestamp"]))
-                taken += 1
+        for i in range(len(subs)):
+            sources, datas = inbox.take_queued(i, PROBE_QUEUE, stamp="source_timestamp")
+            for data, source in zip(datas, sources, strict=True):
+                rows[i] += (_stamp(data), int(source))
+            taken += len(datas)
         return taken
 
     while not stop.requested:
@@ -275,7 +272,7 @@ def probe(out: Path, topics: list[str]) -> int:
             if matched:
                 print(PROBE_MATCHED, flush=True)
         if drain() == 0:
-            waiter.wait(0.05)
+            inbox.wait(0.05)
         elif not first:
             first = True
             print(PROBE_FIRST, flush=True)

@@ -8,7 +8,7 @@ The same messages as the lockstep (``sensor_msgs/JointState`` of the actuator st
 way, ``geometry_msgs/WrenchStamped`` stamped alike back), built the same way (one message
 object each side, refilled per round trip: ``ActuatorStateMessage``, ``WrenchMessage``), the
 same QoS (SENSOR_QOS) and the same way of reading (a wait set on the one subscription, as
-``DirectSubscription``), with no model and no controller: what the middleware alone allows
+``vib_twin.nodes.take.Inbox``), with no model and no controller: what the middleware alone allows
 per round trip.
 """
 
@@ -22,7 +22,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from vib_twin.nodes.common import DirectSubscription, StopFlag, make_executor, run_main
+from vib_twin.nodes.common import StopFlag, make_executor, run_main
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
 from vib_twin.systems.reflexion_joint import ActuatorStateMessage, WrenchMessage
 
@@ -38,8 +39,8 @@ def _ping(stop: StopFlag, round_trips: int) -> int:
     node = Node("bench_ping")
     executor = make_executor(node)
     publisher = node.create_publisher(JointState, STATE_TOPIC, SENSOR_QOS)
-    replies = DirectSubscription(
-        node, node.create_subscription(WrenchStamped, WRENCH_TOPIC, lambda _: None, SENSOR_QOS)
+    replies = Inbox(
+        node, [node.create_subscription(WrenchStamped, WRENCH_TOPIC, lambda _: None, SENSOR_QOS)]
     )
     try:
         deadline = time.monotonic() + MATCH_TIMEOUT
@@ -96,9 +97,7 @@ def _pong(stop: StopFlag) -> int:
         last = time.monotonic()
 
     # an executor turn (for the graph) may take a state too: its callback answers it
-    states = DirectSubscription(
-        node, node.create_subscription(JointState, STATE_TOPIC, answer, SENSOR_QOS)
-    )
+    states = Inbox(node, [node.create_subscription(JointState, STATE_TOPIC, answer, SENSOR_QOS)])
     last_spin = 0.0
     try:
         while not stop.requested:

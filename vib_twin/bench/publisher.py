@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any
 
 from mcap.reader import make_reader
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -43,10 +42,11 @@ from vib_twin.nodes.bag_recorder import (
     GATHER_S,
     IDLE_WAIT,
     QUEUE_DEPTH,
+    TAKE_BATCH,
     message_class,
-    take_queued,
 )
 from vib_twin.nodes.common import StopFlag, all_acked, make_executor, run_main
+from vib_twin.nodes.take import Inbox
 
 PUBLISH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -156,14 +156,14 @@ def _raw(publisher: Any) -> Any:
 
 def _take(stop: StopFlag, args: argparse.Namespace) -> int:
     node = Node("bench_take")
-    takes = []
+    inbox = Inbox(node)
     for spec in args.topics:
         topic, _, msgtype = spec.partition(":")
-        sub = node.create_subscription(
-            message_class(msgtype), topic, lambda *_: None, TAKE_QOS, raw=True
+        inbox.add(
+            node.create_subscription(
+                message_class(msgtype), topic, lambda *_: None, TAKE_QOS, raw=True
+            )
         )
-        takes.append((sub.handle, sub.handle.take_message, sub.msg_type))
-    wait_set = _rclpy.WaitSet(len(takes), 0, 0, 0, 0, 0, node.context.handle)
     taken = 0
     first = last = 0.0
     cpu_first = cpu_last = (0.0, 0.0)
@@ -180,8 +180,8 @@ def _take(stop: StopFlag, args: argparse.Namespace) -> int:
             got = 0
             now = time.perf_counter()
             cpu_now = _take_cpu() if not taken else cpu_first
-            for handle, take, msg_type in takes:
-                stamps, datas = take_queued(handle, take, msg_type)
+            for index in range(len(args.topics)):
+                stamps, _ = inbox.take_queued(index, TAKE_BATCH)
                 if stamps:
                     got += len(stamps)
                     first_received = min(stamps[0], first_received or stamps[0])
@@ -197,11 +197,7 @@ def _take(stop: StopFlag, args: argparse.Namespace) -> int:
                 continue
             if time.monotonic() - idle_since > (IDLE_TIMEOUT if taken else MATCH_TIMEOUT):
                 break
-            wait_set.clear_entities()
-            for handle, _, _ in takes:
-                with handle:
-                    wait_set.add_subscription(handle)
-            wait_set.wait(int(IDLE_WAIT * 1e9))
+            inbox.wait(IDLE_WAIT)
         cpu_last = _take_cpu()  # idle since the last take, if it timed out
         wall = last - first
         span = (last_received - first_received) * 1e-9

@@ -41,17 +41,16 @@ import time
 from pathlib import Path
 from typing import Any, cast
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
 from vib_twin.bag.errors import BagWriteError
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
-from vib_twin.nodes.common import StopFlag, log, make_executor, run_main
+from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, split_ros_args
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
+from vib_twin.nodes.take import Inbox
 
 DISCOVERY_PERIOD = 0.1  # s between graph scans for new topics
 EXCLUDED_FROM_ALL = ("/rosout", "/parameter_events")
@@ -90,35 +89,20 @@ def message_class(msgtype: str) -> Any:
         ) from None
 
 
-def take_queued(handle: Any, take: Any, msg_type: Any) -> tuple[list[int], list[bytes]]:
-    """Up to TAKE_BATCH messages queued on one subscription handle, serialized, with their
-    middleware receive times (ns)."""
-    stamps: list[int] = []
-    datas: list[bytes] = []
-    with handle:
-        for _ in range(TAKE_BATCH):
-            item = take(msg_type, True)
-            if item is None:
-                break
-            data, info = item
-            stamps.append(info["received_timestamp"])
-            datas.append(data)
-    return stamps, datas
-
-
-class BagRecorderNode(Node):
+class BagRecorderNode(LiveNode):
     """Subscribes to the requested topics and writes every message to the bag."""
 
-    def __init__(self, cache: BatchCache, topics: list[str], record_all: bool) -> None:
+    def __init__(self, args: argparse.Namespace, writer: BagWriter, cache: BatchCache) -> None:
         super().__init__("bag_recorder")
+        self.output = args.output
+        self.writer = writer
         self.cache = cache
-        self.wanted = set(topics)
-        self.record_all = record_all
+        self.wanted = set(args.topics)
+        self.record_all = args.all
         self.received = 0
         self._recording: dict[str, Any] = {}
-        # what a pass takes from: (topic, handle, its take_message, message type)
-        self._takes: list[tuple[str, Any, Any, Any]] = []
-        self._wait_set: Any = None
+        self.inbox = Inbox(self)
+        self._taken_topics: list[str] = []  # in the inbox's order
 
     def discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -155,9 +139,8 @@ class BagRecorderNode(Node):
             message_class(msgtype), topic, cast(Any, on_message), qos, raw=True
         )
         self._recording[topic] = sub
-        handle = sub.handle
-        self._takes.append((topic, handle, handle.take_message, sub.msg_type))
-        self._wait_set = None  # rebuilt with the new subscription
+        self.inbox.add(sub)
+        self._taken_topics.append(topic)
         log(self).info(f"recording {topic} [{msgtype}]")
 
     def drain(self) -> int:
@@ -171,8 +154,8 @@ class BagRecorderNode(Node):
         """
         batch: list[Batch] = []
         taken = 0
-        for topic, handle, take, msg_type in self._takes:
-            stamps, datas = take_queued(handle, take, msg_type)
+        for index, topic in enumerate(self._taken_topics):
+            stamps, datas = self.inbox.take_queued(index, TAKE_BATCH)
             if stamps:
                 batch.append((topic, stamps, datas))
                 taken += len(stamps)
@@ -181,24 +164,37 @@ class BagRecorderNode(Node):
             self.received += taken
         return taken
 
-    def wait(self, timeout_s: float) -> None:
-        """Sleep until a subscription has a message or ``timeout_s`` passed (a wait set of
-        the subscriptions alone: microseconds, where an executor turn costs ~0.3 ms)."""
-        if not self._takes:
-            time.sleep(timeout_s)
-            return
-        if self._wait_set is None:
-            self._wait_set = _rclpy.WaitSet(len(self._takes), 0, 0, 0, 0, 0, self.context.handle)
-        wait_set = self._wait_set
-        wait_set.clear_entities()
-        for _, handle, _, _ in self._takes:
-            with handle:
-                wait_set.add_subscription(handle)
-        wait_set.wait(int(timeout_s * 1e9))
-
     @property
     def missing(self) -> list[str]:
         return sorted(self.wanted - set(self._recording))
+
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        failure: BagWriteError | None = None
+        try:
+            _record(self, executor, self.cache, stop)
+        except BagWriteError as exc:  # adding a topic (sqlite3 commits it) failed
+            failure = exc
+        finally:
+            try:
+                self.cache.close()
+            except BagWriteError as exc:  # the writer thread's: the bag holds what was kept
+                failure = failure or exc
+            except Exception as exc:
+                raise VibTwinError(f"bag {self.output}: writing failed: {exc}") from exc
+            finally:
+                self.writer.close()  # nothing to do after a failure: the writer closed the bag
+        if failure is not None:
+            print(f"bag_recorder: error: {failure}", file=sys.stderr)
+            return WRITE_FAILED
+        writer = self.writer
+        counts = ", ".join(f"{t}: {n}" for t, n in sorted(writer.counts.items()))
+        files = ", ".join(p.name for p in writer.files)
+        print(f"bag_recorder: wrote {self.output} [{files}] ({counts})", file=sys.stderr)
+        if self.cache.stats.dropped_total:
+            print(f"bag_recorder: WARNING: {drop_summary(self.cache.stats)}", file=sys.stderr)
+        if self.missing:
+            print(f"bag_recorder: never saw {self.missing}", file=sys.stderr)
+        return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -309,8 +305,8 @@ def drop_summary(stats: CacheStats) -> str:
     )
 
 
-def _run(stop: StopFlag) -> int:
-    args = _parse(remove_ros_args(sys.argv)[1:])
+def _build(argv: list[str]) -> BagRecorderNode:
+    args = _parse(split_ros_args(argv)[0])
     writer = BagWriter(
         args.output,
         Storage(args.storage),
@@ -322,36 +318,9 @@ def _run(stop: StopFlag) -> int:
     ).open()
     warn = DropWarning()
     cache = BatchCache(writer, args.max_cache_messages, args.max_cache_size, on_drop=warn)
-    node = BagRecorderNode(cache, args.topics, args.all)
+    node = BagRecorderNode(args, writer, cache)
     warn.node = node
-    executor = make_executor(node)
-    failure: BagWriteError | None = None
-    try:
-        _record(node, executor, cache, stop)
-    except BagWriteError as exc:  # adding a topic (sqlite3 commits it) failed
-        failure = exc
-    finally:
-        try:
-            cache.close()
-        except BagWriteError as exc:  # the writer thread's: the bag holds what was kept
-            failure = failure or exc
-        except Exception as exc:
-            raise VibTwinError(f"bag {args.output}: writing failed: {exc}") from exc
-        finally:
-            writer.close()  # nothing to do after a failure: the writer closed the bag
-            executor.shutdown(timeout_sec=0.2)
-            Node.destroy_node(node)
-    if failure is not None:
-        print(f"bag_recorder: error: {failure}", file=sys.stderr)
-        return WRITE_FAILED
-    counts = ", ".join(f"{t}: {n}" for t, n in sorted(writer.counts.items()))
-    files = ", ".join(p.name for p in writer.files)
-    print(f"bag_recorder: wrote {args.output} [{files}] ({counts})", file=sys.stderr)
-    if cache.stats.dropped_total:
-        print(f"bag_recorder: WARNING: {drop_summary(cache.stats)}", file=sys.stderr)
-    if node.missing:
-        print(f"bag_recorder: never saw {node.missing}", file=sys.stderr)
-    return 0
+    return node
 
 
 def _record(node: BagRecorderNode, executor: Any, cache: BatchCache, stop: StopFlag) -> None:
@@ -368,14 +337,14 @@ def _record(node: BagRecorderNode, executor: Any, cache: BatchCache, stop: StopF
             last_scan = now
         taken = node.drain()
         if taken == 0:
-            node.wait(IDLE_WAIT)  # sleep until something arrives
+            node.inbox.wait(IDLE_WAIT)  # sleep until something arrives
         elif GATHER_FROM <= taken < GATHER_BELOW:
             time.sleep(GATHER_S)
     # Take what the middleware already holds; bounded so a flood cannot block exit.
     deadline = time.monotonic() + 0.4  # exit within a second of the signal
     while time.monotonic() < deadline and cache.error is None:
         if node.drain() == 0:
-            node.wait(0.05)
+            node.inbox.wait(0.05)
             if node.drain() == 0:
                 break
 
@@ -396,7 +365,7 @@ INTERFACE = NodeInterface(
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, _build, args)
 
 
 if __name__ == "__main__":

@@ -17,32 +17,31 @@ stay quiet for ``idle_timeout``. A bad or stray message is ignored with a warnin
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import deque
 from functools import partial
 from typing import Any
 
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from vib_twin.config import as_float
 from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import (
-    DirectSubscriptions,
+    LiveNode,
     StopFlag,
     all_acked,
     declare_schema,
     log,
-    make_executor,
     prefer_asynchronous_publication,
-    run_main,
+    ros_parameter,
+    run_node,
     run_on_deadlines,
     run_paced,
     wait_for_subscribers,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     INPUT_QOS,
@@ -70,7 +69,7 @@ INTERFACE = NodeInterface(
 )
 
 
-class _CabSeatNode(Node):
+class _CabSeatNode(LiveNode):
     """What both modes share: parameters, the twin, its publishers, the run description."""
 
     def __init__(self) -> None:
@@ -112,7 +111,7 @@ class MountImuNode(_CabSeatNode):
         self.samples = 0
         self.rejected = 0  # mount messages ignored (malformed, off the grid, too late)
         self.dropped = 0  # mount sets that never completed
-        self.inputs: DirectSubscriptions | None = None
+        self.inputs: Inbox | None = None
 
     def listen(self) -> None:
         """Subscribe to the mounts (after the outputs' subscribers are there: a player
@@ -123,7 +122,7 @@ class MountImuNode(_CabSeatNode):
             self.create_subscription(Imu, topic, partial(self.on_mount, i, topic), INPUT_QOS)
             for i, topic in enumerate(self.input_topics)
         ]
-        self.inputs = DirectSubscriptions(self, subs)
+        self.inputs = Inbox(self, subs)
         log(self).info(f"base excitation from {', '.join(self.input_topics)}")
 
     def on_mount(self, mount: int, topic: str, msg: Any) -> None:
@@ -190,44 +189,37 @@ class MountImuNode(_CabSeatNode):
         del self.pending[stamp]
         del self.first_seen[stamp]
 
-
-def _run_mount_imu(stop: StopFlag) -> int:
-    node = MountImuNode()
-    executor = make_executor(node)
-    idle = as_float(node.values, "idle_timeout")
-    try:
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        idle = as_float(self.values, "idle_timeout")
         wait_for_subscribers(
-            node,
-            [t for t in node.publishers_by_topic if t != CONFIG_TOPIC],
-            int(as_float(node.values, "wait_for_subscribers")),
-            as_float(node.values, "wait_timeout"),
+            self,
+            [t for t in self.publishers_by_topic if t != CONFIG_TOPIC],
+            int(as_float(self.values, "wait_for_subscribers")),
+            as_float(self.values, "wait_timeout"),
             executor,
             stop,
         )
-        node.listen()
-        assert node.inputs is not None
+        self.listen()
+        assert self.inputs is not None
         last_spin = 0.0
         while not stop.requested:
-            taken = node.inputs.take_all()
+            taken = self.inputs.take_all()
             for i, msg in taken:
-                node.on_mount(i, node.input_topics[i], msg)
+                self.on_mount(i, self.input_topics[i], msg)
             now = time.monotonic()
-            node.process(now)
-            if node.samples and now - node.last_input_wall > idle:
+            self.process(now)
+            if self.samples and now - self.last_input_wall > idle:
                 break
             if now - last_spin > 0.1:
                 executor.spin_once(timeout_sec=0.0)  # parameter services
                 last_spin = now
             if not taken:
-                node.inputs.wait(0.05)
-        all_acked(node.data_publishers(), 0.3 if stop.requested else 3.0)
-        log(node).info(
-            f"mount streams done: {node.samples} samples ({node.stream.bridged} bridged)"
+                self.inputs.wait(0.05)
+        all_acked(self.data_publishers(), 0.3 if stop.requested else 3.0)
+        log(self).info(
+            f"mount streams done: {self.samples} samples ({self.stream.bridged} bridged)"
         )
         return 0
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        Node.destroy_node(node)
 
 
 class CabSeatSimNode(_CabSeatNode):
@@ -235,6 +227,12 @@ class CabSeatSimNode(_CabSeatNode):
 
     def __init__(self) -> None:
         super().__init__()
+        if self.values["base_excitation"] == "mount_imu":  # set where _build did not look
+            raise ConfigError(
+                "base_excitation = 'mount_imu' is read before start-up from -p "
+                "base_excitation:=mount_imu or a params file's /**, cab_seat_sim or "
+                "/cab_seat_sim section; give it there"
+            )
         self.motion = self.twin.base_motion()
         self.stepper = self.twin.model.stepper(self.motion.dt, self.motion.displacement[0])
         self.next_sample = 0
@@ -266,60 +264,47 @@ class CabSeatSimNode(_CabSeatNode):
                 publisher.publish(msg)
             self.next_sample = k + 1
 
-
-def _run(stop: StopFlag) -> int:
-    if _mount_imu_requested():
-        return _run_mount_imu(stop)
-    node = CabSeatSimNode()
-    executor = make_executor(node)
-    try:
+    def run(self, executor: Any, stop: StopFlag) -> int:
         wait_for_subscribers(
-            node,
-            [t for t in node.publishers_by_topic if t != CONFIG_TOPIC],
-            int(as_float(node.values, "wait_for_subscribers")),
-            as_float(node.values, "wait_timeout"),
+            self,
+            [t for t in self.publishers_by_topic if t != CONFIG_TOPIC],
+            int(as_float(self.values, "wait_for_subscribers")),
+            as_float(self.values, "wait_timeout"),
             executor,
             stop,
         )
-        rtf = as_float(node.values, "real_time_factor")
+        rtf = as_float(self.values, "real_time_factor")
         timing = None
         if rtf > 0.0:
-            timing = run_on_deadlines(node, executor, stop, node.motion.dt, rtf)
+            timing = run_on_deadlines(self, executor, stop, self.motion.dt, rtf)
         else:
-            run_paced(node, executor, stop, node.motion.dt, rtf)
+            run_paced(self, executor, stop, self.motion.dt, rtf)
         # On a signal, exit within a second; at a scenario's end, make sure it all arrived.
-        delivered = all_acked(node.data_publishers(), 0.3 if stop.requested else 5.0)
+        delivered = all_acked(self.data_publishers(), 0.3 if stop.requested else 5.0)
         if stop.requested:
-            log(node).info(
-                f"{stop.signal_name}: stopped at sample {node.next_sample}/{node.sample_count}"
+            log(self).info(
+                f"{stop.signal_name}: stopped at sample {self.next_sample}/{self.sample_count}"
             )
         else:
-            log(node).info(
-                f"scenario done: {node.sample_count} samples"
+            log(self).info(
+                f"scenario done: {self.sample_count} samples"
                 + ("" if delivered else " (some subscribers did not acknowledge all samples)")
             )
         if timing is not None:
-            log(node).info(timing.summary())
+            log(self).info(timing.summary())
         return 0
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        Node.destroy_node(node)
 
 
-def _mount_imu_requested() -> bool:
-    """Peek at base_excitation before choosing the node class (both validate it again)."""
-    probe = Node("cab_seat_sim_probe", allow_undeclared_parameters=True,
-                 automatically_declare_parameters_from_overrides=True)  # fmt: skip
-    try:
-        value = probe.get_parameter_or("base_excitation", None)
-        return bool(value is not None and value.value == "mount_imu")
-    finally:
-        probe.destroy_node()
+def _build(argv: list[str]) -> LiveNode:
+    """The node of the base excitation the command line asks for (it checks it again)."""
+    if ros_parameter(argv, "cab_seat_sim", "base_excitation") == "mount_imu":
+        return MountImuNode()
+    return CabSeatSimNode()
 
 
 def main(args: list[str] | None = None) -> None:
     prefer_asynchronous_publication()
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, _build, args)
 
 
 if __name__ == "__main__":

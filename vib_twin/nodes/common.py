@@ -9,21 +9,21 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from types import FrameType
-from typing import Any, Protocol
+from typing import Any, NoReturn, Protocol
 
 import rclpy
 import rclpy.utilities
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
-from vib_twin.config import ParameterValue, Schema
+from vib_twin.config import ParameterValue, Schema, flatten, parse_overrides, read_yaml
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.node_help import NodeInterface, help_text, wants_help
 
@@ -63,62 +63,6 @@ def make_executor(node: Node) -> SingleThreadedExecutor:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     return executor
-
-
-class DirectSubscription:
-    """One subscription read without executor turns, for lockstep loops.
-
-    An executor turn rebuilds a wait set over every entity of the node (parameter services,
-    QoS events: ~0.35 ms measured), which would bound a lockstep loop at ~1 kHz. Waiting on
-    a wait set of this one subscription and taking from its handle (what the executor does
-    inside) costs a few microseconds. Spin the executor now and then for the services.
-    """
-
-    def __init__(self, node: Node, subscription: Any) -> None:
-        self.subscription = subscription
-        self.wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
-
-    def take(self) -> Any:
-        """The next queued message, or None."""
-        sub = self.subscription
-        with sub.handle:
-            item = sub.handle.take_message(sub.msg_type, False)
-        return None if item is None else item[0]
-
-    def wait(self, timeout_s: float) -> None:
-        """Block until a message is queued or ``timeout_s`` passed."""
-        sub = self.subscription
-        with sub.handle:
-            self.wait_set.clear_entities()
-            self.wait_set.add_subscription(sub.handle)
-            self.wait_set.wait(max(0, int(timeout_s * 1e9)))
-
-
-class DirectSubscriptions:
-    """Several subscriptions read without executor turns (see :class:`DirectSubscription`)."""
-
-    def __init__(self, node: Node, subscriptions: list[Any]) -> None:
-        self.subscriptions = subscriptions
-        self.wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, node.context.handle)
-
-    def take_all(self) -> list[tuple[int, Any]]:
-        """Every queued message as (subscription index, message), topic by topic."""
-        out: list[tuple[int, Any]] = []
-        for i, sub in enumerate(self.subscriptions):
-            while True:
-                with sub.handle:
-                    item = sub.handle.take_message(sub.msg_type, False)
-                if item is None:
-                    break
-                out.append((i, item[0]))
-        return out
-
-    def wait(self, timeout_s: float) -> None:
-        self.wait_set.clear_entities()
-        for sub in self.subscriptions:
-            with sub.handle:
-                self.wait_set.add_subscription(sub.handle)
-        self.wait_set.wait(max(0, int(timeout_s * 1e9)))
 
 
 def declare_schema(node: Node, schema: Schema) -> dict[str, ParameterValue]:
@@ -483,6 +427,34 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
     return own, ros
 
 
+def ros_parameter(argv: Sequence[str], node_name: str, name: str) -> Any:
+    """What the ``--ros-args`` of ``argv`` set parameter ``name`` of node ``node_name`` to
+    (None if nothing), the last setting winning as in rcl: ``-p [NODE:]NAME:=VALUE`` and
+    the ``/**``, NODE and /NODE sections of each ``--params-file``. For a choice to make
+    before the node exists (a probe node would be one more node on the graph); the node
+    declares and checks the value again. Call after ``rclpy.init``: rcl has read the files."""
+    _, ros = split_ros_args(argv)
+    scopes = ("", "/**", node_name, f"/{node_name}")
+    value = None
+    for flag, operand in zip(ros, ros[1:], strict=False):
+        if flag in ("-p", "--param"):
+            key, sep, text = operand.partition(":=")
+            scope, _, key = key.rpartition(":")
+            if sep and key == name and scope in scopes:
+                value = parse_overrides([f"{key}={text}"])[key]
+        elif flag == "--params-file":
+            try:
+                document = read_yaml(Path(operand))
+            except VibTwinError:
+                continue
+            for scope in scopes[1:]:
+                section = document.get(scope) if isinstance(document, dict) else None
+                params = section.get("ros__parameters") if isinstance(section, dict) else None
+                if isinstance(params, dict) and name in (flat := flatten(params)):
+                    value = flat[name]
+    return value
+
+
 PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
 
 
@@ -494,6 +466,40 @@ def prefer_asynchronous_publication() -> None:
     asynchronously, ``publish`` only queues the sample (its source timestamp is still
     taken there). Call before ``rclpy.init``."""
     os.environ.setdefault(PUBLICATION_MODE_ENV, "ASYNCHRONOUS")
+
+
+class LiveNode(Node):
+    """A node as :func:`run_node` runs it: built (parameters checked, publishers and
+    subscriptions made), then :meth:`run` until its work is done or a stop is requested."""
+
+    def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> int:
+        """The node's work; its exit status (0 after a signal too)."""
+        raise NotImplementedError
+
+
+def run_node(
+    interface: NodeInterface,
+    build: Callable[[list[str]], LiveNode],
+    args: Sequence[str] | None = None,
+) -> NoReturn:
+    """Run an executable's node and exit with its status: the one lifecycle of every node.
+
+    ``--help``, refused arguments, signals and errors as :func:`run_main`; ``build`` gets
+    the command line after the program name (its own arguments and the ``--ros-args``
+    sections) once rclpy is initialised, and the node is torn down (its executor, the node,
+    rclpy) however :meth:`LiveNode.run` ends."""
+    argv = list(sys.argv if args is None else args)
+
+    def body(stop: StopFlag) -> int:
+        node = build(argv[1:])
+        executor = make_executor(node)
+        try:
+            return node.run(executor, stop)
+        finally:
+            executor.shutdown(timeout_sec=0.5)
+            Node.destroy_node(node)
+
+    sys.exit(run_main(body, argv, interface))
 
 
 def run_main(

@@ -10,23 +10,21 @@ Paced like ``cab_seat_sim``: at a real-time factor > 0 on a deadline schedule
 
 from __future__ import annotations
 
-import sys
 import time
 from typing import Any
 
-from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import (
+    LiveNode,
     StopFlag,
     all_acked,
     declare_schema,
     log,
-    make_executor,
     prefer_asynchronous_publication,
-    run_main,
+    run_node,
     run_on_deadlines,
     run_paced,
     wait_for_subscribers,
@@ -62,7 +60,7 @@ INTERFACE = NodeInterface(
 )
 
 
-class IsolationTableSimNode(Node):
+class IsolationTableSimNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("isolation_table_sim")
         system = get_system(SystemName.ISOLATION_TABLE)
@@ -144,6 +142,38 @@ class IsolationTableSimNode(Node):
     def data_publishers(self) -> list[Any]:
         return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
 
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        _wait_for_trajectory(self, executor, stop)
+        if stop.requested:
+            return 0
+        self.start()
+        # the stage's setpoint stream too: it starts with our /clock
+        topics = [t for t in self.publishers_by_topic if t != CONFIG_TOPIC]
+        wait_for_subscribers(
+            self,
+            [*topics, STAGE_JOINT_TOPIC],
+            int(as_float(self.values, "wait_for_subscribers")),
+            as_float(self.values, "wait_timeout"),
+            executor,
+            stop,
+        )
+        rtf = as_float(self.values, "real_time_factor")
+        timing = None
+        if rtf > 0.0:
+            timing = run_on_deadlines(self, executor, stop, self.sim.dt, rtf)
+        else:
+            run_paced(self, executor, stop, self.sim.dt, rtf)
+        all_acked(self.data_publishers(), 0.3 if stop.requested else 5.0)
+        log(self).info(
+            f"{stop.signal_name}: stopped at sample {self.next_sample}/{self.sample_count}"
+            if stop.requested
+            else f"scenario done: {self.sample_count} samples ({STAGE_JOINT_TOPIC} comes from "
+            "stage_trajectory)"
+        )
+        if timing is not None:
+            log(self).info(timing.summary())
+        return 0
+
 
 def _wait_for_trajectory(node: IsolationTableSimNode, executor: Any, stop: StopFlag) -> None:
     timeout = as_float(node.values, "wait_timeout")
@@ -158,48 +188,9 @@ def _wait_for_trajectory(node: IsolationTableSimNode, executor: Any, stop: StopF
         executor.spin_once(timeout_sec=0.05)
 
 
-def _run(stop: StopFlag) -> int:
-    node = IsolationTableSimNode()
-    executor = make_executor(node)
-    try:
-        _wait_for_trajectory(node, executor, stop)
-        if stop.requested:
-            return 0
-        node.start()
-        # the stage's setpoint stream too: it starts with our /clock
-        topics = [t for t in node.publishers_by_topic if t != CONFIG_TOPIC]
-        wait_for_subscribers(
-            node,
-            [*topics, STAGE_JOINT_TOPIC],
-            int(as_float(node.values, "wait_for_subscribers")),
-            as_float(node.values, "wait_timeout"),
-            executor,
-            stop,
-        )
-        rtf = as_float(node.values, "real_time_factor")
-        timing = None
-        if rtf > 0.0:
-            timing = run_on_deadlines(node, executor, stop, node.sim.dt, rtf)
-        else:
-            run_paced(node, executor, stop, node.sim.dt, rtf)
-        all_acked(node.data_publishers(), 0.3 if stop.requested else 5.0)
-        log(node).info(
-            f"{stop.signal_name}: stopped at sample {node.next_sample}/{node.sample_count}"
-            if stop.requested
-            else f"scenario done: {node.sample_count} samples ({STAGE_JOINT_TOPIC} comes from "
-            "stage_trajectory)"
-        )
-        if timing is not None:
-            log(node).info(timing.summary())
-        return 0
-    finally:
-        executor.shutdown(timeout_sec=0.5)
-        Node.destroy_node(node)
-
-
 def main(args: list[str] | None = None) -> None:
     prefer_asynchronous_publication()
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, lambda _: IsolationTableSimNode(), args)
 
 
 if __name__ == "__main__":

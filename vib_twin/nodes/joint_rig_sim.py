@@ -18,26 +18,17 @@ throttled warning; the rig never integrates them.
 
 from __future__ import annotations
 
-import sys
 import time
 from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.models.joint_rig import RigOutputs
-from vib_twin.nodes.common import (
-    DirectSubscription,
-    StopFlag,
-    all_acked,
-    declare_schema,
-    log,
-    make_executor,
-    run_main,
-)
+from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     SENSOR_QOS,
@@ -80,7 +71,7 @@ INTERFACE = NodeInterface(
 )
 
 
-class JointRigNode(Node):
+class JointRigNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("joint_rig_sim")
         self.values = declare_schema(self, RIG_SCHEMA)
@@ -108,11 +99,13 @@ class JointRigNode(Node):
         self.command_timeout = as_float(self.values, "command_timeout")
         self.command: tuple[int, float, float] | None = None  # (stamp ns, F_X, F_Z)
         self.rejected = 0
-        self.commands = DirectSubscription(
+        self.commands = Inbox(
             self,
-            self.create_subscription(
-                WrenchStamped, ACTUATOR_WRENCH_TOPIC, self.on_command, SENSOR_QOS
-            ),
+            [
+                self.create_subscription(
+                    WrenchStamped, ACTUATOR_WRENCH_TOPIC, self.on_command, SENSOR_QOS
+                )
+            ],
         )
 
     def on_command(self, msg: Any) -> None:
@@ -154,6 +147,36 @@ class JointRigNode(Node):
 
     def data_publishers(self) -> list[Any]:
         return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        failed = False
+        try:
+            _wait_for_graph(self, executor, stop)
+            if stop.requested:
+                return 0
+            mode = "lockstep" if self.values["lockstep"] else "free-running"
+            log(self).info(
+                f"scenario {self.twin.scenario.name}: {self.twin.steps} steps of "
+                f"{self.twin.control_ns} ns, {mode}"
+            )
+            started = time.monotonic()
+            if self.values["lockstep"]:
+                _lockstep(self, executor, stop)
+            else:
+                _free_running(self, executor, stop)
+            wall = time.monotonic() - started
+            log(self).info(
+                f"{stop.signal_name}: stopped at step {self.rig.step_index}/{self.twin.steps}"
+                if stop.requested
+                else f"yaw test done: {self.twin.steps} steps in {wall:.2f} s "
+                f"({self.twin.steps / max(wall, 1e-9):.0f} steps/s), {self.rejected} bad commands"
+            )
+            return 0
+        except VibTwinError:
+            failed = True
+            raise
+        finally:
+            all_acked(self.data_publishers(), 0.3 if stop.requested or failed else 3.0)
 
 
 def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
@@ -288,43 +311,8 @@ def _free_running(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
         executor.spin_once(timeout_sec=max(0.0, start + (k + 1) * period - time.monotonic()))
 
 
-def _run(stop: StopFlag) -> int:
-    node = JointRigNode()
-    executor = make_executor(node)
-    failed = False
-    try:
-        _wait_for_graph(node, executor, stop)
-        if stop.requested:
-            return 0
-        mode = "lockstep" if node.values["lockstep"] else "free-running"
-        log(node).info(
-            f"scenario {node.twin.scenario.name}: {node.twin.steps} steps of "
-            f"{node.twin.control_ns} ns, {mode}"
-        )
-        started = time.monotonic()
-        if node.values["lockstep"]:
-            _lockstep(node, executor, stop)
-        else:
-            _free_running(node, executor, stop)
-        wall = time.monotonic() - started
-        log(node).info(
-            f"{stop.signal_name}: stopped at step {node.rig.step_index}/{node.twin.steps}"
-            if stop.requested
-            else f"yaw test done: {node.twin.steps} steps in {wall:.2f} s "
-            f"({node.twin.steps / max(wall, 1e-9):.0f} steps/s), {node.rejected} bad commands"
-        )
-        return 0
-    except VibTwinError:
-        failed = True
-        raise
-    finally:
-        all_acked(node.data_publishers(), 0.3 if stop.requested or failed else 3.0)
-        executor.shutdown(timeout_sec=0.5)
-        Node.destroy_node(node)
-
-
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, lambda _: JointRigNode(), args)
 
 
 if __name__ == "__main__":

@@ -17,27 +17,18 @@ every 0.1 s for the parameter services.
 
 from __future__ import annotations
 
-import sys
 import time
 from typing import Any
 
 import numpy as np
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from vib_twin.config import as_float
-from vib_twin.nodes.common import (
-    DirectSubscription,
-    StopFlag,
-    all_acked,
-    declare_schema,
-    log,
-    make_executor,
-    run_main,
-)
+from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, joint_state_message, stamp_ns
 from vib_twin.systems.isolation_table import (
     STAGE_JOINT_TOPIC,
@@ -78,7 +69,7 @@ INTERFACE = NodeInterface(
 )
 
 
-class StageTrajectoryNode(Node):
+class StageTrajectoryNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("stage_trajectory")
         self.values = declare_schema(self, STAGE_SCHEMA)
@@ -94,8 +85,8 @@ class StageTrajectoryNode(Node):
             JointTrajectory, TRAJECTORY_TOPIC, LATCHED_QOS
         )
         self.setpoint_publisher = self.create_publisher(JointState, STAGE_JOINT_TOPIC, SENSOR_QOS)
-        self.clock = DirectSubscription(
-            self, self.create_subscription(Clock, "/clock", self.on_clock, SENSOR_QOS)
+        self.clock = Inbox(
+            self, [self.create_subscription(Clock, "/clock", self.on_clock, SENSOR_QOS)]
         )
         self.trajectory_publisher.publish(self.message)
         log(self).info(
@@ -145,31 +136,24 @@ class StageTrajectoryNode(Node):
                 )
         self.next_sample = last + 1
 
-
-def _run(stop: StopFlag) -> int:
-    node = StageTrajectoryNode()
-    executor = make_executor(node)
-    try:
+    def run(self, executor: Any, stop: StopFlag) -> int:
         last_spin = 0.0
         while not stop.requested:
-            msg = node.clock.take()
+            msg = self.clock.take()
             if msg is not None:
-                node.on_clock(msg)
+                self.on_clock(msg)
             now = time.monotonic()
             if now - last_spin > SERVICE_PERIOD:
                 executor.spin_once(timeout_sec=0.0)  # parameter services (and /clock)
                 last_spin = now
             if msg is None:
-                node.clock.wait(0.05)
-        all_acked([node.setpoint_publisher], 1.0)
+                self.clock.wait(0.05)
+        all_acked([self.setpoint_publisher], 1.0)
         return 0
-    finally:
-        executor.shutdown(timeout_sec=0.2)
-        Node.destroy_node(node)
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, lambda _: StageTrajectoryNode(), args)
 
 
 if __name__ == "__main__":

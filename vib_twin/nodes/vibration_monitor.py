@@ -11,13 +11,11 @@ A malformed, non-finite or out-of-order message is ignored with a throttled warn
 
 from __future__ import annotations
 
-import sys
 import time
 from functools import partial
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
 
@@ -25,7 +23,7 @@ from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError
-from vib_twin.nodes.common import StopFlag, declare_schema, log, make_executor, run_main
+from vib_twin.nodes.common import LiveNode, StopFlag, declare_schema, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp_ns
 
@@ -81,7 +79,7 @@ def _value_text(value: float | str) -> str:
     return value if isinstance(value, str) else repr(float(value))
 
 
-class VibrationMonitorNode(Node):
+class VibrationMonitorNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("vibration_monitor")
         self.values = declare_schema(self, SCHEMA)
@@ -149,35 +147,28 @@ class VibrationMonitorNode(Node):
             if last > 0 and now - last > idle and t not in self.final_sent
         ]
 
-
-def _run(stop: StopFlag) -> int:
-    node = VibrationMonitorNode()
-    executor = make_executor(node)
-    period = as_float(node.values, "publish_period")
-    next_publish = time.monotonic() + period
-    try:
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        period = as_float(self.values, "publish_period")
+        next_publish = time.monotonic() + period
         while not stop.requested:
             executor.spin_once(timeout_sec=0.05)
             now = time.monotonic()
-            final = node.idle_topics(now)
+            final = self.idle_topics(now)
             if final:
-                node.publish(final)
-                node.final_sent.update(final)
+                self.publish(final)
+                self.final_sent.update(final)
                 for topic in final:
-                    samples = len(node.monitors[topic].stamps)
-                    log(node).info(f"{topic}: stream ended, final report sent ({samples} samples)")
+                    samples = len(self.monitors[topic].stamps)
+                    log(self).info(f"{topic}: stream ended, final report sent ({samples} samples)")
             if now >= next_publish:
-                active = [t for t in node.monitors if t not in node.final_sent]
-                node.publish([t for t in active if node.monitors[t].stamps])
+                active = [t for t in self.monitors if t not in self.final_sent]
+                self.publish([t for t in active if self.monitors[t].stamps])
                 next_publish = now + period
         return 0
-    finally:
-        executor.shutdown(timeout_sec=0.2)
-        Node.destroy_node(node)
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, lambda _: VibrationMonitorNode(), args)
 
 
 if __name__ == "__main__":

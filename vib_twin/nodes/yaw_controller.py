@@ -12,25 +12,16 @@ Exits by itself ``idle_timeout`` s after the last state (the rig finished or die
 from __future__ import annotations
 
 import math
-import sys
 import time
 from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from vib_twin.config import as_float
-from vib_twin.nodes.common import (
-    DirectSubscription,
-    StopFlag,
-    all_acked,
-    declare_schema,
-    log,
-    make_executor,
-    run_main,
-)
+from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
 from vib_twin.systems.reflexion_joint import (
     ACTUATOR_STATE_TOPIC,
@@ -73,7 +64,7 @@ INTERFACE = NodeInterface(
 )
 
 
-class YawControllerNode(Node):
+class YawControllerNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("yaw_controller")
         self.values = declare_schema(self, CONTROLLER_SCHEMA)
@@ -89,9 +80,9 @@ class YawControllerNode(Node):
             WrenchStamped, ACTUATOR_WRENCH_TOPIC, SENSOR_QOS
         )
         self.reference_publisher = self.create_publisher(JointState, REFERENCE_TOPIC, SENSOR_QOS)
-        self.states = DirectSubscription(
+        self.states = Inbox(
             self,
-            self.create_subscription(JointState, ACTUATOR_STATE_TOPIC, self.on_state, SENSOR_QOS),
+            [self.create_subscription(JointState, ACTUATOR_STATE_TOPIC, self.on_state, SENSOR_QOS)],
         )
 
     def on_state(self, msg: Any) -> None:
@@ -119,37 +110,33 @@ class YawControllerNode(Node):
             if self.reference_publisher.get_subscription_count():  # as the rig's outputs
                 self.reference_publisher.publish(reference_message(ns, self.controller))
 
-
-def _run(stop: StopFlag) -> int:
-    node = YawControllerNode()
-    executor = make_executor(node)
-    idle = as_float(node.values, "idle_timeout")
-    try:
-        last_spin = 0.0
-        while not stop.requested:
-            msg = node.states.take()
-            if msg is not None:
-                node.on_state(msg)
-                continue
-            if time.monotonic() - last_spin > SERVICE_PERIOD:
-                executor.spin_once(timeout_sec=0.0)  # parameter services
-                last_spin = time.monotonic()
-            node.states.wait(SERVICE_PERIOD)
-            if node.answered and time.monotonic() - node.last_state_wall > idle:
-                log(node).info(
-                    f"no state for idle_timeout = {idle:g} s after {node.answered} commands: "
-                    "the rig has stopped; exiting"
-                )
-                break
-        return 0
-    finally:
-        all_acked([node.wrench_publisher, node.reference_publisher], 0.3 if stop.requested else 2.0)
-        executor.shutdown(timeout_sec=0.5)
-        Node.destroy_node(node)
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        idle = as_float(self.values, "idle_timeout")
+        try:
+            last_spin = 0.0
+            while not stop.requested:
+                msg = self.states.take()
+                if msg is not None:
+                    self.on_state(msg)
+                    continue
+                if time.monotonic() - last_spin > SERVICE_PERIOD:
+                    executor.spin_once(timeout_sec=0.0)  # parameter services
+                    last_spin = time.monotonic()
+                self.states.wait(SERVICE_PERIOD)
+                if self.answered and time.monotonic() - self.last_state_wall > idle:
+                    log(self).info(
+                        f"no state for idle_timeout = {idle:g} s after {self.answered} commands:"
+                        " the rig has stopped; exiting"
+                    )
+                    break
+            return 0
+        finally:
+            publishers = [self.wrench_publisher, self.reference_publisher]
+            all_acked(publishers, 0.3 if stop.requested else 2.0)
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, lambda _: YawControllerNode(), args)
 
 
 if __name__ == "__main__":
