@@ -24,14 +24,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, QosDurability
@@ -43,11 +41,11 @@ from vib_twin.bag.chunk_crc import check_files
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import (
+    LiveNode,
     StopFlag,
     all_acked,
     log,
-    make_executor,
-    run_main,
+    run_node,
     split_ros_args,
     wait_for_matches,
     wait_for_subscribers,
@@ -187,13 +185,23 @@ def playback_qos(connection: Connection) -> QoSProfile:
     return LATCHED_QOS if latched else SENSOR_QOS
 
 
-class BagPlayerNode(Node):
+class BagPlayerNode(LiveNode):
     """Publishes the plan's messages and /clock on schedule; ``~/pause`` holds it."""
 
-    def __init__(self, reader: AnyReader, plan: PlayPlan, rate: float, clock_hz: float) -> None:
+    def __init__(
+        self,
+        reader: AnyReader,
+        plan: PlayPlan,
+        args: argparse.Namespace,
+        rate: float,
+        clock_hz: float,
+        waits: tuple[float, int, float],  # the checked (settle, wanted, timeout)
+    ) -> None:
         super().__init__("bag_player")
         self.reader = reader
         self.plan = plan
+        self.args = args
+        self.waits = waits
         self.rate = rate
         self.tick_ns = max(1, round(1e9 / clock_hz))
         # the clock offset per repetition; never 0, so a one-instant bag cannot loop hot
@@ -281,6 +289,13 @@ class BagPlayerNode(Node):
                 self.published += 1
         return True
 
+    def run(self, executor: Any, stop: StopFlag) -> int:
+        try:
+            _wait_before_play(self, self.args, executor, stop, *self.waits)
+            return _play(self, self.args, executor, stop)
+        finally:
+            self.reader.close()
+
 
 def _open(bag: Path) -> AnyReader:
     if not bag.exists():
@@ -334,8 +349,8 @@ def _plan(reader: AnyReader, args: argparse.Namespace, offset_s: float) -> PlayP
     )
 
 
-def _run(stop: StopFlag) -> int:
-    args = _parse(split_ros_args(sys.argv[1:])[0])
+def _build(argv: list[str]) -> BagPlayerNode:
+    args = _parse(split_ros_args(argv)[0])
     rate = _number("--rate", args.rate, "a number > 0 (1 = recorded speed)", lambda v: v > 0)
     offset = _number("--start-offset", args.start_offset, "a number >= 0 (s)", lambda v: v >= 0)
     clock_hz = _number("--clock-rate", args.clock_rate, "a number > 0 (Hz)", lambda v: v > 0)
@@ -353,16 +368,10 @@ def _run(stop: StopFlag) -> int:
     reader = _open(args.bag)
     try:
         plan = _plan(reader, args, offset)
-        node = BagPlayerNode(reader, plan, rate, clock_hz)
-        executor = make_executor(node)
-        try:
-            _wait_before_play(node, args, executor, stop, settle, wanted, timeout)
-            return _play(node, args, executor, stop)
-        finally:
-            executor.shutdown(timeout_sec=0.5)
-            Node.destroy_node(node)
-    finally:
+        return BagPlayerNode(reader, plan, args, rate, clock_hz, (settle, wanted, timeout))
+    except BaseException:
         reader.close()
+        raise
 
 
 def _wait_before_play(
@@ -488,7 +497,7 @@ INTERFACE = NodeInterface(
 
 
 def main(args: list[str] | None = None) -> None:
-    sys.exit(run_main(_run, args, INTERFACE))
+    run_node(INTERFACE, _build, args)
 
 
 if __name__ == "__main__":
