@@ -127,6 +127,16 @@ class Table:
 
 
 @dataclass(frozen=True)
+class TwinReport:
+    """What a twin's report builder (``TwinSystem.report``) puts on a run page."""
+
+    headlines: tuple[Headline, ...]
+    figures: tuple[FigureSpec, ...]
+    tables: tuple[Table, ...] = ()
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class RunContent:
     """Everything a run page shows."""
 

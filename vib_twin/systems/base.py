@@ -10,6 +10,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from vib_twin.analysis.report_model import ModeRow, TwinReport
 from vib_twin.bag.encode import encode_bytes
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
@@ -104,6 +105,10 @@ class TwinSystem(Protocol):
     def analyze(self, bag: Path, **options: float) -> dict[str, Any]: ...
 
     def summary(self, result: dict[str, Any]) -> str: ...
+
+    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+        """What the run's page shows of ``analyze``'s result (``vib-twin report``)."""
+        ...
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 
 from vib_twin import __version__
+from vib_twin.analysis.report_model import ModeRow, TwinReport
 from vib_twin.config import (
     ParameterKind,
     ParameterSpec,
@@ -654,3 +655,8 @@ class CabSeatSystem:
         from vib_twin.analysis.cab_seat import summary
 
         return summary(result)
+
+    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+        from vib_twin.analysis.cab_seat_report import report
+
+        return report(bag, result, rows)

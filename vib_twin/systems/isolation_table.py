@@ -13,6 +13,7 @@ from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from vib_twin import __version__
+from vib_twin.analysis.report_model import ModeRow, TwinReport
 from vib_twin.config import (
     ParameterKind,
     ParameterSpec,
@@ -564,3 +565,8 @@ class IsolationTableSystem:
         from vib_twin.analysis.isolation_table import summary
 
         return summary(result)
+
+    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+        from vib_twin.analysis.isolation_table_report import report
+
+        return report(bag, result, rows)

@@ -27,6 +27,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from vib_twin import __version__
+from vib_twin.analysis.report_model import ModeRow, TwinReport
 from vib_twin.config import (
     ParameterKind,
     ParameterSpec,
@@ -804,3 +805,8 @@ class ReflexionJointSystem:
         from vib_twin.analysis.reflexion_joint import summary
 
         return summary(result)
+
+    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+        from vib_twin.analysis.reflexion_joint_report import report
+
+        return report(bag, result, rows)

@@ -1,0 +1,260 @@
+"""The cab seat's run page: seat and cab IMUs, ISO 2631-1 metrics, exposure against
+Directive 2002/44/EC (the numbers are ``analysis.cab_seat.analyze_bag``'s).
+
+The only number derived here is the seat's VDV extrapolated to the 8 h day, with the same
+assumption A(8) makes (the record represents the whole exposure).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vib_twin.analysis.iso2631 import (
+    ACTION_VALUE_MS2,
+    GRAVITY_MS2,
+    LIMIT_VALUE_MS2,
+    REFERENCE_DURATION_H,
+    Weighting,
+    apply_weighting,
+    running_rms,
+)
+from vib_twin.analysis.report_model import (
+    FigureSpec,
+    Headline,
+    Line,
+    Marker,
+    MarkerKind,
+    ModeRow,
+    Panel,
+    PanelKind,
+    Table,
+    TwinReport,
+    format_number,
+)
+from vib_twin.analysis.report_panels import (
+    mode_markers,
+    psd_figure,
+    psd_line,
+    psd_panel,
+    sample_rate,
+    seconds,
+    time_figure,
+    time_panel,
+)
+from vib_twin.bag import reader
+
+# Directive 2002/44/EC, Art. 3(b): whole-body daily exposure as vibration dose value.
+VDV_ACTION = 9.1  # m/s^1.75
+VDV_LIMIT = 21.0  # m/s^1.75
+NEGLIGIBLE_RMS = 1e-9  # a channel below this (units of the signal) is left out of the PSD
+PSD_MAX_HZ = 100.0  # the paper's band is 0-50 Hz; ISO 2631-1 weights up to 100 Hz
+SEAT_IMU, CAB_IMU = "/seat/imu", "/cab/imu"
+
+
+def _get(doc: dict[str, Any], *keys: str) -> Any:
+    """doc[k1][k2]...; None if any level is missing."""
+    node: Any = doc
+    for key in keys:
+        if not isinstance(node, dict) or key not in node:
+            return None
+        node = node[key]
+    return node
+
+
+def _headlines(
+    topics: dict[str, Any], iso: dict[str, Any] | None, duration: float
+) -> list[Headline]:
+    headlines: list[Headline] = []
+    for topic, what in ((SEAT_IMU, "seat"), (CAB_IMU, "cab")):
+        power = _get(topics, topic, "linear_acceleration", "z", "total_power_0_50hz")
+        if power is not None:
+            headlines.append(
+                Headline(
+                    f"{what}_total_power_0_50hz",
+                    f"{what} vertical acceleration, total power 0–50 Hz",
+                    float(power),
+                    "(m/s²)²",
+                    reference="paper Figs. 5–8 (objective: seat + cab)",
+                )
+            )
+    if iso:
+        headlines += [
+            Headline("a_w", "seat a_w (ISO 2631-1, Wk)", float(iso["a_w"]), "m/s²"),
+            Headline("mtvv", "seat MTVV (1 s running r.m.s.)", float(iso["mtvv"]), "m/s²"),
+            Headline("vdv", "seat VDV of the record", float(iso["vdv"]), "m/s^1.75"),
+            Headline(
+                "vdv_8h",
+                "seat VDV extrapolated to 8 h (record × (8 h / T)^¼)",
+                _vdv_8h(iso, duration),
+                "m/s^1.75",
+                reference=f"2002/44/EC action {VDV_ACTION:g} / limit {VDV_LIMIT:g} m/s^1.75",
+            ),
+            Headline("crest_factor", "seat crest factor", float(iso["crest_factor"]), "1"),
+            Headline(
+                "a8",
+                "seat A(8) (the record taken as the 8 h day)",
+                float(iso["a8"]),
+                "m/s²",
+                reference=f"2002/44/EC action {ACTION_VALUE_MS2:g} / limit "
+                f"{LIMIT_VALUE_MS2:g} m/s²",
+            ),
+            Headline("verdict", "A(8) verdict, EU 2002/44/EC", str(iso["verdict"])),
+        ]
+    headlines.append(Headline("record_s", "record length", duration, "s"))
+    return headlines
+
+
+def _vdv_8h(iso: dict[str, Any], duration: float) -> float:
+    """The record's VDV scaled to the 8 h day (VDV grows with the fourth root of time)."""
+    to_8h: float = (REFERENCE_DURATION_H * 3600.0 / duration) ** 0.25
+    return float(iso["vdv"]) * to_8h
+
+
+def _weighted_panel(series: reader.ImuSeries, a_w: float) -> Panel:
+    """The seat's Wk-weighted vertical acceleration and its 1 s running r.m.s."""
+    t = seconds(series.stamp_ns)
+    fs = sample_rate(t)
+    z = series.linear_acceleration[:, 2]
+    aw = apply_weighting(z - z.mean(), fs, Weighting.WK, start_at_rest=True)
+    run = running_rms(aw, fs)
+    return time_panel(
+        "seat vertical acceleration, ISO 2631-1 Wk-weighted",
+        "weighted acceleration (m/s²)",
+        (Line(t, aw, "a_w(t)"), Line(t[t.size - run.size :], run, "running r.m.s. 1 s")),
+        (Marker(a_w, f"a_w {a_w:.3g} m/s²", MarkerKind.MODEL, "y"),),
+    )
+
+
+def _angular_psd(cab: reader.ImuSeries, markers: tuple[Marker, ...]) -> Panel | None:
+    """The cab's roll and pitch acceleration PSD; None if both are zero."""
+    fs = sample_rate(seconds(cab.stamp_ns))
+    angular = np.gradient(cab.angular_velocity, 1.0 / fs, axis=0)
+    lines = tuple(
+        psd_line(angular[:, i], fs, f"cab {name} acceleration", PSD_MAX_HZ)
+        for i, name in enumerate(("roll", "pitch"))
+        if float(np.sqrt(np.mean(angular[:, i] ** 2))) > NEGLIGIBLE_RMS
+    )
+    if not lines:
+        return None
+    return psd_panel("cab angular acceleration PSD", "PSD ((rad/s²)²/Hz)", lines, markers)
+
+
+def _bar(title: str, ylabel: str, value: float, label: str, action: float, limit: float) -> Panel:
+    """One exposure value as a bar against its action and limit values."""
+    return Panel(
+        title,
+        "",
+        ylabel,
+        (Line(np.zeros(1), np.array([value]), label),),
+        (
+            Marker(action, f"action {action:g}", MarkerKind.LIMIT, "y"),
+            Marker(limit, f"limit {limit:g}", MarkerKind.LIMIT, "y"),
+        ),
+        kind=PanelKind.BAR,
+    )
+
+
+def _channel_table(topics: dict[str, Any]) -> Table:
+    rows = tuple(
+        (
+            topic,
+            f"{entry['sample_rate_hz']:.1f}",
+            format_number(entry["linear_acceleration"]["z"]["rms"]),
+            format_number(entry["linear_acceleration"]["z"]["total_power_0_50hz"]),
+            ", ".join(f"{f:.2f}" for f in entry["linear_acceleration"]["z"]["peak_frequencies_hz"]),
+        )
+        for topic, entry in topics.items()
+    )
+    return Table(
+        "IMU channels (vertical)",
+        (
+            "topic",
+            "rate (Hz)",
+            "r.m.s. (m/s²)",
+            "total power 0–50 Hz ((m/s²)²)",
+            "spectral peaks (Hz)",
+        ),
+        rows,
+    )
+
+
+def report(bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+    topics = result["topics"]
+    iso = result.get("seat_vertical_iso2631")
+    duration = float(_get(topics, SEAT_IMU, "duration_s") or 0.0)
+    notes = [] if iso else [f"no {SEAT_IMU} in the bag: no ISO 2631-1 metrics"]
+    info = reader.topics(bag)
+    series = {t: reader.read_imu(bag, t) for t in (SEAT_IMU, CAB_IMU) if t in info}
+    acc_lines = tuple(
+        Line(seconds(s.stamp_ns), s.linear_acceleration[:, 2] - GRAVITY_MS2, f"{t} z")
+        for t, s in series.items()
+    )
+    time_panels = [
+        time_panel("vertical acceleration (specific force − g)", "acceleration (m/s²)", acc_lines)
+    ]
+    if SEAT_IMU in series and iso:
+        time_panels.append(_weighted_panel(series[SEAT_IMU], float(iso["a_w"])))
+    markers = mode_markers(rows)
+    psd_lines = tuple(
+        psd_line(
+            s.linear_acceleration[:, 2], sample_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
+        )
+        for t, s in series.items()
+    )
+    psd_panels = [
+        psd_panel(
+            "vertical acceleration PSD (Welch, Hann, 50 % overlap)",
+            "PSD ((m/s²)²/Hz)",
+            psd_lines,
+            markers,
+        )
+    ]
+    if CAB_IMU in series:
+        angular = _angular_psd(series[CAB_IMU], markers)
+        if angular is None:
+            notes.append("cab roll and pitch accelerations are zero (symmetric excitation)")
+        else:
+            psd_panels.append(angular)
+    figures = [
+        time_figure("Seat and cab IMUs (REP-145, gravity removed).", tuple(time_panels)),
+        psd_figure(
+            "Solid red lines: seed 000 Table 2 (measured); dotted grey: this model's modes.",
+            tuple(psd_panels),
+        ),
+    ]
+    if iso:
+        a8 = float(iso["a8"])
+        figures.append(
+            FigureSpec(
+                "exposure",
+                "Whole-body exposure against Directive 2002/44/EC",
+                "The record is taken as representative of the 8 h working day.",
+                (
+                    _bar(
+                        "daily exposure A(8)",
+                        "A(8) (m/s²)",
+                        a8,
+                        "seat A(8)",
+                        ACTION_VALUE_MS2,
+                        LIMIT_VALUE_MS2,
+                    ),
+                    _bar(
+                        "vibration dose value, 8 h",
+                        "VDV (m/s^1.75)",
+                        _vdv_8h(iso, duration),
+                        "seat VDV 8 h",
+                        VDV_ACTION,
+                        VDV_LIMIT,
+                    ),
+                ),  # fmt: skip
+            )
+        )
+    return TwinReport(
+        tuple(_headlines(topics, iso, duration)),
+        tuple(figures),
+        (_channel_table(topics),),
+        tuple(notes),
+    )
