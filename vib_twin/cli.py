@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
+import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,8 +21,7 @@ from vib_twin.system_names import SystemName
 if TYPE_CHECKING:
     from vib_twin.models.modes import Mode
     from vib_twin.systems import TwinSystem
-    from vib_twin.systems.base import OfflineBatch, ReferenceMode, TopicMessage
-    from vib_twin.systems.streamed import StreamedRun
+    from vib_twin.systems.base import ReferenceMode
 
 SYSTEM_NAMES = [s.value for s in SystemName]
 
@@ -164,9 +163,10 @@ def _unpaired(modes: list[Mode], dominant: str) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from vib_twin.bag.metadata import qos_profile
+    from vib_twin.bag.run_writer import write_run
+    from vib_twin.bag.writer import Storage, check_output
     from vib_twin.systems import get_system
-    from vib_twin.systems.base import BatchOfflineRun
-    from vib_twin.systems.streamed import StreamedOfflineRun
 
     system = get_system(args.system)
     extra: dict[str, Any] = {}
@@ -177,29 +177,37 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.duration is not None:
         extra["duration"] = args.duration
     split_ns = _split_ns(args.max_duration)
-    from vib_twin.bag.writer import check_output
-
     check_output(args.out, args.force)  # before the simulation: a refusal costs nothing
     values = _values(system, args, extra)
-    types = {spec.name: spec.msgtype for spec in system.topics()}
+    topics = system.topics()
+    types = {spec.name: spec.msgtype for spec in topics}
     wanted = set(args.topics) if args.topics else set(types)
-    stream = system.offline_stream(values) if isinstance(system, StreamedOfflineRun) else None
-    if stream is not None:
-        # segment by segment (the yaw test: any duration in the memory of one segment)
-        _check_topics(system, wanted, types)
-        count = _write_stream(args, stream, types, wanted, split_ns)
-    elif isinstance(system, BatchOfflineRun):
-        # The whole simulation runs first: bad input fails before any bag directory exists.
-        batch = system.offline_batch(values)
-        _check_topics(system, wanted, types)
-        if split_ns is None:
-            count = _write_batch(args, batch, types, wanted)
-        else:
-            count = _write_stream(args, _one_segment(batch), types, wanted, split_ns)
-    else:
-        count = _write_messages(args, system.offline_run(values), types, wanted, system, split_ns)
+    unknown = wanted - set(types)
+    if unknown:
+        raise VibTwinError(
+            f"--topics {sorted(unknown)}: not published by {system.name.value}; "
+            f"valid: {sorted(types)}"
+        )
+    qos = {spec.name: [qos_profile(spec.qos)] for spec in topics}
+    # SIGTERM as an exception, as SIGINT is: the bag is closed marked cut short (exit 143)
+    signal.signal(signal.SIGTERM, _terminate)
+    count = write_run(
+        args.out,
+        system.run(values),
+        types,
+        wanted,
+        Storage(args.storage),
+        args.compress,
+        split_ns,
+        overwrite=args.force,
+        qos=qos,
+    )
     print(f"wrote {args.out} ({count} messages)")
     return 0
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _split_ns(max_duration: float | None) -> int | None:
@@ -214,118 +222,24 @@ def _split_ns(max_duration: float | None) -> int | None:
     return round(max_duration * 1e9)
 
 
-def _write_stream(
-    args: argparse.Namespace,
-    stream: StreamedRun,
-    types: dict[str, str],
-    wanted: set[str],
-    split_ns: int | None,
-) -> int:
-    from vib_twin.bag.writer import Storage
-    from vib_twin.systems.streamed import write_stream
-
-    storage = Storage(args.storage)
-    return write_stream(
-        args.out, stream, types, wanted, storage, args.compress, split_ns, overwrite=args.force
-    )
-
-
-def _one_segment(batch: OfflineBatch) -> StreamedRun:
-    """A whole batch run as one segment of a stream (for a split bag)."""
-    from vib_twin.bag.encode import encode_bytes
-    from vib_twin.systems.streamed import Segment, StreamedRun, TopicBatch
-
-    stamps = batch.samples.stamp_ns
-    batches = [
-        TopicBatch(topic, stamps, encode_bytes(columns, topic))
-        for topic, columns in batch.samples.topics
-    ]
-    return StreamedRun(batch.leading, iter([Segment(tuple(batches), len(stamps))]))
-
-
-def _check_topics(system: TwinSystem, wanted: set[str], types: dict[str, str]) -> None:
-    unknown = wanted - set(types)
-    if unknown:
-        raise VibTwinError(
-            f"--topics {sorted(unknown)}: not published by {system.name.value}; "
-            f"valid: {sorted(types)}"
-        )
-
-
-def _write_batch(
-    args: argparse.Namespace, batch: OfflineBatch, types: dict[str, str], wanted: set[str]
-) -> int:
-    """The bulk path: every topic's messages encoded at once, the bag written in chunks."""
-    from rclpy.serialization import serialize_message
-
-    from vib_twin.bag.batch import SerializedMessage, write_run
-    from vib_twin.bag.writer import Storage
-
-    leading = [
-        SerializedMessage(m.topic, m.stamp_ns, serialize_message(m.message))
-        for m in batch.leading
-        if m.topic in wanted
-    ]
-    samples = batch.samples.only(wanted)
-    return write_run(
-        args.out,
-        leading,
-        samples,
-        types,
-        Storage(args.storage),
-        args.compress,
-        overwrite=args.force,
-    )
-
-
-def _write_messages(
-    args: argparse.Namespace,
-    run: Iterator[TopicMessage],
-    types: dict[str, str],
-    wanted: set[str],
-    system: TwinSystem,
-    split_ns: int | None = None,
-) -> int:
-    """The per-message path: one message object serialized and written at a time."""
-    from rclpy.serialization import serialize_message
-
-    from vib_twin.bag.writer import BagWriter, Storage
-
-    # The first message comes after the whole simulation: bad input fails before any bag
-    # directory is created.
-    first = next(run)
-    _check_topics(system, wanted, types)
-    count = 0
-    with BagWriter(
-        args.out,
-        Storage(args.storage),
-        compress=args.compress,
-        max_duration_ns=split_ns,
-        overwrite=args.force,
-    ) as writer:
-        for item in itertools.chain([first], run):
-            if item.topic not in wanted:
-                continue
-            if not writer.has_topic(item.topic):
-                writer.add_topic(item.topic, types[item.topic])
-            writer.write(item.topic, item.stamp_ns, serialize_message(item.message))
-            count += 1
-    return count
-
-
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from vib_twin.bag import reader
+    from vib_twin.bag.reader import Bag
     from vib_twin.systems import get_system
 
-    config = reader.read_config(args.bag) or {}
-    name = config.get("system")
-    if name is None:
-        raise VibTwinError(
-            f"bag {args.bag} has no /vib_twin/config topic; cannot tell which twin made it"
+    with Bag(args.bag) as bag:
+        name = (bag.config or {}).get("system")
+        if name is None:
+            raise VibTwinError(
+                f"bag {args.bag} has no /vib_twin/config topic; cannot tell which twin made it"
+            )
+        system = get_system(str(name))
+        options = (
+            {} if args.basquin_exponent is None else {"basquin_exponent": args.basquin_exponent}
         )
-    system = get_system(str(name))
-    options = {} if args.basquin_exponent is None else {"basquin_exponent": args.basquin_exponent}
-    result = system.analyze(args.bag, **options)
+        result = system.analyze(bag, **options)
+    if bag.cut_short:  # the numbers are of what was recorded: say so, on stderr and in JSON
+        result["cut_short"] = bag.cut_short
+        print(f"vib-twin: bag {args.bag} was cut short: {bag.cut_short}", file=sys.stderr)
     if args.json:
         print(as_json(result))
     else:
@@ -480,16 +394,33 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
+    from vib_twin.bag.errors import BagWriteError
+
     args = build_parser().parse_args(argv)
     try:
         status = int(args.func(args))
-    except VibTwinError as exc:
+    except BagWriteError as exc:  # the bag holds what reached its files whole
         print(f"vib-twin: error: {exc}", file=sys.stderr)
+        status = 1
+    except VibTwinError as exc:
+        print(f"vib-twin: error: {_notes(exc, str(exc))}", file=sys.stderr)
         status = 2
+    except KeyboardInterrupt as exc:
+        print(f"vib-twin: interrupted: {_notes(exc) or 'stopped'}", file=sys.stderr)
+        status = 130
+    except SystemExit as exc:  # SIGTERM (cmd_simulate's handler), a bag cut short
+        if _notes(exc):
+            print(f"vib-twin: terminated: {_notes(exc)}", file=sys.stderr)
+        raise
     except BrokenPipeError:  # `vib-twin modes cab_seat | head`: the reader has gone
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
         status = 141  # 128 + SIGPIPE, as a shell reports it
     sys.exit(status)
+
+
+def _notes(exc: BaseException, text: str = "") -> str:
+    """``text`` and the notes on ``exc`` (a bag it cut short) on one line."""
+    return "; ".join(part for part in (text, *getattr(exc, "__notes__", ())) if part)
 
 
 if __name__ == "__main__":

@@ -1,32 +1,34 @@
-"""One rosbag2 MCAP file written from whole blocks of message records (the batch path).
+"""One rosbag2 MCAP file, framed here and nowhere else: every MCAP byte vib_twin writes.
 
-The file holds what :class:`vib_twin.bag.writer.BagWriter` (rosbags' MCAP storage) writes,
-in the same records (only the header's library and where chunks end differ), in the MCAP
-format (https://mcap.dev/spec, profile ``ros2``): the header; a data section of
-chunks, each followed by its message indexes, schema and channel records inside the first
-chunk (so a scan of the chunks alone, as ``vib-twin bag reindex`` does, finds them); the
-``rosbag2`` metadata record; then the summary (schemas, channels, statistics, chunk
-indexes, metadata index), its summary offsets and the footer.
+The format (https://mcap.dev/spec, profile ``ros2``; constants in
+:mod:`vib_twin.bag.mcap_format`): the header; a data section of chunks, each followed by its
+message indexes, the schema and channel records inside the chunks (so a scan of the chunks
+alone, as ``vib-twin bag reindex`` does, finds them); the ``rosbag2`` metadata record; then
+the summary (schemas, channels, statistics, chunk indexes, metadata index), its summary
+offsets and the footer.
 
-Messages come either one at a time (:meth:`McapBulkWriter.write_message`) or as a
-:class:`RecordBlock`: N rows of fixed-size message records, the exact bytes of the file, one
-record per channel in every row. A block is cut into chunks of whole rows (~1 MiB, rosbags'
-chunk size) and goes to the file as slices of the one array; the message indexes are
-computed, not collected: record j of a row sits at a fixed offset from the row's start.
+Messages come three ways: one at a time, a run of one channel's messages
+(:meth:`McapFile.write_topic`, the recorder's passes), or a :class:`RecordBlock` of rows of
+fixed-size records, one per channel in every row (an offline segment whose topics share
+their stamps): a block goes to the file as slices of one array, its message indexes computed,
+not collected. One rule closes a chunk: once its uncompressed records reach ``CHUNK_SIZE``
+(a recorder's pass may hold it open to the pass's end). Every chunk carries the CRC-32 of its
+uncompressed records, checked wherever a chunk is read (:mod:`vib_twin.bag.chunk_crc`).
 
-Every chunk carries the CRC-32 of its uncompressed records (rosbag2's MCAP writer writes
-them too), so a damaged chunk that still decompresses is caught where it is read
-(:mod:`vib_twin.bag.chunk_crc`).
+After a failed write the file is cut back to its last whole chunk
+(:meth:`McapFile.keep_complete_chunks`) and ended with its summary, or without one.
 """
 
 from __future__ import annotations
 
+import os
 import struct
 import sys
+from collections.abc import Sequence
 from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 import yaml
@@ -35,35 +37,58 @@ from numpy.typing import NDArray
 from vib_twin import __version__
 from vib_twin.bag import metadata
 from vib_twin.bag.chunk_crc import records_crc
-from vib_twin.bag.errors import BagError
-from vib_twin.bag.writer import MCAP_MAGIC, typestore
+from vib_twin.bag.mcap_format import (
+    CHUNK_HEAD,
+    CHUNK_SIZE,
+    LOG_TIME_OFFSET,
+    MAGIC,
+    MESSAGE_HEAD,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    OP_SUMMARY_OFFSET,
+    PROFILE,
+    PUBLISH_TIME_OFFSET,
+    RECORD_HEAD,
+)
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 if sys.version_info >= (3, 14):
     from compression import zstd
 else:
     from backports import zstd
 
-PROFILE = "ros2"
 LIBRARY = f"vib_twin-{__version__}"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS = 0x06, 0x07, 0x08, 0x0B
-OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0C, 0x0D, 0x0E, 0x0F
-# libyaml when PyYAML has it: a fifth of the pure-Python emitter's time, the same text
-_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-CHUNK_SIZE = 1 << 20  # uncompressed bytes; rosbags closes its chunks past this size too
-# a message record: opcode, record length (u64), channel id (u16), sequence (u32), log time
-# (u64), publish time (u64), then the serialized message
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
-MESSAGE_HEAD_SIZE = _MESSAGE_HEAD.size  # 31
-LOG_TIME_OFFSET, PUBLISH_TIME_OFFSET = 15, 23  # within a message record
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: the same text, faster
+_NO_TIME = 2**64 - 1
+_NO_LIMIT = 2**64
+# what ends a file that has no summary: DataEnd (crc 0), a footer pointing to no summary
+_END_WITHOUT_SUMMARY = (
+    RECORD_HEAD.pack(OP_DATA_END, 4)
+    + struct.pack("<I", 0)
+    + RECORD_HEAD.pack(OP_FOOTER, 20)
+    + struct.pack("<QQI", 0, 0, 0)
+    + MAGIC
+)
 
 
 def message_head(channel_id: int, payload_size: int, log_time_ns: int = 0) -> bytes:
-    """The bytes of a message record before its payload (publish time = log time, sequence
-    0, as rosbags writes them)."""
-    return _MESSAGE_HEAD.pack(
-        OP_MESSAGE, MESSAGE_HEAD_SIZE - 9 + payload_size, channel_id, 0, log_time_ns, log_time_ns
-    )
+    """A message record's bytes before its payload (publish time = log time, sequence 0)."""
+    return MESSAGE_HEAD.pack(
+        OP_MESSAGE, MESSAGE_HEAD.size - RECORD_HEAD.size + payload_size, channel_id, 0,
+        log_time_ns, log_time_ns,
+    )  # fmt: skip
 
 
 def _string(text: str) -> bytes:
@@ -77,7 +102,11 @@ def _string_map(entries: dict[str, str]) -> bytes:
 
 
 def _record(opcode: int, body: bytes) -> bytes:
-    return struct.pack("<BQ", opcode, len(body)) + body
+    return RECORD_HEAD.pack(opcode, len(body)) + body
+
+
+def _nbytes(piece: bytes | memoryview) -> int:
+    return len(piece) if isinstance(piece, bytes) else piece.nbytes
 
 
 @dataclass(frozen=True)
@@ -89,12 +118,90 @@ class RecordBlock:
     log_time_ns: NDArray[np.int64]
     records: tuple[tuple[int, int], ...]  # (channel id, offset of its record in a row)
 
-    def __post_init__(self) -> None:
-        if self.data.ndim != 2 or self.data.shape[0] != self.log_time_ns.shape[0]:
-            raise BagError(
-                f"record block: data of shape {self.data.shape} for "
-                f"{self.log_time_ns.shape[0]} log times; expected one row per log time"
-            )
+
+class RowRecords:
+    """The message records of messages that share their stamps, a row per stamp: row k is
+    message k of every channel in turn, each a record head and its CDR (``raws[i][k]``)."""
+
+    def __init__(self, channel_ids: Sequence[int], payload_sizes: Sequence[int]) -> None:
+        self.channel_ids = list(channel_ids)
+        names: list[str] = []
+        formats: list[object] = []
+        offsets: list[int] = []
+        records: list[tuple[int, int]] = []
+        heads: list[NDArray[np.uint8]] = []
+        size = 0
+        for i, (channel_id, payload) in enumerate(zip(channel_ids, payload_sizes, strict=True)):
+            heads.append(np.frombuffer(message_head(channel_id, payload), dtype=np.uint8))
+            heads.append(np.zeros(payload, dtype=np.uint8))
+            names += [f"log_{i}", f"publish_{i}", f"message_{i}"]
+            formats += ["<u8", "<u8", (np.uint8, (payload,))]
+            offsets += [
+                size + LOG_TIME_OFFSET,
+                size + PUBLISH_TIME_OFFSET,
+                size + MESSAGE_HEAD.size,
+            ]
+            records.append((channel_id, size))
+            size += MESSAGE_HEAD.size + payload
+        self.row_size = size
+        self.records = tuple(records)
+        self._template = np.concatenate(heads)
+        self._row = np.dtype(
+            {"names": names, "formats": formats, "offsets": offsets, "itemsize": size}
+        )
+        self._buffer = np.empty((0, size), dtype=np.uint8)
+
+    def block(
+        self, raws: Sequence[NDArray[np.uint8]], stamps: NDArray[np.int64], start: int, stop: int
+    ) -> RecordBlock:
+        """Rows ``start`` to ``stop``, in a buffer reused by the next call."""
+        n = stop - start
+        if len(self._buffer) < n:
+            self._buffer = np.empty((n, self.row_size), dtype=np.uint8)
+        data = self._buffer[:n]
+        data[:] = self._template
+        table = data.view(self._row).reshape(n)
+        part = stamps[start:stop]
+        for i, raw in enumerate(raws):
+            table[f"log_{i}"] = part
+            table[f"publish_{i}"] = part
+            table[f"message_{i}"] = raw[start:stop]
+        return RecordBlock(data, part, self.records)
+
+
+@dataclass
+class _Chunk:
+    """The chunk being filled: its records (bytes and array slices, in order) and, per
+    channel, (log time, offset) pairs as (n, 2) arrays."""
+
+    pieces: list[bytes | memoryview] = field(default_factory=list)
+    size: int = 0
+    start_ns: int = _NO_TIME
+    end_ns: int = 0
+    index: dict[int, list[NDArray[np.uint64]]] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=dict)
+
+    def add(self, piece: bytes | memoryview) -> None:
+        self.pieces.append(piece)
+        self.size += _nbytes(piece)
+
+    def add_index(self, channel_id: int, pairs: NDArray[np.uint64], start: int, end: int) -> None:
+        self.index.setdefault(channel_id, []).append(pairs)
+        self.counts[channel_id] = self.counts.get(channel_id, 0) + len(pairs)
+        self.start_ns = min(self.start_ns, start)
+        self.end_ns = max(self.end_ns, end)
+
+
+@dataclass(frozen=True)
+class _ChunkMark:
+    """A closed chunk: where it ends in the file (message indexes included), its chunk
+    index record, its messages per channel and their time span."""
+
+    end: int
+    chunk_index: bytes
+    counts: dict[int, int]
+    start_ns: int
+    end_ns: int
 
 
 @dataclass(frozen=True)
@@ -102,179 +209,216 @@ class Channel:
     id: int
     topic: str
     msgtype: str
-    schema_id: int
     type_description_hash: str
+    qos: list[dict[str, object]]
 
 
-@dataclass
-class _Index:
-    """Where one channel's messages are in the pending chunk: log times, record offsets."""
-
-    log_times: list[NDArray[np.uint64]] = field(default_factory=list)
-    offsets: list[NDArray[np.uint64]] = field(default_factory=list)
-
-
-@dataclass
-class _Chunk:
-    """The chunk being filled: its records (bytes and array slices, in order)."""
-
-    pieces: list[bytes | memoryview] = field(default_factory=list)
-    size: int = 0
-    start_ns: int = 2**64 - 1
-    end_ns: int = 0
-    index: dict[int, _Index] = field(default_factory=dict)
-
-    def add(self, piece: bytes | memoryview, start_ns: int, end_ns: int) -> None:
-        self.pieces.append(piece)
-        self.size += len(piece) if isinstance(piece, bytes) else piece.nbytes
-        self.start_ns = min(self.start_ns, start_ns)
-        self.end_ns = max(self.end_ns, end_ns)
-
-    def add_index(
-        self, channel_id: int, log_times: NDArray[np.uint64], offsets: NDArray[np.uint64]
-    ) -> None:
-        entry = self.index.setdefault(channel_id, _Index())
-        entry.log_times.append(log_times)
-        entry.offsets.append(offsets)
-
-
-class McapBulkWriter:
+class McapFile:
     """Writes one MCAP file; :meth:`close` returns its description for ``metadata.yaml``."""
 
-    def __init__(self, path: Path, compress: bool = False) -> None:
+    def __init__(self, path: Path, store: Typestore, compress: bool = False) -> None:
         self.path = Path(path)
-        try:
-            self._file: BinaryIO = self.path.open("xb")
-        except OSError as exc:
-            raise BagError(f"cannot create bag file {self.path}: {exc}") from None
         self.compression = "zstd" if compress else ""
-        self._file.write(MCAP_MAGIC + _record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
-        self._typestore = typestore()
-        self.schemas: dict[str, tuple[int, bytes]] = {}  # msgtype -> (id, schema record)
+        self._file: BinaryIO = self.path.open("xb")
+        try:
+            self._file.write(MAGIC + _record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
+            self._file.flush()  # the header is in the file before any chunk
+        except OSError:
+            with suppress(OSError):
+                self._file.close()
+            raise
+        self.header_end = self.kept_end = self._file.tell()
+        self._typestore = store
+        self._schemas: dict[str, tuple[int, bytes]] = {}  # msgtype -> (id, schema record)
         self.channels: list[Channel] = []
         self._channel_records: list[bytes] = []
         self.counts: dict[int, int] = {}
-        self._chunk = _Chunk()
-        self._chunk_indexes: list[bytes] = []
-        self.start_ns = 2**64 - 1
+        self.start_ns = _NO_TIME
         self.end_ns = 0
+        self._chunk = _Chunk()
+        self._marks: list[_ChunkMark] = []
 
-    def add_channel(self, topic: str, msgtype: str) -> int:
-        """A channel for ``topic`` (its schema from the ROS 2 Jazzy typestore); its id."""
-        if msgtype not in self._typestore.fielddefs:
-            raise BagError(
-                f"topic {topic}: message type {msgtype!r} is unknown to the ROS 2 Jazzy "
-                "typestore; cannot record it"
-            )
-        if msgtype not in self.schemas:
+    @property
+    def size(self) -> int:
+        """Bytes in the file so far plus the pending (uncompressed) chunk."""
+        return self._file.tell() + self._chunk.size
+
+    def add_channel(self, topic: str, msgtype: str, qos: list[dict[str, object]]) -> int:
+        """A channel for ``topic`` (its schema from the ROS 2 Jazzy typestore, the QoS its
+        publishers offer); its id."""
+        if msgtype not in self._schemas:
             text, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
             encoding = "ros2idl" if text.startswith("=" * 80 + "\nIDL: ") else "ros2msg"
-            schema_id = len(self.schemas) + 1
+            schema_id = len(self._schemas) + 1
             body = struct.pack("<H", schema_id) + _string(msgtype) + _string(encoding)
-            body += struct.pack("<I", len(text.encode("utf-8"))) + text.encode("utf-8")
-            record = _record(OP_SCHEMA, body)
-            self.schemas[msgtype] = (schema_id, record)
-            self._chunk.add(record, self._chunk.start_ns, self._chunk.end_ns)
+            record = _record(OP_SCHEMA, body + _string(text))
+            self._schemas[msgtype] = (schema_id, record)
+            self._chunk.add(record)
         channel = Channel(
-            len(self.channels) + 1,
-            topic,
-            msgtype,
-            self.schemas[msgtype][0],
-            self._typestore.hash_rihs01(msgtype),
+            len(self.channels) + 1, topic, msgtype, self._typestore.hash_rihs01(msgtype), qos
         )
-        body = struct.pack("<HH", channel.id, channel.schema_id) + _string(topic) + _string("cdr")
-        # rosbags' (and rosbag2's) channel metadata; vib_twin's simulate offers no QoS here
-        body += _string_map({"offered_qos_profiles": "[]"})
+        body = struct.pack("<HH", channel.id, self._schemas[msgtype][0])
+        body += _string(topic) + _string("cdr")
+        body += _string_map({"offered_qos_profiles": metadata.qos_text(qos)})
         record = _record(OP_CHANNEL, body)
         self.channels.append(channel)
         self._channel_records.append(record)
         self.counts[channel.id] = 0
-        self._chunk.add(record, self._chunk.start_ns, self._chunk.end_ns)
+        self._chunk.add(record)
         return channel.id
 
-    def write_message(self, channel_id: int, log_time_ns: int, data: bytes) -> None:
-        offset = self._chunk.size
-        self._chunk.add(
-            message_head(channel_id, len(data), log_time_ns) + data, log_time_ns, log_time_ns
-        )
-        self._chunk.add_index(
-            channel_id, np.array([log_time_ns], np.uint64), np.array([offset], np.uint64)
-        )
-        self._count(channel_id, 1, log_time_ns, log_time_ns)
-        if self._chunk.size >= CHUNK_SIZE:
-            self._close_chunk()
-
-    def rows_to_fill_chunk(self, row_size: int) -> int:
-        """How many rows of ``row_size`` bytes complete the pending chunk (at least 1)."""
-        return max(1, -(-(CHUNK_SIZE - self._chunk.size) // row_size))
+    def write_topic(
+        self,
+        channel_id: int,
+        stamps: Sequence[int],
+        datas: Sequence[bytes],
+        start: int,
+        max_duration_ns: int | None,
+        max_size: int | None,
+        close_full: bool = True,
+    ) -> int:
+        """Write messages ``start``, ``start + 1`` ... of one channel; the index after the
+        last one written. Message ``start`` is always written; a later one ends the run
+        before it when it would stretch the file's messages over ``max_duration_ns`` or
+        comes once the file (:attr:`size`) has ``max_size`` bytes (the caller splits the
+        bag there). Without ``close_full`` a full chunk stays open (the caller closes it)."""
+        chunk_bytes = CHUNK_SIZE if close_full else _NO_LIMIT
+        limit = _NO_LIMIT if max_size is None else max_size
+        span = max_duration_ns
+        pack = MESSAGE_HEAD.pack
+        lo, hi = self.start_ns, self.end_ns  # the file's so far
+        end = len(stamps)
+        k = start
+        while k < end:
+            chunk = self._chunk
+            pieces = chunk.pieces
+            offset = chunk.size
+            base = self._file.tell()
+            first = k
+            pairs: list[int] = []
+            while k < end:
+                stamp = stamps[k]
+                if k > start:
+                    if base + offset >= limit:
+                        break
+                    if span is not None and (stamp - lo >= span or hi - stamp >= span):
+                        break
+                if span is not None:
+                    lo, hi = min(lo, stamp), max(hi, stamp)
+                data = datas[k]
+                size = len(data)
+                pieces.append(pack(OP_MESSAGE, size + 22, channel_id, 0, stamp, stamp))
+                pieces.append(data)
+                pairs += (stamp, offset)
+                offset += size + MESSAGE_HEAD.size
+                k += 1
+                if offset >= chunk_bytes:
+                    break
+            if k == first:
+                break
+            chunk.size = offset
+            run = stamps[first:k]
+            lo_k, hi_k = min(run), max(run)
+            chunk.add_index(channel_id, np.array(pairs, dtype=np.uint64).reshape(-1, 2), lo_k, hi_k)
+            self._count(channel_id, k - first, lo_k, hi_k)
+            if offset >= chunk_bytes:
+                self.close_chunk()
+            elif k < end:
+                break  # a limit: the caller splits
+        return k
 
     def write_block(self, block: RecordBlock) -> None:
-        """Append the block's rows; its memory may be reused once this returns (rows left
-        in a pending chunk are copied)."""
+        """Append the block's rows in chunks of whole rows; its memory may be reused once
+        this returns (rows left in a pending chunk are copied)."""
         n, row_size = block.data.shape
-        if n and int(block.log_time_ns.min()) < 0:
-            raise BagError(f"bag file {self.path}: negative log time in a record block")
         flat = block.data.reshape(-1)  # rows are contiguous: a chunk is a slice of them
-        times = block.log_time_ns.astype(np.uint64)  # a copy: the index keeps it
+        times = block.log_time_ns.astype(np.uint64)
         first = 0
         while first < n:
             take = min(n - first, self.rows_to_fill_chunk(row_size))
             rows = slice(first, first + take)
             base = self._chunk.size
+            self._chunk.add(flat[first * row_size : (first + take) * row_size].data)
             chunk_times = times[rows]
-            start, end = int(chunk_times.min()), int(chunk_times.max())
-            self._chunk.add(flat[first * row_size : (first + take) * row_size].data, start, end)
+            start, end = int(chunk_times[0]), int(chunk_times[-1])  # stamps non-decreasing
             steps = np.arange(take, dtype=np.uint64) * np.uint64(row_size)
             for channel_id, offset in block.records:
-                self._chunk.add_index(channel_id, chunk_times, steps + np.uint64(base + offset))
+                pairs = np.empty((take, 2), dtype=np.uint64)
+                pairs[:, 0] = chunk_times
+                pairs[:, 1] = steps + np.uint64(base + offset)
+                self._chunk.add_index(channel_id, pairs, start, end)
                 self._count(channel_id, take, start, end)
             first += take
             if self._chunk.size >= CHUNK_SIZE:
-                self._close_chunk()
-        if n and self._chunk.pieces and not isinstance(self._chunk.pieces[-1], bytes):
-            self._chunk.pieces[-1] = bytes(self._chunk.pieces[-1])
+                self.close_chunk()
+        pieces = self._chunk.pieces
+        if pieces and not isinstance(pieces[-1], bytes):
+            pieces[-1] = bytes(pieces[-1])
+
+    def rows_to_fill_chunk(self, row_size: int) -> int:
+        """How many rows of ``row_size`` bytes complete the pending chunk (at least 1)."""
+        return max(1, -(-(CHUNK_SIZE - self._chunk.size) // row_size))
 
     def _count(self, channel_id: int, n: int, start_ns: int, end_ns: int) -> None:
         self.counts[channel_id] += n
         self.start_ns = min(self.start_ns, start_ns)
         self.end_ns = max(self.end_ns, end_ns)
 
-    def _close_chunk(self) -> None:
+    def close_chunk_if_full(self) -> None:
+        if self._chunk.size >= CHUNK_SIZE:
+            self.close_chunk()
+
+    def flush(self) -> None:
+        """Close the pending chunk (if it holds messages) and hand the bytes to the OS."""
+        if self._chunk.index:
+            self.close_chunk()
+        self._file.flush()
+
+    def close_chunk(self) -> None:
         chunk, self._chunk = self._chunk, _Chunk()
         if not chunk.pieces:
             return
         if not chunk.index:  # schemas and channels only: no times to state
             chunk.start_ns = chunk.end_ns = 0
-        crc = records_crc(chunk.pieces)
+        records: list[bytes | memoryview] = chunk.pieces
+        if len(records) > 16:  # many small pieces: one buffer, one CRC call, one write
+            records = [b"".join(records)]
+        crc = records_crc(records)
         if self.compression:
-            stored: list[bytes | memoryview] = [zstd.compress(b"".join(chunk.pieces))]
-        else:
-            stored = chunk.pieces
-        stored_size = sum(len(p) if isinstance(p, bytes) else p.nbytes for p in stored)
-        head = struct.pack("<QQQI", chunk.start_ns, chunk.end_ns, chunk.size, crc)
-        head += _string(self.compression) + struct.pack("<Q", stored_size)
+            records = [zstd.compress(b"".join(records))]
+        stored = sum(map(_nbytes, records))
+        head = CHUNK_HEAD.pack(chunk.start_ns, chunk.end_ns, chunk.size, crc)
+        head += _string(self.compression) + struct.pack("<Q", stored)
+        write = self._file.write
         chunk_start = self._file.tell()
-        self._file.write(struct.pack("<BQ", OP_CHUNK, len(head) + stored_size) + head)
-        for piece in stored:
-            self._file.write(piece)
+        write(RECORD_HEAD.pack(OP_CHUNK, len(head) + stored) + head)
+        for piece in records:
+            write(piece)
         chunk_end = self._file.tell()
         index_offsets = []
         for channel_id in sorted(chunk.index):
-            entry = chunk.index[channel_id]
-            pairs = np.empty((sum(t.size for t in entry.log_times), 2), dtype="<u8")
-            pairs[:, 0] = np.concatenate(entry.log_times)
-            pairs[:, 1] = np.concatenate(entry.offsets)
-            index_offsets.append((channel_id, self._file.tell()))
-            body = struct.pack("<HI", channel_id, pairs.nbytes) + pairs.tobytes()
-            self._file.write(_record(OP_MESSAGE_INDEX, body))
-        offsets = b"".join(struct.pack("<HQ", cid, off) for cid, off in index_offsets)
+            parts = chunk.index[channel_id]
+            pairs = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            index_offsets.append(struct.pack("<HQ", channel_id, self._file.tell()))
+            body = struct.pack("<HI", channel_id, pairs.nbytes)
+            write(RECORD_HEAD.pack(OP_MESSAGE_INDEX, len(body) + pairs.nbytes) + body)
+            write(pairs.astype("<u8", copy=False).tobytes())
+        offsets = b"".join(index_offsets)
         body = struct.pack(
             "<QQQQ", chunk.start_ns, chunk.end_ns, chunk_start, chunk_end - chunk_start
         )
         body += struct.pack("<I", len(offsets)) + offsets
         body += struct.pack("<Q", self._file.tell() - chunk_end) + _string(self.compression)
-        body += struct.pack("<QQ", stored_size, chunk.size)
-        self._chunk_indexes.append(_record(OP_CHUNK_INDEX, body))
+        body += struct.pack("<QQ", stored, chunk.size)
+        self._marks.append(
+            _ChunkMark(
+                self._file.tell(),
+                _record(OP_CHUNK_INDEX, body),
+                chunk.counts,
+                chunk.start_ns,
+                chunk.end_ns,
+            )
+        )
 
     def describe(self) -> metadata.FileMeta:
         """The file as ``metadata.yaml`` lists it (topics in channel order)."""
@@ -283,7 +427,7 @@ class McapBulkWriter:
                 c.topic,
                 c.msgtype,
                 self.counts[c.id],
-                offered_qos_profiles=[],
+                offered_qos_profiles=c.qos,
                 type_description_hash=c.type_description_hash,
             )
             for c in self.channels
@@ -292,49 +436,42 @@ class McapBulkWriter:
         start = self.start_ns if timed else 0
         return metadata.FileMeta(self.path, start, self.end_ns if timed else 0, topics)
 
-    def close(self) -> metadata.FileMeta:
+    def close(self, custom_data: dict[str, str] | None = None) -> metadata.FileMeta:
         """Write the last chunk, the metadata record, the summary and the footer."""
-        self._close_chunk()
+        self.close_chunk()
         meta = self.describe()
-        info = metadata.document([meta], "mcap")["rosbag2_bagfile_information"]
+        self._end(meta, custom_data)
+        return meta
+
+    def _end(self, meta: metadata.FileMeta, custom_data: dict[str, str] | None) -> None:
+        doc = metadata.document([meta], "mcap", custom_data=custom_data)
         # rosbag2 keeps the bag's metadata in the file too (a reader without metadata.yaml)
-        text = yaml.dump(info, Dumper=_DUMPER, sort_keys=False)
+        text = yaml.dump(doc["rosbag2_bagfile_information"], Dumper=_DUMPER, sort_keys=False)
         write = self._file.write
         metadata_start = self._file.tell()
         write(_record(OP_METADATA, _string("rosbag2") + _string_map({"serialized_metadata": text})))
         metadata_end = self._file.tell()
         write(_record(OP_DATA_END, struct.pack("<I", 0)))
+        metadata_index = struct.pack("<QQ", metadata_start, metadata_end - metadata_start)
         groups: list[tuple[int, bytes]] = [
-            (OP_SCHEMA, b"".join(record for _, record in self.schemas.values())),
+            (OP_SCHEMA, b"".join(record for _, record in self._schemas.values())),
             (OP_CHANNEL, b"".join(self._channel_records)),
             (OP_STATISTICS, _record(OP_STATISTICS, self._statistics())),
-            (OP_CHUNK_INDEX, b"".join(self._chunk_indexes)),
-            (
-                OP_METADATA_INDEX,
-                _record(
-                    OP_METADATA_INDEX,
-                    struct.pack("<QQ", metadata_start, metadata_end - metadata_start)
-                    + _string("rosbag2"),
-                ),
-            ),
+            (OP_CHUNK_INDEX, b"".join(mark.chunk_index for mark in self._marks)),
+            (OP_METADATA_INDEX, _record(OP_METADATA_INDEX, metadata_index + _string("rosbag2"))),
         ]
         summary_start = self._file.tell()
         summary_offsets = []
         for opcode, records in groups:
             if records:
-                summary_offsets.append(
-                    _record(
-                        OP_SUMMARY_OFFSET,
-                        struct.pack("<BQQ", opcode, self._file.tell(), len(records)),
-                    )
-                )
+                where = struct.pack("<BQQ", opcode, self._file.tell(), len(records))
+                summary_offsets.append(_record(OP_SUMMARY_OFFSET, where))
                 write(records)
         summary_offset_start = self._file.tell()
         write(b"".join(summary_offsets))
         write(_record(OP_FOOTER, struct.pack("<QQI", summary_start, summary_offset_start, 0)))
-        write(MCAP_MAGIC)
+        write(MAGIC)
         self._file.close()
-        return meta
 
     def _statistics(self) -> bytes:
         counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self.counts.items()))
@@ -343,17 +480,63 @@ class McapBulkWriter:
             struct.pack(
                 "<QHIIIIQQI",
                 sum(self.counts.values()),
-                len(self.schemas),
+                len(self._schemas),
                 len(self.channels),
                 0,  # attachments
                 1,  # metadata records: rosbag2
-                len(self._chunk_indexes),
+                len(self._marks),
                 self.start_ns if timed else 0,
                 self.end_ns if timed else 0,
                 len(counts),
             )
             + counts
         )
+
+    def keep_complete_chunks(self) -> metadata.FileMeta:
+        """After a failed write: close the file, cut it after the last chunk that reached
+        it whole with its message indexes (freeing the space of a partial one) and make
+        this writer describe only what is kept; that description.
+
+        The file is stat'ed, not trusted to ``tell``: what the failed buffered write held
+        never reached it."""
+        with suppress(OSError):
+            self._file.close()  # flushing its buffer fails again; the data is dropped
+        size = self.path.stat().st_size
+        self._marks = [mark for mark in self._marks if mark.end <= size]  # a prefix
+        end = self._marks[-1].end if self._marks else self.header_end
+        self._chunk = _Chunk()
+        self.counts = dict.fromkeys(self.counts, 0)
+        for mark in self._marks:
+            for cid, count in mark.counts.items():
+                self.counts[cid] += count
+        timed = [mark for mark in self._marks if mark.counts]
+        self.start_ns = min((m.start_ns for m in timed), default=_NO_TIME)
+        self.end_ns = max((m.end_ns for m in timed), default=0)
+        os.truncate(self.path, end)
+        self.kept_end = end
+        self._file = self.path.open("ab")  # at the end: where the summary goes
+        return self.describe()
+
+    def end_after_failure(self, custom_data: dict[str, str] | None) -> bool | None:
+        """Close a file :meth:`keep_complete_chunks` cut back: its summary and footer
+        (True); if they do not fit, DataEnd and a footer without summary (False); if even
+        that does not fit, nothing after its last chunk (None: ``bag reindex`` ends it)."""
+        try:
+            self._end(self.describe(), custom_data)
+            return True
+        except OSError:
+            pass
+        with suppress(OSError):
+            self._file.close()
+        try:
+            os.truncate(self.path, self.kept_end)
+            with self.path.open("ab") as file:
+                file.write(_END_WITHOUT_SUMMARY)
+        except OSError:
+            with suppress(OSError):
+                os.truncate(self.path, self.kept_end)
+            return None
+        return False
 
     def abort(self) -> None:
         """Close without summary (the file is then incomplete; ``bag reindex`` recovers it)."""

@@ -17,6 +17,50 @@ from vib_twin.bag.errors import BagError
 
 METADATA_FILE = "metadata.yaml"
 VERSION = 9
+# ``custom_data`` key of a bag whose writing stopped before its run or recording ended (an
+# exception, a signal, a failed write); its value says why and what the bag holds
+CUT_SHORT = "vib_twin.cut_short"
+# rmw's infinite duration, as rosbag2 Jazzy writes a policy that has no limit
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: same text, ~10x faster
+QosProfile = dict[str, Any]
+
+
+def qos_profile(profile: Any) -> QosProfile:
+    """An rclpy ``QoSProfile`` as rosbag2 Jazzy lists it in ``offered_qos_profiles``.
+
+    A duration of 0 or a ``system_default`` liveliness (what a node leaves unset) is
+    written as what the middleware then offers, infinite and automatic, as a profile read
+    from the graph (what the recorder records) shows it."""
+
+    def duration(value: Any) -> dict[str, int]:
+        ns = int(value.nanoseconds)
+        return (
+            dict(_INFINITE)  # a copy each time: YAML would write repeats as aliases
+            if ns <= 0 or ns >= 2**63 - 1
+            else dict(zip(("sec", "nsec"), divmod(ns, 10**9), strict=True))
+        )
+
+    liveliness = profile.liveliness.name.lower()
+    return {
+        "history": profile.history.name.lower(),
+        "depth": int(profile.depth),
+        "reliability": profile.reliability.name.lower(),
+        "durability": profile.durability.name.lower(),
+        "deadline": duration(profile.deadline),
+        "lifespan": duration(profile.lifespan),
+        "liveliness": "automatic" if liveliness == "system_default" else liveliness,
+        "liveliness_lease_duration": duration(profile.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions),
+    }
+
+
+def qos_text(profiles: list[QosProfile]) -> str:
+    """``offered_qos_profiles`` as a storage file keeps it (MCAP channel, sqlite3 topic):
+    the YAML of the list; '' for none, as rosbag2 writes it."""
+    if not profiles:
+        return ""
+    return yaml.dump(profiles, Dumper=_DUMPER, sort_keys=False).strip()
 
 
 @dataclass
@@ -25,7 +69,7 @@ class TopicMeta:
     msgtype: str  # "sensor_msgs/msg/Imu"
     count: int
     serialization_format: str = "cdr"
-    offered_qos_profiles: Any = field(default_factory=list)
+    offered_qos_profiles: list[QosProfile] = field(default_factory=list)
     type_description_hash: str = ""
 
 
@@ -43,26 +87,12 @@ class FileMeta:
         return sum(t.count for t in self.topics)
 
 
-def from_rosbags(path: Path, doc: dict[str, Any]) -> FileMeta:
-    """The description rosbags' Writer wrote for one file (its ``metadata.yaml`` content)."""
-    info = doc["rosbag2_bagfile_information"]
-    start = int(info["starting_time"]["nanoseconds_since_epoch"])
-    topics = [
-        TopicMeta(
-            name=t["topic_metadata"]["name"],
-            msgtype=t["topic_metadata"]["type"],
-            count=int(t["message_count"]),
-            serialization_format=t["topic_metadata"]["serialization_format"],
-            offered_qos_profiles=t["topic_metadata"]["offered_qos_profiles"],
-            type_description_hash=t["topic_metadata"].get("type_description_hash", ""),
-        )
-        for t in info["topics_with_message_count"]
-    ]
-    return FileMeta(path, start, start + int(info["duration"]["nanoseconds"]), topics)
-
-
 def document(
-    files: list[FileMeta], storage: str, compression_format: str = "", ros_distro: str = "rosbags"
+    files: list[FileMeta],
+    storage: str,
+    compression_format: str = "",
+    ros_distro: str = "rosbags",
+    custom_data: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """The whole ``metadata.yaml`` document of a bag made of ``files`` (in order).
 
@@ -117,18 +147,20 @@ def document(
             }
             for f in files
         ],
-        "custom_data": None,
+        "custom_data": custom_data or None,
         "ros_distro": ros_distro,
     }
     return {"rosbag2_bagfile_information": info}
 
 
-def write(bag: Path, files: list[FileMeta], storage: str) -> Path:
+def write(
+    bag: Path, files: list[FileMeta], storage: str, custom_data: dict[str, str] | None = None
+) -> Path:
     """Write (atomically: temporary file, then rename) ``bag/metadata.yaml``."""
     target = Path(bag) / METADATA_FILE
     tmp = target.with_suffix(".yaml.tmp")
-    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: same text, ~10x faster
-    tmp.write_text(yaml.dump(document(files, storage), Dumper=dumper, sort_keys=False), "utf8")
+    doc = document(files, storage, custom_data=custom_data)
+    tmp.write_text(yaml.dump(doc, Dumper=_DUMPER, sort_keys=False), "utf8")
     tmp.replace(target)
     return target
 

@@ -50,12 +50,14 @@ from typing import Any
 import numpy as np
 
 from vib_twin.bag import metadata
+from vib_twin.bag.run_writer import write_run
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.bench.figures import Check, Figure, figure
 from vib_twin.bench.mcap_scan import FileScan
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import CONFIG_TOPIC
+from vib_twin.runs import Segment
 from vib_twin.systems import get_system, load_values
 from vib_twin.systems.reflexion_joint import (
     ACTUATOR_STATE_TOPIC,
@@ -67,7 +69,6 @@ from vib_twin.systems.reflexion_joint import (
     REFERENCE_TOPIC,
     ReflexionJointTwin,
 )
-from vib_twin.systems.streamed import Segment, StreamedOfflineRun, write_stream
 
 DEFAULT_HOURS = 1.0
 DEFAULT_SPLIT_S = 60.0
@@ -221,13 +222,11 @@ def check_bag(bag: Path, periods: dict[str, int]) -> BagCheck:
 def _run(values: dict[str, Any], bag: Path, split_ns: int) -> tuple[Samples, int]:
     """The streamed yaw test into ``bag``, sampled after every segment; the message count."""
     system = get_system("reflexion_joint")
-    assert isinstance(system, StreamedOfflineRun)
-    stream = system.offline_stream(values, SEGMENT_S)  # loads the compiled kernels
-    assert stream is not None
+    run = system.run(values, SEGMENT_S)  # loads the compiled kernels
     types = {spec.name: spec.msgtype for spec in system.topics()}
     samples = Samples()
-    count = write_stream(
-        bag, stream, types, set(types), Storage.MCAP, True, split_ns, samples.after
+    count = write_run(
+        bag, run, types, set(types), Storage.MCAP, True, split_ns, after_segment=samples.after
     )
     return samples, count
 

@@ -1,0 +1,127 @@
+"""An offline run (:class:`vib_twin.runs.Run`) into a new bag: ``vib-twin simulate``'s one path.
+
+The run's latched messages go first, then its segments, each dropped once written, so any
+duration runs in the memory of one segment. Split bags (``max_duration_ns``): the writer
+splits before the first message that would stretch a file over the limit, but a segment is
+written topic by topic (or in rows of every topic), so left alone each topic would be cut at
+its own place. A segment is therefore written in slices at the split instants
+(:class:`_SplitPlan`): every file then holds every topic up to the same instant, the files a
+message-by-message write in time order would make.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from vib_twin.bag.errors import BagError
+from vib_twin.bag.metadata import QosProfile
+from vib_twin.bag.writer import BagWriter, Storage
+from vib_twin.runs import Run, Segment, TopicBatch
+
+
+class _SplitPlan:
+    """Where the bag's next file begins, by the writer's rule: a file holds the stamps
+    [lo, lo + max_duration), lo its earliest; the first later message opens the next."""
+
+    def __init__(self, max_duration_ns: int | None) -> None:
+        self.max_duration_ns = max_duration_ns
+        self.lo: int | None = None  # the current file's earliest stamp
+
+    def write(self, writer: BagWriter, batches: Sequence[TopicBatch]) -> None:
+        """Write the batches, sliced at the split instants they cross."""
+        nexts = [0] * len(batches)
+
+        def left() -> list[int]:
+            return [i for i, b in enumerate(batches) if nexts[i] < len(b.stamp_ns)]
+
+        while remaining := left():
+            if self.lo is None:
+                self.lo = min(int(batches[i].stamp_ns[nexts[i]]) for i in remaining)
+            span = self.max_duration_ns
+            part: list[TopicBatch] = []
+            for i in remaining:
+                batch, start = batches[i], nexts[i]
+                stop = len(batch.stamp_ns)
+                if span is not None:
+                    end = int(np.searchsorted(batch.stamp_ns, self.lo + span, side="left"))
+                    stop = max(start, end)
+                if stop > start:
+                    whole = start == 0 and stop == len(batch.stamp_ns)
+                    part.append(batch if whole else _slice(batch, start, stop))
+                    self.lo = min(self.lo, int(batch.stamp_ns[start]))
+                    nexts[i] = stop
+            writer.write_rows(part)
+            rest = left()
+            if rest:  # they open the next file, which begins at the earliest of them
+                self.lo = min(int(batches[i].stamp_ns[nexts[i]]) for i in rest)
+
+
+def _slice(batch: TopicBatch, start: int, stop: int) -> TopicBatch:
+    return TopicBatch(batch.topic, batch.stamp_ns[start:stop], batch.raw[start:stop])
+
+
+def _check(batch: TopicBatch, msgtypes: Mapping[str, str]) -> None:
+    """Refuse what cannot be written (before the bag directory exists, for the first
+    segment): an unknown topic, stamps that go backwards or below 0."""
+    if batch.topic not in msgtypes:
+        raise BagError(f"topic {batch.topic}: not among the run's topics {sorted(msgtypes)}")
+    stamps = batch.stamp_ns
+    if len(stamps) != len(batch.raw):
+        raise BagError(f"topic {batch.topic}: {len(stamps)} stamps for {len(batch.raw)} messages")
+    if len(stamps) and int(stamps[0]) < 0:
+        raise BagError(
+            f"topic {batch.topic}: stamps from {int(stamps[0])} ns: a bag's log times cannot "
+            "be negative"
+        )
+    if len(stamps) > 1 and bool(np.any(np.diff(stamps) < 0)):
+        raise BagError(f"topic {batch.topic}: a segment's stamps go backwards; cannot write it")
+
+
+def write_run(
+    path: Path,
+    run: Run,
+    msgtypes: Mapping[str, str],
+    wanted: Collection[str],
+    storage: Storage = Storage.MCAP,
+    compress: bool = False,
+    max_duration_ns: int | None = None,
+    *,
+    overwrite: bool = False,
+    qos: Mapping[str, Sequence[QosProfile]] | None = None,
+    after_segment: Callable[[Segment, BagWriter], None] | None = None,
+) -> int:
+    """Write ``run`` (its ``wanted`` topics) into the new bag ``path``; the message count.
+    An existing bag at ``path`` is replaced only with ``overwrite``. ``qos``: each topic's
+    offered QoS profiles, for ``metadata.yaml``.
+
+    The first segment is made before the bag directory is created, so a run that fails at
+    once leaves nothing behind. Any exception or signal later closes the bag marked cut
+    short (:meth:`BagWriter.close`) and propagates. ``after_segment`` is called once each
+    segment is in the writer (the durability benchmark samples time and memory there)."""
+    first = next(run.segments, None)
+    leading = [b for b in run.leading if b.topic in wanted]
+    for batch in leading + ([] if first is None else list(first.batches)):
+        _check(batch, msgtypes)
+    plan = _SplitPlan(max_duration_ns)
+    profiles = qos or {}
+    with BagWriter(
+        path, storage, compress=compress, max_duration_ns=max_duration_ns, overwrite=overwrite
+    ) as writer:
+        for batch in leading:
+            writer.add_topic(batch.topic, msgtypes[batch.topic], profiles.get(batch.topic, ()))
+            plan.write(writer, [batch])
+        segment = first
+        while segment is not None:
+            batches = [b for b in segment.batches if b.topic in wanted]
+            for batch in batches:
+                if segment is not first:
+                    _check(batch, msgtypes)
+                writer.add_topic(batch.topic, msgtypes[batch.topic], profiles.get(batch.topic, ()))
+            plan.write(writer, batches)
+            if after_segment is not None:
+                after_segment(segment, writer)
+            segment = next(run.segments, None)
+        return sum(writer.counts.values())
