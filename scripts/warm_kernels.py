@@ -23,7 +23,7 @@ def main() -> None:
         system = get_system(name.value)
         for scenario in system.scenario_names(load_values(system, None, {})):
             values = load_values(system, None, {"scenario": scenario, "duration": SHORT_S})
-            for _ in system.offline_run(values):
+            for _ in system.run(values).segments:
                 pass
     print(f"warm_kernels: numba kernels ready ({time.perf_counter() - start:.1f} s)")
 
