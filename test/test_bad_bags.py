@@ -27,7 +27,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg
 
 from vib_twin.analysis import cab_seat
-from vib_twin.bag import reader
+from vib_twin.bag.cdr import imu_layout
+from vib_twin.bag.reader import Bag, ImuSeries
 from vib_twin.bag.writer import BagWriter, typestore
 
 BAD = 734  # the index of the message a case spoils (of 1001 per topic)
@@ -50,9 +51,15 @@ def refused(argv: list[str], *fragments: str) -> str:
 
 
 def analysis(bag: Path) -> dict[str, Any]:
-    doc = cab_seat.analyze_bag(bag)
+    with Bag(bag) as opened:
+        doc = cab_seat.analyze_bag(opened)
     doc.pop("bag")
     return doc
+
+
+def seat_imu(bag: Path) -> ImuSeries:
+    with Bag(bag) as opened:
+        return opened.imu("/seat/imu")
 
 
 def write(bag: Path, messages: list[Message], **options: Any) -> Path:
@@ -85,11 +92,8 @@ def good(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def recorded(good: Path) -> list[Message]:
-    r = reader._open(good)
-    try:
-        return [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in r.messages()]
-    finally:
-        r.close()
+    with Bag(good) as bag:
+        return [(c.topic, c.msgtype, t, bytes(raw)) for c, t, raw in bag.raw()]
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +127,7 @@ def test_a_file_cut_short_is_named_and_reindex_recovers_the_recorded_messages(
                  ["export", str(bag), "--out", str(tmp_path / "x")]):  # fmt: skip
         refused(argv, f"bag {bag}: {file.name} is cut short", hint)
     assert run("bag", "reindex", str(bag))[0] == 0
-    got, want = reader.read_imu(bag, "/seat/imu"), reader.read_imu(good, "/seat/imu")
+    got, want = seat_imu(bag), seat_imu(good)
     n = got.stamp_ns.size
     assert 300 < n < 1001  # the complete chunks before the cut, message for message
     np.testing.assert_array_equal(got.stamp_ns, want.stamp_ns[:n])
@@ -228,7 +232,8 @@ def test_a_topic_of_a_type_this_ros_lacks_is_skipped_by_the_analysis(
                 raw = store.serialize_cdr(gauge(pressure=ns * 1e-9, label="g"), gauge.__msgtype__)
                 w.write(conns["/acme/gauge"], ns, raw)
     assert analysis(bag) == intact
-    assert reader.topics(bag)["/acme/gauge"] == ("acme_msgs/msg/Gauge", 1001)
+    with Bag(bag) as opened:
+        assert opened.topics["/acme/gauge"] == ("acme_msgs/msg/Gauge", 1001)
     out = tmp_path / "tables"
     unknown = f"bag {bag}: /acme/gauge is acme_msgs/msg/Gauge, a message type not available"
     refused(["export", str(bag), "--out", str(out)], unknown)
@@ -285,11 +290,11 @@ def test_a_non_finite_sample_is_named_and_never_analysed(
     recorded: list[Message], tmp_path: Path
 ) -> None:
     def nan_z(data: bytes) -> bytes:
-        offset = reader.imu_layout("seat_link").dtype.fields["linear_acceleration"][1] + 16
+        offset = imu_layout("seat_link").dtype.fields["linear_acceleration"][1] + 16
         return data[:offset] + struct.pack("<d", math.nan) + data[offset + 8 :]
 
     bag = write(tmp_path / "nan", spoil(recorded, "/seat/imu", nan_z))
-    assert math.isnan(reader.read_imu(bag, "/seat/imu").linear_acceleration[BAD, 2])
+    assert math.isnan(seat_imu(bag).linear_acceleration[BAD, 2])
     where = f"bag {bag}: /seat/imu message {BAD} (nan.mcap)"
     refused(["analyze", str(bag)], f"{where}: linear_acceleration.z is nan")
 

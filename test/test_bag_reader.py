@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from sensor_msgs.msg import Imu
 
 from vib_twin.bag import reader
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.reader import Bag
 from vib_twin.bag.writer import BagWriter
 from vib_twin.ros_interface import imu_message, joint_state_message
 
@@ -39,7 +41,8 @@ def test_imu_frames_changing_mid_topic_still_read_exactly(tmp_path: Path) -> Non
     bag = tmp_path / "imu"
     _write(bag, [("/imu", reader.IMU, 1_000 * i, _imu(1_000 * i, f, i)) for i, f in
                  enumerate(frames)])  # fmt: skip
-    series = reader.read_imu(bag, "/imu")
+    with Bag(bag) as opened:
+        series = opened.imu("/imu")
     k = np.arange(len(frames), dtype=float)
     np.testing.assert_array_equal(series.stamp_ns, 1_000 * np.arange(len(frames)))
     np.testing.assert_array_equal(series.angular_velocity, np.column_stack([k, -k, 2 * k]))
@@ -58,7 +61,8 @@ def test_joint_names_changing_mid_topic_are_refused_with_the_message_index(
     bag = tmp_path / "js"
     _write(bag, msgs)
     with pytest.raises(BagError, match=r"bag .*js: /js message 4 \(js.mcap\): names \['a', 'c'\]"):
-        reader.read_joint_states(bag, "/js")
+        with Bag(bag) as opened:
+            opened.joint_states("/js")
 
 
 def test_one_pass_read_of_several_topics_equals_reading_each(tmp_path: Path) -> None:
@@ -69,9 +73,11 @@ def test_one_pass_read_of_several_topics_equals_reading_each(tmp_path: Path) -> 
         if i % 3 == 0:
             msgs.append(("/b", reader.IMU, 2 * i + 1, _imu(2 * i + 1, "bee", -i * 1e-3)))
     _write(bag, msgs)
-    both = reader.read_imus(bag, ["/a", "/b"])
+    with Bag(bag) as opened:
+        both = opened.imus(["/a", "/b"])
+        alone_of = {topic: opened.imu(topic) for topic in ("/a", "/b")}
     for topic, n in (("/a", 40_000), ("/b", 13_334)):
-        alone = reader.read_imu(bag, topic)
+        alone = alone_of[topic]
         assert both[topic].stamp_ns.size == n
         for field in ("stamp_ns", "orientation", "angular_velocity", "linear_acceleration"):
             np.testing.assert_array_equal(getattr(both[topic], field), getattr(alone, field))
@@ -85,6 +91,15 @@ def test_one_pass_read_of_several_topics_equals_reading_each(tmp_path: Path) -> 
 IMU_SIZE = len(_imu(0, "seat_link", 0.0))
 
 
+@pytest.fixture(scope="module")
+def twelve(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Bag]:
+    """A bag of 12 Imu messages on /imu (one file, b.mcap), for the rows' counts and names."""
+    path = tmp_path_factory.mktemp("rows") / "b"
+    _write(path, [("/imu", reader.IMU, i, _imu(i, "seat_link", 0.0)) for i in range(12)])
+    with Bag(path) as bag:
+        yield bag
+
+
 @settings(deadline=None, derandomize=True, database=None, max_examples=60)
 @given(
     flips=st.lists(
@@ -94,7 +109,7 @@ IMU_SIZE = len(_imu(0, "seat_link", 0.0))
     resize=st.one_of(st.none(), st.tuples(st.integers(0, 11), st.integers(-40, 8))),
 )
 def test_decoding_spoilt_bytes_gives_rclpys_values_or_names_the_message(
-    flips: list[tuple[int, int, int]], resize: tuple[int, int] | None
+    twelve: Bag, flips: list[tuple[int, int, int]], resize: tuple[int, int] | None
 ) -> None:
     """Bytes changed anywhere (values, padding, the frame id, its length, the CDR header)
     or cut or lengthened: the vectorised reader gives exactly what rclpy decodes from each
@@ -111,8 +126,7 @@ def test_decoding_spoilt_bytes_gives_rclpys_values_or_names_the_message(
             expected.append(deserialize_message(bytes(raw), Imu))
         except Exception:
             expected.append(None)
-    checked = reader.CheckedBag(Path("b"), (reader.StorageFile("b.mcap", {"/imu": 12}, {}),))
-    rows = reader._TopicRows(checked, "/imu", reader.IMU, None)
+    rows = reader._TopicRows(twelve, "/imu", reader.IMU, None)
     bad = next((i for i, m in enumerate(expected) if m is None), None)
     try:
         for raw in raws:
@@ -120,9 +134,8 @@ def test_decoding_spoilt_bytes_gives_rclpys_values_or_names_the_message(
         got = {name: rows.column(name) for name in ("stamp_ns", *reader.IMU_FIELDS)}
     except BagError as exc:
         assert bad is not None, exc
-        assert f"bag b: /imu message {bad} (b.mcap): cannot be decoded as sensor_msgs/msg/Imu" in (
-            str(exc)
-        )
+        where = f"bag {twelve.path}: /imu message {bad} (b.mcap)"
+        assert f"{where}: cannot be decoded as sensor_msgs/msg/Imu" in str(exc)
         return
     assert bad is None, f"message {bad} does not decode, but the reader took it"
     ms = [m for m in expected if m is not None]

@@ -26,6 +26,7 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
 from vib_twin.analysis import cab_seat
+from vib_twin.bag.reader import Bag
 from vib_twin.bag.writer import BagWriter
 
 if sys.version_info >= (3, 14):
@@ -233,7 +234,8 @@ def test_chunks_without_crc_read_unchecked_as_before(bulk: Path, tmp_path: Path)
     for chunk in found:
         patched(file, chunk.offset + 9 + 24, bytes(4))  # uncompressed_crc = 0
     assert {c.crc for c in chunks(file)[0]} == {0}
-    want, got = cab_seat.analyze_bag(bulk), cab_seat.analyze_bag(bag)
+    with Bag(bulk) as intact, Bag(bag) as unchecked:
+        want, got = cab_seat.analyze_bag(intact), cab_seat.analyze_bag(unchecked)
     want.pop("bag"), got.pop("bag")
     assert got == want
     info = vib_twin("bag", "info", str(bag), "--check").stdout

@@ -10,7 +10,7 @@ import pytest
 
 from vib_twin.analysis.cab_seat import analyze_bag
 from vib_twin.analysis.monitor import ImuMonitor, Level, Profile
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 
 
 @pytest.fixture(scope="module")
@@ -19,12 +19,13 @@ def reference_bag(repo_root: Path) -> Path:
 
 
 def test_monitor_of_a_whole_stream_equals_the_bag_analysis(reference_bag: Path) -> None:
-    series = reader.read_imu(reference_bag, "/seat/imu")
+    with Bag(reference_bag) as bag:
+        series = bag.imu("/seat/imu")
+        expected = analyze_bag(bag)
     monitor = ImuMonitor("/seat/imu", Profile.SEAT)
     for ns, a in zip(series.stamp_ns, series.linear_acceleration, strict=True):
         monitor.add(int(ns), (float(a[0]), float(a[1]), float(a[2])))
     report = monitor.report()
-    expected = analyze_bag(reference_bag)
     iso = expected["seat_vertical_iso2631"]
     z = expected["topics"]["/seat/imu"]["linear_acceleration"]["z"]
     for key in ("a_w", "mtvv", "vdv", "crest_factor", "a8"):

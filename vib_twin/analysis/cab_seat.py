@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -10,7 +9,7 @@ import numpy as np
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.iso2631 import Weighting, whole_body_metrics
 from vib_twin.analysis.spectra import peak_frequencies, rms, total_power, welch_psd
-from vib_twin.bag import reader
+from vib_twin.bag.reader import IMU, Bag
 from vib_twin.models.cab_seat import CabSeatResponse
 from vib_twin.models.linear import FloatArray
 
@@ -69,29 +68,29 @@ def response_total_power(response: CabSeatResponse, fs: float) -> dict[str, floa
     return result
 
 
-def _finite(values: FloatArray, bag: Path, topic: str, field: str) -> None:
+def _finite(values: FloatArray, bag: Bag, topic: str, field: str) -> None:
     """NaN or inf in a recorded series would poison every metric: say where it is."""
     bad = ~np.isfinite(values)
     if bad.any():
         row, col = (int(i[0]) for i in np.nonzero(bad))
         raise AnalysisError(
-            f"{reader.check_bag(bag).where(topic, row)}: {field}.{'xyz'[col]} is "
+            f"{bag.where(topic, row)}: {field}.{'xyz'[col]} is "
             f"{values[row, col]} ({int(bad.sum())} non-finite values in {field}); every "
             "sample must be finite to be analysed"
         )
 
 
-def _analyze_imu(bag: Path, topic: str) -> tuple[dict[str, Any], dict[str, Any] | None]:
+def _analyze_imu(bag: Bag, topic: str) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """One IMU topic's entry, and the seat's ISO 2631-1 metrics (None for other topics).
 
     Only the fields analysed are read, and the series is dropped when this returns: the
     memory of one topic's needed columns, not of the bag (streaming analysis, issue 6).
     """
     fields = ["linear_acceleration"] + (["angular_velocity"] if topic == CAB_IMU else [])
-    series = reader.read_imu(bag, topic, fields)
+    series = bag.imu(topic, fields)
     for field in fields:
         _finite(getattr(series, field), bag, topic, field)
-    fs = sample_rate(series.stamp_ns, f"bag {bag}: {topic}")
+    fs = sample_rate(series.stamp_ns, f"bag {bag.path}: {topic}")
     entry: dict[str, Any] = {
         "sample_rate_hz": fs,
         "samples": int(series.stamp_ns.size),
@@ -114,38 +113,38 @@ def _analyze_imu(bag: Path, topic: str) -> tuple[dict[str, Any], dict[str, Any] 
         try:
             metrics = whole_body_metrics(acceleration[:, 2], fs, Weighting.WK, start_at_rest=True)
         except AnalysisError as exc:
-            raise AnalysisError(f"bag {bag}: {topic} vertical, ISO 2631-1: {exc}") from None
+            raise AnalysisError(f"bag {bag.path}: {topic} vertical, ISO 2631-1: {exc}") from None
         iso = metrics.as_dict()
     return entry, iso
 
 
-def analyze_bag(bag: Path) -> dict[str, Any]:
+def analyze_bag(bag: Bag) -> dict[str, Any]:
     """Per IMU topic: rate, r.m.s., total power, peaks; seat vertical ISO 2631-1 metrics.
 
     Every sensor_msgs/Imu topic is analysed; topics of other types (or of a type this ROS
     installation does not know) are left alone. /seat/imu and /cab/imu must be Imu.
     """
-    info = reader.topics(bag)
+    info = bag.topics
     for topic in (SEAT_IMU, CAB_IMU):
-        if topic in info and info[topic][0] != reader.IMU:
+        if topic in info and info[topic][0] != IMU:
             raise AnalysisError(
-                f"bag {bag}: {topic} is {info[topic][0]}; a cab-seat bag records it as {reader.IMU}"
+                f"bag {bag.path}: {topic} is {info[topic][0]}; a cab-seat bag records it as {IMU}"
             )
-    config = reader.read_config(bag) or {}
+    config = bag.config or {}
     result: dict[str, Any] = {
-        "bag": str(bag),
+        "bag": str(bag.path),
         "system": config.get("system", "unknown"),
         "scenario": config.get("scenario", "unknown"),
         "topics": {},
     }
     # one topic at a time (a pass over the bag each), so only one topic's columns are held
-    for topic in sorted(t for t, (msgtype, _) in info.items() if msgtype == reader.IMU):
+    for topic in sorted(t for t, (msgtype, _) in info.items() if msgtype == IMU):
         entry, iso = _analyze_imu(bag, topic)
         result["topics"][topic] = entry
         if iso is not None:
             result["seat_vertical_iso2631"] = iso
     if not result["topics"]:
-        raise AnalysisError(f"bag {bag} has no sensor_msgs/msg/Imu topic to analyse")
+        raise AnalysisError(f"bag {bag.path} has no sensor_msgs/msg/Imu topic to analyse")
     return result
 
 

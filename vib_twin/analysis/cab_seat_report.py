@@ -7,7 +7,6 @@ assumption A(8) makes (the record represents the whole exposure).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,7 +43,7 @@ from vib_twin.analysis.report_panels import (
     time_figure,
     time_panel,
 )
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag, ImuSeries
 
 # Directive 2002/44/EC, Art. 3(b): whole-body daily exposure as vibration dose value.
 VDV_ACTION = 9.1  # m/s^1.75
@@ -113,7 +112,7 @@ def _vdv_8h(iso: dict[str, Any], duration: float) -> float:
     return float(iso["vdv"]) * to_8h
 
 
-def _weighted_panel(series: reader.ImuSeries, a_w: float) -> Panel:
+def _weighted_panel(series: ImuSeries, a_w: float) -> Panel:
     """The seat's Wk-weighted vertical acceleration and its 1 s running r.m.s."""
     t = seconds(series.stamp_ns)
     fs = sample_rate(t)
@@ -128,7 +127,7 @@ def _weighted_panel(series: reader.ImuSeries, a_w: float) -> Panel:
     )
 
 
-def _angular_psd(cab: reader.ImuSeries, markers: tuple[Marker, ...]) -> Panel | None:
+def _angular_psd(cab: ImuSeries, markers: tuple[Marker, ...]) -> Panel | None:
     """The cab's roll and pitch acceleration PSD; None if both are zero."""
     fs = sample_rate(seconds(cab.stamp_ns))
     angular = np.gradient(cab.angular_velocity, 1.0 / fs, axis=0)
@@ -181,13 +180,13 @@ def _channel_table(topics: dict[str, Any]) -> Table:
     )
 
 
-def report(bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     topics = result["topics"]
     iso = result.get("seat_vertical_iso2631")
     duration = float(_get(topics, SEAT_IMU, "duration_s") or 0.0)
     notes = [] if iso else [f"no {SEAT_IMU} in the bag: no ISO 2631-1 metrics"]
-    info = reader.topics(bag)
-    series = {t: reader.read_imu(bag, t) for t in (SEAT_IMU, CAB_IMU) if t in info}
+    info = bag.topics
+    series = {t: bag.imu(t) for t in (SEAT_IMU, CAB_IMU) if t in info}
     acc_lines = tuple(
         Line(seconds(s.stamp_ns), s.linear_acceleration[:, 2] - GRAVITY_MS2, f"{t} z")
         for t, s in series.items()

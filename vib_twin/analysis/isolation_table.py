@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,7 +14,7 @@ from vib_twin.analysis.settling import (
     third_octave_velocity,
     vc_class,
 )
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 from vib_twin.models.isolation_table import DOF_NAMES
 from vib_twin.models.linear import FloatArray
 
@@ -59,30 +58,33 @@ def _vc(velocity: FloatArray, fs: float) -> str:
     return max(classes, key=order.index)
 
 
-def move_end_time(bag: Path) -> float:
+def move_end_time(bag: Bag) -> float:
     """When the stage stops: the last point of the planned trajectory in the bag."""
-    for _, msg in reader.messages(bag, TRAJECTORY):
+    for _, msg in bag.messages(TRAJECTORY):
         if not msg.points:
             raise AnalysisError(
-                f"{reader.check_bag(bag).where(TRAJECTORY, 0)}: a trajectory without points; "
+                f"{bag.where(TRAJECTORY, 0)}: a trajectory without points; "
                 "the planned move needs at least its end point"
             )
         last = msg.points[-1].time_from_start
         return float(last.sec) + 1e-9 * float(last.nanosec)
-    raise AnalysisError(f"bag {bag}: {TRAJECTORY} has no message")
+    raise AnalysisError(f"bag {bag.path}: {TRAJECTORY} has no message")
 
 
-def analyze_bag(bag: Path) -> dict[str, Any]:
-    config = reader.read_config(bag) or {}
-    table = reader.read_joint_states(bag, TABLE_JOINTS)
+def analyze_bag(bag: Bag) -> dict[str, Any]:
+    config = bag.config or {}
+    table = bag.joint_states(TABLE_JOINTS)
     if table.names != DOF_NAMES:
-        raise AnalysisError(f"bag {bag}: {TABLE_JOINTS} joints {table.names}, expected {DOF_NAMES}")
+        raise AnalysisError(
+            f"bag {bag.path}: {TABLE_JOINTS} joints {table.names}, expected {DOF_NAMES}"
+        )
     time = (table.stamp_ns - table.stamp_ns[0]) * 1e-9
     fs = 1.0 / float(np.median(np.diff(time)))
     move_end = move_end_time(bag)
     if not time[0] <= move_end < time[-1]:
         raise AnalysisError(
-            f"bag {bag}: the move ends at {move_end:g} s, outside the record (0..{time[-1]:g} s)"
+            f"bag {bag.path}: the move ends at {move_end:g} s, outside the record "
+            f"(0..{time[-1]:g} s)"
         )
     dofs: dict[str, Any] = {}
     worst = 0.0
@@ -104,7 +106,7 @@ def analyze_bag(bag: Path) -> dict[str, Any]:
     settled_at = move_end + worst
     after = time > settled_at
     result: dict[str, Any] = {
-        "bag": str(bag),
+        "bag": str(bag.path),
         "system": config.get("system", "unknown"),
         "scenario": config.get("scenario", "unknown"),
         "sample_rate_hz": fs,
@@ -121,8 +123,8 @@ def analyze_bag(bag: Path) -> dict[str, Any]:
             else "not settled"
         ),
     }
-    if reader.topics(bag).get(STAGE_JOINTS):
-        stage = reader.read_joint_states(bag, STAGE_JOINTS)
+    if bag.topics.get(STAGE_JOINTS):
+        stage = bag.joint_states(STAGE_JOINTS)
         st = (stage.stamp_ns - stage.stamp_ns[0]) * 1e-9
         acc = np.gradient(stage.velocity, st, axis=0)
         result["stage"] = {

@@ -3,7 +3,6 @@ criteria (the numbers are ``analysis.isolation_table.analyze_bag``'s)."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,7 +32,7 @@ from vib_twin.analysis.report_panels import (
     time_panel,
 )
 from vib_twin.analysis.settling import VC_CRITERIA, third_octave_velocity
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 
 
 def _headlines(result: dict[str, Any]) -> list[Headline]:
@@ -145,10 +144,10 @@ def _dof_table(dofs: dict[str, Any]) -> Table:
     )
 
 
-def report(bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     move_end = float(result["move_end_s"])
     settling = None if result["settling_time_s"] is None else float(result["settling_time_s"])
-    table = reader.read_joint_states(bag, TABLE_JOINTS)
+    table = bag.joint_states(TABLE_JOINTS)
     t = seconds(table.stamp_ns)
     events = [Marker(move_end, "move ends", MarkerKind.EVENT)]
     if settling is not None:
@@ -168,8 +167,8 @@ def report(bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> Twin
             tuple(events),
         ),
     ]
-    if reader.topics(bag).get(STAGE_JOINTS):
-        stage = reader.read_joint_states(bag, STAGE_JOINTS)
+    if bag.topics.get(STAGE_JOINTS):
+        stage = bag.joint_states(STAGE_JOINTS)
         ts = seconds(stage.stamp_ns)
         panels.append(
             time_panel(

@@ -10,14 +10,13 @@ equilibrium and its ringing frequency (Fig. 7).
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.fatigue import damage_equivalent_load, rainflow
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag, JointStateSeries
 from vib_twin.models.linear import FloatArray
 
 JOINTS = "/rig/joint_states"
@@ -29,20 +28,20 @@ HELD = ("ball_y", "ball_z", "pitch", "roll")
 DEFAULT_BASQUIN_EXPONENT = 4.0  # steel, unwelded ~4-5; welded details ~3
 
 
-def actuator_forces(bag: Path) -> tuple[np.ndarray, FloatArray]:
+def actuator_forces(bag: Bag) -> tuple[np.ndarray, FloatArray]:
     """(stamps ns, [F_X, F_Z] rows in N) of /rig/actuator_wrench."""
     stamps, rows = [], []
-    for _, msg in reader.messages(bag, WRENCH):
+    for _, msg in bag.messages(WRENCH):
         stamps.append(int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec))
         f = msg.wrench.force
         rows.append((float(f.x), float(f.z)))
     return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, 2)
 
 
-def _joint_states(bag: Path, topic: str) -> reader.JointStateSeries:
-    series = reader.read_joint_states(bag, topic)
+def _joint_states(bag: Bag, topic: str) -> JointStateSeries:
+    series = bag.joint_states(topic)
     if series.stamp_ns.size == 0:
-        raise AnalysisError(f"bag {bag}: {topic} has no message")
+        raise AnalysisError(f"bag {bag.path}: {topic} has no message")
     return series
 
 
@@ -81,31 +80,35 @@ def _dominant_frequency(t: FloatArray, x: FloatArray, f_min: float) -> float:
     return float(freq[k])
 
 
-def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
+def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
     joints = _joint_states(bag, JOINTS)
     j_ns, pos = joints.stamp_ns, joints.position
     if joints.names != JOINT_NAMES:
-        raise AnalysisError(f"bag {bag}: {JOINTS} joints {joints.names}, expected {JOINT_NAMES}")
+        raise AnalysisError(
+            f"bag {bag.path}: {JOINTS} joints {joints.names}, expected {JOINT_NAMES}"
+        )
     reference = _joint_states(bag, REFERENCE)
     r_ns, ref, ref_rate = reference.stamp_ns, reference.position, reference.velocity
     if reference.names[:1] != ("yaw",):
-        raise AnalysisError(f"bag {bag}: {REFERENCE} joints {reference.names}, expected yaw first")
+        raise AnalysisError(
+            f"bag {bag.path}: {REFERENCE} joints {reference.names}, expected yaw first"
+        )
     common, ji, ri = np.intersect1d(j_ns, r_ns, return_indices=True)
     if common.size < 8:
         raise AnalysisError(
-            f"bag {bag}: only {common.size} stamps common to {JOINTS} and {REFERENCE}"
+            f"bag {bag.path}: only {common.size} stamps common to {JOINTS} and {REFERENCE}"
         )
     t = (common - j_ns[0]) * 1e-9
     amplitude = float(np.max(np.abs(ref[:, 0])))
     # phi_d = A sin(w t): w = max|phi_d'| / max|phi_d|, one test period = 2 pi / w
     omega = float(np.max(np.abs(ref_rate[:, 0]))) / amplitude if amplitude > 0 else 0.0
     if not omega > 0:
-        raise AnalysisError(f"bag {bag}: {REFERENCE} yaw does not move")
+        raise AnalysisError(f"bag {bag.path}: {REFERENCE} yaw does not move")
     period = 2 * math.pi / omega
     after = t >= period
     if after.sum() < 8:
         raise AnalysisError(
-            f"bag {bag}: the record ({t[-1]:.3f} s) is not longer than one test period "
+            f"bag {bag.path}: the record ({t[-1]:.3f} s) is not longer than one test period "
             f"({period:.3f} s); the tracking error is measured after the first period"
         )
     error = pos[ji, 4] - ref[ri, 0]
@@ -157,11 +160,11 @@ def yaw_test_metrics(bag: Path, basquin_exponent: float) -> dict[str, Any]:
     }
 
 
-def free_metrics(bag: Path) -> dict[str, Any]:
+def free_metrics(bag: Bag) -> dict[str, Any]:
     joints = _joint_states(bag, JOINTS)
     j_ns, names, pos = joints.stamp_ns, joints.names, joints.position
     if names != JOINT_NAMES:
-        raise AnalysisError(f"bag {bag}: {JOINTS} joints {names}, expected {JOINT_NAMES}")
+        raise AnalysisError(f"bag {bag.path}: {JOINTS} joints {names}, expected {JOINT_NAMES}")
     t = (j_ns - j_ns[0]) * 1e-9
     fs = 1.0 / float(np.median(np.diff(t)))
     tail = t >= 0.5 * t[-1]
@@ -176,15 +179,15 @@ def free_metrics(bag: Path) -> dict[str, Any]:
     return result
 
 
-def analyze_bag(bag: Path, basquin_exponent: float = DEFAULT_BASQUIN_EXPONENT) -> dict[str, Any]:
-    config = reader.read_config(bag) or {}
+def analyze_bag(bag: Bag, basquin_exponent: float = DEFAULT_BASQUIN_EXPONENT) -> dict[str, Any]:
+    config = bag.config or {}
     result: dict[str, Any] = {
-        "bag": str(bag),
+        "bag": str(bag.path),
         "system": config.get("system", "unknown"),
         "scenario": config.get("scenario", "unknown"),
         "scenario_kind": config.get("scenario_kind", "unknown"),
     }
-    if REFERENCE in reader.topics(bag):
+    if REFERENCE in bag.topics:
         result["yaw_test"] = yaw_test_metrics(bag, basquin_exponent)
     else:
         result["free"] = free_metrics(bag)

@@ -5,7 +5,6 @@ response (the numbers are ``analysis.reflexion_joint.analyze_bag``'s)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,7 +35,7 @@ from vib_twin.analysis.report_panels import (
     time_figure,
     time_panel,
 )
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 
 SEED_002_YAW_AMPLITUDE_DEG = 10.0  # phi_d = (pi/18) sin(pi t)
 SEED_002_BALL_X_M = 0.24e-3  # Fig. 7: ball X equilibrium
@@ -161,14 +160,14 @@ def _load_table(constraints: dict[str, Any], durability: dict[str, Any]) -> Tabl
     )
 
 
-def _yaw_test(bag: Path, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     constraints = y["constraint_forces"]
     durability = y["durability"]
-    joints = reader.read_joint_states(bag, JOINTS)
-    ref = reader.read_joint_states(bag, REFERENCE)
+    joints = bag.joint_states(JOINTS)
+    ref = bag.joint_states(REFERENCE)
     w_ns, force = actuator_forces(bag)
     tw = seconds(w_ns)
-    cons = reader.read_joint_states(bag, CONSTRAINTS)
+    cons = bag.joint_states(CONSTRAINTS)
     t0 = int(joints.stamp_ns[0])
     tj = seconds(joints.stamp_ns, t0)
     yaw_i = joints.names.index("yaw")
@@ -258,7 +257,7 @@ def _yaw_test(bag: Path, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinRe
     return TwinReport(tuple(_yaw_headlines(y)), figures, (_load_table(constraints, durability),))
 
 
-def _free_joint(bag: Path, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     headlines = [
         Headline(
             "ball_x_final_mean_m",
@@ -280,7 +279,7 @@ def _free_joint(bag: Path, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> Twin
                 reference=f"seed 002: ~{SEED_002_BALL_X_HZ:g} Hz",
             )
         )
-    joints = reader.read_joint_states(bag, JOINTS)
+    joints = bag.joint_states(JOINTS)
     t = seconds(joints.stamp_ns)
     idx = {n: i for i, n in enumerate(joints.names)}
     panels = (
@@ -322,7 +321,7 @@ def _free_joint(bag: Path, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> Twin
     return TwinReport(tuple(headlines), figures)
 
 
-def report(bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     if "yaw_test" in result:
         return _yaw_test(bag, result["yaw_test"], rows)
     return _free_joint(bag, result["free"], rows)

@@ -16,9 +16,10 @@ from typing import Any
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.report_model import ModeRow, RunContent
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.models.modes import Mode
+from vib_twin.ros_interface import CONFIG_TOPIC
 from vib_twin.systems import get_system
 from vib_twin.systems.base import ReferenceMode, TwinSystem, pair_with_reference
 
@@ -30,19 +31,19 @@ def run_slug(bag: Path) -> str:
     return slug
 
 
-def load_config(bag: Path) -> dict[str, Any]:
+def load_config(bag: Bag) -> dict[str, Any]:
     """The recorded /vib_twin/config, or AnalysisError naming the bag."""
-    config = reader.read_config(bag)
+    config, bag_path = bag.config, bag.path
     if config is None:
         raise AnalysisError(
-            f"bag {bag} has no {reader.CONFIG_TOPIC} topic (or it is not a YAML mapping); "
+            f"bag {bag_path} has no {CONFIG_TOPIC} topic (or it is not a YAML mapping); "
             "cannot tell which twin made it or with which parameters"
         )
     for key in ("system", "parameters"):
         if key not in config:
-            raise AnalysisError(f"bag {bag}: {reader.CONFIG_TOPIC} has no '{key}' entry")
+            raise AnalysisError(f"bag {bag_path}: {CONFIG_TOPIC} has no '{key}' entry")
     if not isinstance(config["parameters"], dict):
-        raise AnalysisError(f"bag {bag}: {reader.CONFIG_TOPIC} 'parameters' is not a mapping")
+        raise AnalysisError(f"bag {bag_path}: {CONFIG_TOPIC} 'parameters' is not a mapping")
     return config
 
 
@@ -81,21 +82,25 @@ def mode_rows(modes: list[Mode], reference: list[ReferenceMode]) -> tuple[ModeRo
 def recorded_values(system: TwinSystem, bag: Path, parameters: dict[str, Any]) -> dict[str, Any]:
     """The run's parameters: the schema's defaults updated with the recorded ones."""
     try:
-        return system.schema.validate(parameters, f"bag {bag}: {reader.CONFIG_TOPIC}")
+        return system.schema.validate(parameters, f"bag {bag}: {CONFIG_TOPIC}")
     except VibTwinError as exc:
         raise AnalysisError(f"bag {bag}: the recorded parameters are not valid: {exc}") from None
 
 
-def load_run(bag: Path, slug: str | None = None) -> RunContent:
+def load_run(path: Path, slug: str | None = None) -> RunContent:
     """Read, analyse and prepare one bag for its page."""
-    bag = Path(bag)
+    with Bag(Path(path)) as bag:
+        return _run_content(bag, slug)
+
+
+def _run_content(bag: Bag, slug: str | None) -> RunContent:
     config = load_config(bag)
     system = get_system(str(config["system"]))
-    values = recorded_values(system, bag, config["parameters"])
+    values = recorded_values(system, bag.path, config["parameters"])
     try:
         modes = system.modes(values)
     except VibTwinError as exc:
-        raise AnalysisError(f"bag {bag}: modes of the recorded parameters: {exc}") from None
+        raise AnalysisError(f"bag {bag.path}: modes of the recorded parameters: {exc}") from None
     rows = mode_rows(modes, system.reference_modes())
     result = system.analyze(bag)
     parts = system.report(bag, result, rows)
@@ -104,9 +109,10 @@ def load_run(bag: Path, slug: str | None = None) -> RunContent:
         for k, v in config.items()
         if k not in ("system", "scenario", "parameters", "vib_twin_version")
     }
+    cut = (f"This run was cut short ({bag.cut_short}): what it shows is what was recorded.",)
     return RunContent(
-        bag=bag,
-        slug=slug or run_slug(bag),
+        bag=bag.path,
+        slug=slug or run_slug(bag.path),
         system=system.name.value,
         scenario=str(config.get("scenario", "unknown")),
         version=str(config.get("vib_twin_version", "unknown")),
@@ -116,6 +122,6 @@ def load_run(bag: Path, slug: str | None = None) -> RunContent:
         modes=rows,
         figures=parts.figures,
         tables=parts.tables,
-        notes=parts.notes,
+        notes=(cut if bag.cut_short else ()) + tuple(parts.notes),
         analysis=result,
     )

@@ -2,14 +2,13 @@
 
 A chunk record stores ``uncompressed_crc``, the CRC-32 (zlib's) of its uncompressed
 records; 0 means "not computed" (https://mcap.dev/spec#chunk-op0x06), so chunks written
-before vib_twin computed CRCs read unchecked. rosbags' reader checks the CRC of every chunk
-it decompresses but says only "Chunk checksum mismatch."; :func:`scan_chunks` says which
-chunk, by its offset in the file, for the one-line error of :func:`fault_message`.
+before vib_twin computed CRCs read unchecked. :func:`check_files` reads every chunk of a
+bag once, when the bag is opened (:class:`vib_twin.bag.reader.Bag`), and names a damaged
+one by its file and offset (:func:`fault_message`); ``reindex`` leaves such chunks out.
 """
 
 from __future__ import annotations
 
-import struct
 import sys
 import zlib
 from collections.abc import Iterable, Iterator, Sequence
@@ -17,18 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.mcap_format import MAGIC, OP_CHUNK, OP_DATA_END, OP_FOOTER, Chunk, chunk, records
 
 if sys.version_info >= (3, 14):
     from compression import zstd
 else:
     from backports import zstd
-
-OP_CHUNK, OP_FOOTER, OP_DATA_END = 0x06, 0x02, 0x0F
-MAGIC_SIZE = 8
-_RECORD_HEAD = struct.Struct("<BQ")  # opcode, content length
-# a chunk's content: message start and end time, uncompressed size, uncompressed CRC, then
-# the compression (a length-prefixed string) and the records' stored size
-_CHUNK_HEAD = struct.Struct("<QQQI")
 
 
 def records_crc(pieces: Iterable[bytes | memoryview]) -> int:
@@ -41,12 +34,13 @@ def records_crc(pieces: Iterable[bytes | memoryview]) -> int:
 
 @dataclass(frozen=True)
 class ChunkCheck:
-    """One chunk of an MCAP file, as :func:`scan_chunks` found it."""
+    """One chunk of an MCAP file, as it was checked."""
 
     offset: int  # of the chunk record in its file
     stored_crc: int  # 0: not computed by its writer
     computed_crc: int | None  # None where the stored one is 0 or the records were not had
     error: str = ""  # why its records could not be had (a compression that fails)
+    compression: str = ""
 
     @property
     def problem(self) -> str:
@@ -61,59 +55,51 @@ class ChunkCheck:
         return ""
 
 
-def _records(stored: bytes, compression: str, size: int) -> bytes:
-    if compression == "":
-        return stored
-    if compression != "zstd":
-        raise ValueError(f"compression {compression!r} is not supported (zstd or none)")
+def chunk_records(c: Chunk, whole: bool = True) -> bytes:
+    """The chunk's uncompressed records; ValueError where they do not decompress to the
+    size the chunk says. Not ``whole`` (the record cut short): what its stored part gives."""
+    if c.compression == "":
+        return c.stored
+    if c.compression != "zstd":
+        raise ValueError(f"compression {c.compression!r} is not supported (zstd or none)")
     try:
-        records = zstd.decompress(stored)
+        if not whole:
+            return zstd.ZstdDecompressor().decompress(c.stored)[: c.records_size]
+        data = zstd.decompress(c.stored)
     except zstd.ZstdError as exc:
         raise ValueError(str(exc)) from None
-    if len(records) != size:
-        raise ValueError(f"{len(records)} bytes, the chunk says {size}")
-    return records
+    if len(data) != c.records_size:
+        raise ValueError(f"{len(data)} bytes, the chunk says {c.records_size}")
+    return data
+
+
+def checked_records(c: Chunk) -> tuple[bytes | None, ChunkCheck]:
+    """A whole chunk's records (None where they fail) and its check."""
+    try:
+        data = chunk_records(c)
+    except ValueError as exc:
+        return None, ChunkCheck(c.offset, c.crc, None, str(exc), c.compression)
+    check = ChunkCheck(c.offset, c.crc, zlib.crc32(data) if c.crc else None, "", c.compression)
+    return (None if check.problem else data), check
 
 
 def scan_chunks(path: Path) -> Iterator[ChunkCheck]:
-    """Every chunk of an MCAP file in file order, its CRC checked where it has one.
-
-    The scan follows the record framing from the header; it ends at DataEnd or the footer,
-    or at a record cut short (a writer killed: the readers name that)."""
+    """Every chunk of an MCAP file in file order, its CRC checked where it has one. The scan
+    ends at DataEnd or the footer, or at a record cut short (a writer killed: the file's
+    check when it is opened names that)."""
     with path.open("rb") as file:
-        size = file.seek(0, 2)
-        file.seek(MAGIC_SIZE)
-        while True:
-            head = file.read(_RECORD_HEAD.size)
-            if len(head) < _RECORD_HEAD.size:
+        file.seek(len(MAGIC))
+        for record in records(file):
+            if record.opcode in (OP_DATA_END, OP_FOOTER) or not record.whole:
                 return
-            opcode, length = _RECORD_HEAD.unpack(head)
-            offset = file.tell() - _RECORD_HEAD.size
-            if opcode in (OP_DATA_END, OP_FOOTER) or file.tell() + length > size:
-                return
-            if opcode != OP_CHUNK:
-                file.seek(length, 1)
+            if record.opcode != OP_CHUNK:
                 continue
-            if length < _CHUNK_HEAD.size + 12:
-                return
-            body = file.read(length)
-            _, _, records_size, crc = _CHUNK_HEAD.unpack_from(body)
             try:
-                at = _CHUNK_HEAD.size
-                (name_size,) = struct.unpack_from("<I", body, at)
-                compression = body[at + 4 : at + 4 + name_size].decode("utf8", "replace")
-                at += 4 + name_size
-                (stored_size,) = struct.unpack_from("<Q", body, at)
-                if at + 8 + stored_size > length:
-                    raise ValueError("its records run past the chunk record")
-                if not crc and not compression:
-                    yield ChunkCheck(offset, 0, None)  # nothing to check
-                    continue
-                records = _records(body[at + 8 : at + 8 + stored_size], compression, records_size)
-            except (ValueError, struct.error) as exc:
-                yield ChunkCheck(offset, crc, None, str(exc))
+                found = chunk(record)
+            except ValueError as exc:
+                yield ChunkCheck(record.offset, 0, None, str(exc))
                 continue
-            yield ChunkCheck(offset, crc, zlib.crc32(records) if crc else None)
+            yield checked_records(found)[1]
 
 
 def fault_message(bag: Path, file_name: str, chunk: ChunkCheck) -> str:
@@ -124,27 +110,26 @@ def fault_message(bag: Path, file_name: str, chunk: ChunkCheck) -> str:
     )
 
 
-def first_fault(files: Sequence[Path]) -> tuple[Path, ChunkCheck] | None:
-    """The first damaged chunk of the MCAP files (in order), with its file; None if none."""
-    for path in files:
-        if path.suffix != ".mcap":
-            continue
-        for chunk in scan_chunks(path):
-            if chunk.problem:
-                return path, chunk
-    return None
+@dataclass(frozen=True)
+class ChunkTally:
+    """What :func:`check_files` read: the MCAP chunks, how many have a CRC, compressions."""
+
+    chunks: int = 0
+    with_crc: int = 0
+    compressions: frozenset[str] = frozenset()
 
 
-def check_files(bag: Path, files: Sequence[Path]) -> tuple[int, int]:
-    """Check every chunk of the bag's MCAP files; BagError naming the first damaged one.
-    How many chunks there are, and how many of them have a CRC."""
+def check_files(bag: Path, files: Sequence[Path]) -> ChunkTally:
+    """Check every chunk of the bag's MCAP files; BagError naming the first damaged one."""
     chunks = with_crc = 0
+    compressions: set[str] = set()
     for path in files:
         if path.suffix != ".mcap":
             continue
-        for chunk in scan_chunks(path):
-            if chunk.problem:
-                raise BagError(fault_message(bag, path.name, chunk))
+        for check in scan_chunks(path):
+            if check.problem:
+                raise BagError(fault_message(bag, path.name, check))
             chunks += 1
-            with_crc += chunk.stored_crc != 0
-    return chunks, with_crc
+            with_crc += check.stored_crc != 0
+            compressions.add(check.compression)
+    return ChunkTally(chunks, with_crc, frozenset(compressions))

@@ -30,8 +30,8 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from vib_twin.bag import chunk_crc, reader
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import message_class
 
@@ -131,11 +131,11 @@ def flatten_joint_state(msg: Any, topic: str) -> dict[str, Any]:
     return out
 
 
-def topic_table(bag: Path, topic: str, msgtype: str) -> Table:
+def topic_table(bag: Bag, topic: str, msgtype: str) -> Table:
     columns: dict[str, list[Any]] = {"time [s]": []}
     units = FIELD_UNITS.get(msgtype, {})
     n = 0
-    for stamp_ns, msg in reader.messages(bag, topic):
+    for stamp_ns, msg in bag.messages(topic):
         flat = flatten_joint_state(msg, topic) if msgtype == JOINT_STATE else flatten(msg, units)
         row = {"time [s]": stamp_ns * 1e-9, **flat}
         for key in row:
@@ -195,12 +195,20 @@ def export(
     overwrite: bool = False,
 ) -> dict[str, Path]:
     """Write one table per topic into ``out``; topic -> written file. Existing tables are
-    refused (before anything is written) unless ``overwrite``."""
-    available = reader.topics(bag)
+    refused (before anything is written) unless ``overwrite``; so is a damaged bag (every
+    chunk is checked when it is opened), not part-way through."""
+    with Bag(bag) as opened:
+        return _export(opened, fmt, Path(out), topics, overwrite)
+
+
+def _export(
+    bag: Bag, fmt: Format, out: Path, topics: Iterable[str] | None, overwrite: bool
+) -> dict[str, Path]:
+    available = bag.topics
     wanted = list(topics) if topics else sorted(available)
     unknown = [t for t in wanted if t not in available]
     if unknown:
-        raise ExportError(f"bag {bag} has no topics {unknown}; it has {sorted(available)}")
+        raise ExportError(f"bag {bag.path} has no topics {unknown}; it has {sorted(available)}")
     undecodable = [t for t in wanted if not _decodable(available[t][0])]
     if undecodable:  # refused before any table is written, not part-way through
         topic = undecodable[0]
@@ -211,10 +219,9 @@ def export(
             else "no topic asked for can be exported here"
         )
         raise ExportError(
-            f"bag {bag}: {topic} is {available[topic][0]}, a message type not available in "
-            f"this ROS 2 installation; nothing written: {advice}"
+            f"bag {bag.path}: {topic} is {available[topic][0]}, a message type not available "
+            f"in this ROS 2 installation; nothing written: {advice}"
         )
-    out = Path(out)
     if out.exists() and not out.is_dir():
         raise ExportError(f"--out {out} exists and is not a directory")
     paths = {topic: out / file_name(topic, fmt) for topic in wanted}
@@ -227,9 +234,6 @@ def export(
     for path in existing:
         if not path.is_file():
             raise ExportError(f"{path} exists and is not a file; not overwriting it")
-    # every chunk checked before the first table: a damaged one would stop the export
-    # part-way, with some tables written
-    chunk_crc.check_files(Path(bag), reader.check_bag(bag).paths())
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     for topic, path in paths.items():

@@ -7,11 +7,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from mcap.reader import make_reader
-
-from vib_twin.bag import chunk_crc, metadata
 from vib_twin.bag.errors import BagError
-from vib_twin.bag.reader import _open, check_bag
+from vib_twin.bag.metadata import METADATA_FILE
+from vib_twin.bag.reader import Bag
 
 
 @dataclass(frozen=True)
@@ -36,81 +34,54 @@ class BagInfo:
     message_count: int
     topics: list[TopicInfo]
     chunks: tuple[int, int] | None = None  # checked: MCAP chunks, of them with a CRC
+    cut_short: str = ""  # why its writing stopped before the run ended ('' if it did not)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
-def _compression(bag: Path, files: list[Path], storage: str, info: dict[str, Any]) -> str:
-    if info.get("compression_format"):
-        return f"{info['compression_format']} ({info.get('compression_mode', '')})"
-    if storage != "mcap":
-        return ""
-    kinds: set[str] = set()
-    for f in files:
-        if f.suffix != ".mcap":
-            continue
-        try:
-            with f.open("rb") as fh:
-                summary = make_reader(fh).get_summary()
-        except Exception as exc:
-            raise BagError(
-                f"bag {bag}: {f.name} has no readable summary ({exc}); "
-                "run `vib-twin bag reindex` on it"
-            ) from None
-        if summary is not None:
-            kinds |= {c.compression for c in summary.chunk_indexes}
-    kinds.discard("")
-    return ", ".join(f"{k} (chunks)" for k in sorted(kinds))
-
-
-def bag_info(bag: Path, check: bool = False) -> BagInfo:
-    """The bag's description; with ``check``, every chunk of its MCAP files is read and its
-    CRC checked first (BagError naming the first damaged one)."""
-    bag = Path(bag)
-    # the analysis's checks, with their one-line messages: a missing, stale or unreadable
-    # metadata.yaml, a file cut short (each names the bag and file, and `bag reindex`)
-    check_bag(bag)
-    if bag.is_file():
-        raise BagError(f"bag {bag}: give the bag directory (with {metadata.METADATA_FILE})")
-    info = metadata.read(bag)
-    storage = str(info.get("storage_identifier", ""))
-    files = [bag / Path(p).name for p in info.get("relative_file_paths", [])]
-    chunks = chunk_crc.check_files(bag, files) if check else None
-    reader = _open(bag)
-    try:
+def bag_info(path: Path, check: bool = False) -> BagInfo:
+    """The bag's description, from its files and messages; with ``check``, the tally of its
+    MCAP chunks and their CRCs (every chunk is checked when a bag is opened)."""
+    path = Path(path)
+    with Bag(path) as bag:
+        if path.is_file():
+            raise BagError(f"bag {path}: give the bag directory (with {METADATA_FILE})")
         first: dict[int, int] = {}
         last: dict[int, int] = {}
         seen: dict[int, int] = {}
-        for conn, t, _raw in reader.messages():
+        for conn, t, _raw in bag.raw():
             key = conn.id
             first.setdefault(key, t)
             last[key] = t
             seen[key] = seen.get(key, 0) + 1
         topics = []
-        for c in reader.connections:
+        for c in bag.connections:
             n = seen.get(c.id, 0)
             span = last.get(c.id, 0) - first.get(c.id, 0)
             rate = (n - 1) / (span * 1e-9) if n >= 2 and span > 0 else None
             fmt = getattr(c.ext, "serialization_format", "cdr")
             topics.append(TopicInfo(c.topic, c.msgtype, n, rate, fmt))
-    finally:
-        reader.close()
+    info = bag.metadata
+    if info.get("compression_format"):
+        compression = f"{info['compression_format']} ({info.get('compression_mode', '')})"
+    else:
+        compression = ", ".join(f"{k} (chunks)" for k in sorted(bag.chunks.compressions - {""}))
     start = min(first.values(), default=0)
     end = max(last.values(), default=0)
-    size = sum(p.stat().st_size for p in bag.iterdir() if p.is_file())
     return BagInfo(
-        bag=str(bag),
-        files=[f.name for f in files],
-        storage=storage,
-        compression=_compression(bag, files, storage, info),
-        size_bytes=size,
+        bag=str(path),
+        files=[p.name for p in bag.paths],
+        storage=str(info.get("storage_identifier", "")),
+        compression=compression,
+        size_bytes=sum(p.stat().st_size for p in path.iterdir() if p.is_file()),
         start_ns=start,
         end_ns=end,
         duration_s=(end - start) * 1e-9,
         message_count=sum(t.count for t in topics),
         topics=topics,
-        chunks=chunks,
+        chunks=(bag.chunks.chunks, bag.chunks.with_crc) if check else None,
+        cut_short=bag.cut_short,
     )
 
 
@@ -140,6 +111,8 @@ def format_info(i: BagInfo) -> str:
         f"Messages:          {i.message_count}",
         "Topic information:",
     ]
+    if i.cut_short:
+        lines.insert(-1, f"Cut short:         {i.cut_short}")
     if i.chunks is not None:
         chunks, with_crc = i.chunks
         if not chunks:

@@ -1,9 +1,14 @@
 """The MCAP format's constants (https://mcap.dev/spec, profile ``ros2``), defined once for
-every module that writes or reads MCAP records: the writer, the chunk checks, reindex."""
+every module that writes or reads MCAP records: the writer, the chunk checks, reindex; and
+the one parser of the record framing (:func:`records`, :func:`chunk`), which the chunk checks
+and reindex share."""
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import BinaryIO
 
 MAGIC = b"\x89MCAP\x30\r\n"
 PROFILE = "ros2"
@@ -20,3 +25,59 @@ LOG_TIME_OFFSET, PUBLISH_TIME_OFFSET = 15, 23  # within a message record
 # a chunk's content: message start and end time, uncompressed size, uncompressed CRC, then
 # the compression (a length-prefixed string) and the records' stored size
 CHUNK_HEAD = struct.Struct("<QQQI")
+
+
+@dataclass(frozen=True)
+class Record:
+    """One record as its head frames it; ``body`` is shorter than ``length`` where the data
+    ends inside it (a file cut short)."""
+
+    offset: int  # of the record's head, from where the framing began (0: the file's start)
+    opcode: int
+    length: int  # the content length the head says
+    body: bytes
+
+    @property
+    def whole(self) -> bool:
+        return len(self.body) == self.length
+
+
+def records(stream: BinaryIO) -> Iterator[Record]:
+    """The records from the stream's position to its end, in order: a file after its magic,
+    or a chunk's records. A record the end cuts short comes last, with the content there
+    is; a head cut short ends them."""
+    at = stream.tell()
+    size = stream.seek(0, 2)
+    stream.seek(at)
+    while len(head := stream.read(RECORD_HEAD.size)) == RECORD_HEAD.size:
+        opcode, length = RECORD_HEAD.unpack(head)
+        yield Record(at, opcode, length, stream.read(min(length, size - at - len(head))))
+        at += len(head) + length
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A chunk record's content: its records as stored (compressed or not)."""
+
+    offset: int  # of the chunk record
+    records_size: int  # uncompressed
+    crc: int  # CRC-32 of the uncompressed records; 0: not computed
+    compression: str  # "" or "zstd"
+    stored: bytes  # what there is of them where the record is cut short
+
+
+def chunk(record: Record) -> Chunk:
+    """The chunk of a chunk record; ValueError where its head does not parse or, in a whole
+    record, its records run past the record."""
+    body = record.body
+    try:
+        _, _, size, crc = CHUNK_HEAD.unpack_from(body)
+        (name_size,) = struct.unpack_from("<I", body, CHUNK_HEAD.size)
+        at = CHUNK_HEAD.size + 4 + name_size
+        compression = body[CHUNK_HEAD.size + 4 : at].decode("utf8", "replace")
+        (stored_size,) = struct.unpack_from("<Q", body, at)
+    except struct.error:
+        raise ValueError("its head is cut short") from None
+    if record.whole and at + 8 + stored_size > len(body):
+        raise ValueError("its records run past the chunk record")
+    return Chunk(record.offset, size, crc, compression, body[at + 8 : at + 8 + stored_size])

@@ -1,20 +1,24 @@
-"""Reading vib_twin bags into arrays (streaming, one topic at a time), and saying what is
-wrong with a bag that cannot be read.
+"""One bag, opened and checked once (:class:`Bag`), and read into arrays one pass at a time.
 
 rosbags takes a bag's files and topics from its ``metadata.yaml`` alone: a file or a topic the
 metadata does not list (a recorder stopped before rewriting it) would be skipped without a
-word. So before a bag is opened, :func:`check_bag` opens each of its files once and compares
-what they hold with the metadata; a file cut short (a writer killed: no MCAP footer) is named
-and ``vib-twin bag reindex`` pointed to. Every error names the bag, and where it applies the
-file, the topic and the message index (counted from 0 in bag order, per topic).
+word. So opening a :class:`Bag` first opens each of its files on its own and compares what
+they hold with the metadata; a file cut short (a writer killed: no MCAP footer) is named and
+``vib-twin bag reindex`` pointed to; then every MCAP chunk is read once and its CRC checked
+(:mod:`vib_twin.bag.chunk_crc`), so that no pass stops part-way on a damaged chunk. Every
+error names the bag, and where it applies the file, the topic and the message index
+(counted from 0 in bag order, per topic). A caller that reads a bag several times passes
+its Bag: nothing is cached between Bags.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Collection, Generator, Iterator, Sequence
+from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -25,16 +29,15 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Reader as StorageFileReader
 
-from vib_twin.bag import chunk_crc
 from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
+from vib_twin.bag.chunk_crc import ChunkTally, check_files
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.metadata import CUT_SHORT, METADATA_FILE
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import FloatArray
-from vib_twin.ros_interface import message_class
+from vib_twin.ros_interface import CONFIG_TOPIC, message_class
 
-CONFIG_TOPIC = "/vib_twin/config"
-METADATA_FILE = "metadata.yaml"
 STORAGE_SUFFIXES = (".mcap", ".db3")
 IMU = "sensor_msgs/msg/Imu"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -46,7 +49,7 @@ _IMU_WIDTHS = {"orientation": 4, "angular_velocity": 3, "linear_acceleration": 3
 
 @dataclass(frozen=True)
 class ImuSeries:
-    """One Imu topic. A field left out of ``read_imu(..., fields=)`` is empty, (0, width)."""
+    """One Imu topic. A field left out of ``Bag.imus(..., fields=)`` is empty, (0, width)."""
 
     stamp_ns: NDArray[np.int64]
     orientation: FloatArray  # (N, 4) x, y, z, w
@@ -63,9 +66,6 @@ class JointStateSeries:
     effort: FloatArray  # (N, 0) where the messages carry no effort
 
 
-# --------------------------------------------------------------------------- bag checks
-
-
 @dataclass(frozen=True)
 class StorageFile:
     name: str
@@ -73,45 +73,7 @@ class StorageFile:
     types: dict[str, str]  # topic -> message type
 
 
-@dataclass(frozen=True)
-class CheckedBag:
-    """A bag whose metadata agrees with its files: the files in reading order."""
-
-    path: Path
-    files: tuple[StorageFile, ...]
-    probed: bool = True  # False: whole-file compression, the files' contents are not known
-
-    def paths(self) -> list[Path]:
-        """The storage files, in reading order."""
-        if self.path.is_file():
-            return [self.path]
-        return [self.path / f.name for f in self.files]
-
-    def count(self, topic: str) -> int:
-        return sum(f.counts.get(topic, 0) for f in self.files)
-
-    def file_of(self, topic: str, index: int) -> str:
-        """The file holding message ``index`` of ``topic`` (rosbags reads file by file)."""
-        for f in self.files:
-            n = f.counts.get(topic, 0)
-            if index < n:
-                return f.name
-            index -= n
-        return self.files[-1].name if self.files else "?"
-
-    def where(self, topic: str, index: int) -> str:
-        return f"bag {self.path}: {topic} message {index} ({self.file_of(topic, index)})"
-
-    def reading(self, read: dict[str, int], topics: Collection[str]) -> str:
-        """The file being read once ``read`` messages of each topic are: the first one still
-        holding an unread message of one of ``topics``."""
-        done = dict.fromkeys(topics, 0)
-        for f in self.files:
-            for topic in done:
-                done[topic] += f.counts.get(topic, 0)
-            if any(done[t] > read.get(t, 0) for t in done):
-                return f.name
-        return self.files[-1].name if self.files else "?"
+# --------------------------------------------------------------------------- the checks
 
 
 def _one_line(exc: BaseException) -> str:
@@ -163,6 +125,27 @@ def _read_metadata(bag: Path) -> dict[str, Any]:
         )
     assert isinstance(info, dict)
     return info
+
+
+def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
+    """The files metadata.yaml lists, all present, and no other storage file beside them."""
+    listing = [bag / Path(str(p)).name for p in info["relative_file_paths"]]
+    missing = [p.name for p in listing if not p.exists()]
+    if missing:
+        raise BagError(
+            f"bag {bag}: {METADATA_FILE} lists {', '.join(missing)}, which "
+            f"{'does' if len(missing) == 1 else 'do'} not exist; {_reindex_hint(bag)} "
+            "rebuilds it from the files there are"
+        )
+    unlisted = sorted(
+        p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES and p not in listing
+    )
+    if unlisted:
+        raise BagError(
+            f"bag {bag}: {METADATA_FILE} is stale: it does not list {', '.join(unlisted)}, "
+            f"whose messages would be skipped; rebuild it with {_reindex_hint(bag)}"
+        )
+    return listing
 
 
 def _probe(bag: Path, file: Path) -> StorageFile:
@@ -233,211 +216,249 @@ def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> N
             )
 
 
-_CHECKED: dict[tuple[Any, ...], CheckedBag] = {}
+# --------------------------------------------------------------------------- the bag
 
 
-def check_bag(bag: Path) -> CheckedBag:
-    """The bag's storage files in reading order, after checking them against its metadata.
+class Bag:
+    """A bag, opened and checked once; then its topics, messages (decoded or raw), the IMU
+    and JointState series, the recorded config, its files and times. Close it (or use it in
+    a ``with`` block) when done.
 
     A bag is a directory with ``metadata.yaml`` and the storage files it lists (or one
     ``.mcap`` / ``.db3`` file). BagError, naming the bag and file and saying what to do, when
-    the bag is missing, its metadata missing, unreadable or stale (a file or topic it does not
-    list, other counts than the files), or a file cannot be opened (cut short, not MCAP).
+    the bag is missing, its metadata missing, unreadable or stale (a file or topic it does
+    not list, other counts than the files), a file cannot be opened (cut short, not MCAP), or
+    a chunk fails its CRC or does not decompress.
     """
-    bag = Path(bag)
-    if not bag.exists():
-        raise BagError(f"bag {bag} does not exist")
-    info: dict[str, Any] | None = None
-    if bag.is_file():
-        if bag.suffix not in STORAGE_SUFFIXES:
-            raise BagError(
-                f"bag {bag} is a file, not a bag: give the bag directory (with "
-                f"{METADATA_FILE}) or one .mcap or .db3 file"
-            )
-        listing = [bag]
-    else:
-        info = _read_metadata(bag)
-        listing = _listed_files(bag, info)
-    key = (
-        str(bag.resolve()),
-        *((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in listing),
-        (bag / METADATA_FILE).stat().st_mtime_ns if info is not None else 0,
-    )
-    if key not in _CHECKED:
-        if info is not None and str(info.get("compression_mode", "")).lower() == "file":
-            # whole-file compression: rosbags decompresses the files itself; no per-file look
-            checked = CheckedBag(bag, tuple(StorageFile(p.name, {}, {}) for p in listing), False)
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BagError(f"bag {self.path} does not exist")
+        self.metadata: dict[str, Any] = {}  # rosbag2_bagfile_information; {} for one file
+        if self.path.is_file():
+            if self.path.suffix not in STORAGE_SUFFIXES:
+                raise BagError(
+                    f"bag {self.path} is a file, not a bag: give the bag directory (with "
+                    f"{METADATA_FILE}) or one .mcap or .db3 file"
+                )
+            listing = [self.path]
         else:
-            files = [_probe(bag, p) for p in listing]
-            if info is not None:
-                _compare(bag, info, files)
-            checked = CheckedBag(bag, tuple(files))
-        _CHECKED.clear()  # the last bag is enough: an analysis opens one bag several times
-        _CHECKED[key] = checked
-    return _CHECKED[key]
+            self.metadata = _read_metadata(self.path)
+            listing = _listed_files(self.path, self.metadata)
+        self.paths = tuple(listing)  # the storage files, in reading order
+        # whole-file compression: rosbags decompresses the files itself; no per-file look
+        self.probed = str(self.metadata.get("compression_mode", "")).lower() != "file"
+        if self.probed:
+            self.files = tuple(_probe(self.path, p) for p in listing)
+            if self.metadata:
+                _compare(self.path, self.metadata, self.files)
+        else:
+            self.files = tuple(StorageFile(p.name, {}, {}) for p in listing)
+        self.chunks: ChunkTally = check_files(self.path, listing)
+        try:
+            self._reader = AnyReader([self.path], default_typestore=typestore())
+            self._reader.open()
+        except Exception as exc:  # rosbags raises several types on bad bags
+            raise BagError(f"bag {self.path} cannot be read: {_one_line(exc)}") from None
 
+    def close(self) -> None:
+        self._reader.close()
 
-def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
-    """The files metadata.yaml lists, all present, and no other storage file beside them."""
-    listing = [bag / Path(str(p)).name for p in info["relative_file_paths"]]
-    missing = [p.name for p in listing if not p.exists()]
-    if missing:
-        raise BagError(
-            f"bag {bag}: {METADATA_FILE} lists {', '.join(missing)}, which "
-            f"{'does' if len(missing) == 1 else 'do'} not exist; {_reindex_hint(bag)} "
-            "rebuilds it from the files there are"
-        )
-    unlisted = sorted(
-        p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES and p not in listing
-    )
-    if unlisted:
-        raise BagError(
-            f"bag {bag}: {METADATA_FILE} is stale: it does not list {', '.join(unlisted)}, "
-            f"whose messages would be skipped; rebuild it with {_reindex_hint(bag)}"
-        )
-    return listing
+    def __enter__(self) -> Bag:
+        return self
 
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
 
-class CheckedReader(AnyReader):
-    """rosbags' reader of a checked bag whose message stream, should a file turn out to be
-    damaged mid-way, fails with a BagError, not rosbags' own exception: a chunk that fails
-    its CRC (rosbags checks it) or does not decompress is named by file and offset, other
-    damage by the file and the last message read whole."""
+    # ------------------------------------------------------------------ what it holds
 
-    def __init__(self, checked: CheckedBag) -> None:
-        super().__init__([checked.path], default_typestore=typestore())
-        self.checked = checked
+    @cached_property
+    def topics(self) -> dict[str, tuple[str, int]]:
+        """topic -> (message type, count), as the files hold them."""
+        if self.probed:
+            return {
+                t: (msgtype, self.count(t)) for f in self.files for t, msgtype in f.types.items()
+            }
+        return {c.topic: (c.msgtype, c.msgcount) for c in self._reader.connections}
 
-    def messages(
-        self,
-        connections: Collection[Connection] = (),
-        start: int | None = None,
-        stop: int | None = None,
-    ) -> Generator[tuple[Connection, int, bytes], None, None]:
+    @property
+    def connections(self) -> list[Connection]:
+        """rosbags' connections of the bag (its topics with their offered QoS)."""
+        return list(self._reader.connections)
+
+    @property
+    def start_ns(self) -> int:
+        """Bag time of the first message."""
+        return int(self._reader.start_time)
+
+    @property
+    def end_ns(self) -> int:
+        """Bag time of the last message (``start_ns`` for a bag without messages)."""
+        return max(int(self._reader.end_time) - 1, self.start_ns)  # rosbags': last + 1
+
+    @property
+    def cut_short(self) -> str:
+        """Why the bag's writing stopped before its run or recording ended, as its writer
+        marked it in ``custom_data``; '' for a bag written to its end."""
+        custom = self.metadata.get("custom_data")
+        return str(custom.get(CUT_SHORT) or "") if isinstance(custom, dict) else ""
+
+    def count(self, topic: str) -> int:
+        return sum(f.counts.get(topic, 0) for f in self.files)
+
+    def where(self, topic: str, index: int) -> str:
+        """Message ``index`` of ``topic``, named by bag and file (rosbags reads file by file)."""
+        name, left = (self.files[-1].name if self.files else "?"), index
+        for f in self.files:
+            if left < f.counts.get(topic, 0):
+                name = f.name
+                break
+            left -= f.counts.get(topic, 0)
+        return f"bag {self.path}: {topic} message {index} ({name})"
+
+    def _reading(self, read: dict[str, int], topics: Collection[str]) -> str:
+        """The file being read once ``read`` messages of each topic are: the first one still
+        holding an unread message of one of ``topics``."""
+        done = dict.fromkeys(topics, 0)
+        for f in self.files:
+            for topic in done:
+                done[topic] += f.counts.get(topic, 0)
+            if any(done[t] > read.get(t, 0) for t in done):
+                return f.name
+        return self.files[-1].name if self.files else "?"
+
+    # ------------------------------------------------------------------ messages
+
+    def raw(
+        self, connections: Collection[Connection] = (), start: int | None = None
+    ) -> Iterator[tuple[Connection, int, bytes]]:
+        """(connection, bag time ns, CDR bytes) of ``connections`` (all: empty) in bag order,
+        from bag time ``start``. A file damaged past its chunks' checks (a record that does
+        not parse) stops it with a BagError naming the file and the last message read."""
         read: dict[str, int] = {}
-        stream = super().messages(connections=connections, start=start, stop=stop)
+        stream = self._reader.messages(connections=connections, start=start)
         while True:
             try:
                 conn, t, raw = next(stream)
             except StopIteration:
                 return
             except Exception as exc:  # rosbags, zstd and struct errors alike
-                raise self._damaged(read, connections, exc) from None
+                topics = {c.topic for c in connections or self._reader.connections}
+                last = [f"{topic} message {n - 1}" for topic, n in read.items() if n]
+                after = f" after {', '.join(last)}" if last else " before its first message"
+                raise BagError(
+                    f"bag {self.path}: {self._reading(read, topics)} is damaged: reading "
+                    f"stopped{after} ({_one_line(exc)}); its data fails the file's own "
+                    "checks: copy the file again from where it was recorded"
+                ) from None
             read[conn.topic] = read.get(conn.topic, 0) + 1
             yield conn, t, raw
 
-    def _damaged(
-        self, read: dict[str, int], connections: Collection[Connection], exc: Exception
-    ) -> BagError:
-        # rosbags names no chunk: find the one that fails its CRC or does not decompress
-        found = chunk_crc.first_fault(self.checked.paths())
-        if found is not None:
-            return BagError(chunk_crc.fault_message(self.checked.path, found[0].name, found[1]))
-        topics = {c.topic for c in connections or self.connections}
-        last = [f"{topic} message {n - 1}" for topic, n in read.items() if n]
-        after = f" after {', '.join(last)}" if last else " before its first message"
-        return BagError(
-            f"bag {self.checked.path}: {self.checked.reading(read, topics)} is damaged: "
-            f"reading stopped{after} ({_one_line(exc)}); its data fails the file's own "
-            "checks: copy the file again from where it was recorded"
+    def _connections(self, wanted: Collection[str]) -> list[Connection]:
+        conns = [c for c in self._reader.connections if c.topic in wanted]
+        missing = sorted(set(wanted) - {c.topic for c in conns})
+        if missing:
+            raise BagError(
+                f"bag {self.path} has no topic {missing[0]}; it has {sorted(self.topics)}"
+            )
+        return conns
+
+    def _indexed(self, topics: Collection[str]) -> Iterator[tuple[Connection, int, bytes, int]]:
+        """(connection, bag time ns, raw bytes, index in its topic) of ``topics``, in bag
+        order."""
+        index: dict[str, int] = {}
+        for conn, t, raw in self.raw(self._connections(topics)):
+            i = index.get(conn.topic, 0)
+            index[conn.topic] = i + 1
+            yield conn, t, raw, i
+
+    def decode(self, raw: bytes, cls: Any, msgtype: str, topic: str, index: int) -> Any:
+        """Message ``index`` of ``topic``, decoded by rclpy's own deserialiser (rosbags' is
+        stricter than the ROS middleware and refuses the trailing alignment bytes
+        rmw_fastrtps writes after some messages); BagError naming it if it cannot be."""
+        try:
+            return deserialize_message(raw, cls)
+        except Exception as exc:  # rclpy raises RMWError and others on bad bytes
+            raise BagError(
+                f"{self.where(topic, index)}: cannot be decoded as {msgtype}: {_one_line(exc)}"
+            ) from None
+
+    def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
+        """(bag time ns, decoded message) of one topic, in bag order."""
+        msgtype = self._connections([topic])[0].msgtype
+        try:
+            cls = message_class(msgtype)
+        except VibTwinError:
+            raise BagError(
+                f"bag {self.path}: {topic} is {msgtype}, a message type not available in this "
+                "ROS 2 installation; it cannot be decoded here"
+            ) from None
+        for _, t, raw, i in self._indexed([topic]):
+            yield t, self.decode(bytes(raw), cls, msgtype, topic, i)
+
+    # ------------------------------------------------------------------ series
+
+    def topic_rows(
+        self, topics: Sequence[str], fields: Collection[str] | None = None
+    ) -> dict[str, _TopicRows]:
+        """Several Imu/JointState topics in one pass over the bag; only ``fields`` (value
+        field names, e.g. ``linear_acceleration``; None: all) are kept, with the stamps."""
+        decoders: dict[str, _TopicRows] = {}
+        for conn, _, raw, _ in self._indexed(topics):
+            decoder = decoders.get(conn.topic)
+            if decoder is None:
+                decoder = decoders[conn.topic] = _TopicRows(self, conn.topic, conn.msgtype, fields)
+            decoder.add(bytes(raw))
+        return decoders
+
+    def imus(
+        self, topics: Sequence[str], fields: Collection[str] = IMU_FIELDS
+    ) -> dict[str, ImuSeries]:
+        """Imu topics, read in one pass (vectorised decoding); only ``fields`` of
+        ``IMU_FIELDS`` are read, the others are left empty."""
+        unknown = sorted(set(fields) - set(IMU_FIELDS))
+        if unknown:
+            raise BagError(f"Imu fields {unknown} do not exist; the fields are {list(IMU_FIELDS)}")
+        decoders = self.topic_rows(topics, fields)
+        return {
+            topic: ImuSeries(
+                _column(decoders.get(topic), "stamp_ns", 0),
+                *(_column(decoders.get(topic), f, _IMU_WIDTHS[f]) for f in IMU_FIELDS),
+            )
+            for topic in topics
+        }
+
+    def imu(self, topic: str, fields: Collection[str] = IMU_FIELDS) -> ImuSeries:
+        return self.imus([topic], fields)[topic]
+
+    def joint_states(self, topic: str) -> JointStateSeries:
+        """Every message of a JointState topic; the joints must stay the same throughout."""
+        decoder = self.topic_rows([topic]).get(topic)
+        return JointStateSeries(
+            _column(decoder, "stamp_ns", 0),
+            decoder.names if decoder is not None else (),
+            _column(decoder, "position", 0),
+            _column(decoder, "velocity", 0),
+            _column(decoder, "effort", 0),
         )
 
-
-def _open(bag: Path) -> CheckedReader:
-    """An open rosbags reader of a checked bag (see :func:`check_bag`)."""
-    return _open_checked(check_bag(bag))
-
-
-def _open_checked(checked: CheckedBag) -> CheckedReader:
-    try:
-        reader = CheckedReader(checked)
-        reader.open()
-    except Exception as exc:  # rosbags raises several types on bad bags
-        raise BagError(f"bag {checked.path} cannot be read: {_one_line(exc)}") from None
-    return reader
-
-
-def _connections(checked: CheckedBag, reader: AnyReader, wanted: Collection[str]) -> list[Any]:
-    conns = [c for c in reader.connections if c.topic in wanted]
-    missing = sorted(set(wanted) - {c.topic for c in conns})
-    if missing:
-        have = sorted({c.topic for c in reader.connections})
-        raise BagError(f"bag {checked.path} has no topic {missing[0]}; it has {have}")
-    return conns
-
-
-def _indexed(
-    reader: AnyReader, conns: Sequence[Connection]
-) -> Iterator[tuple[Connection, int, bytes, int]]:
-    """(connection, bag time ns, raw bytes, index in its topic), in bag order."""
-    index: dict[str, int] = {}
-    for conn, t, raw in reader.messages(connections=conns):
-        i = index.get(conn.topic, 0)
-        index[conn.topic] = i + 1
-        yield conn, t, raw, i
-
-
-def topics(bag: Path) -> dict[str, tuple[str, int]]:
-    """topic -> (message type, count), as the files hold them."""
-    checked = check_bag(bag)
-    if checked.probed:  # known from the check: no need to open the bag again
-        return {
-            topic: (msgtype, checked.count(topic))
-            for f in checked.files
-            for topic, msgtype in f.types.items()
-        }
-    reader = _open_checked(checked)
-    try:
-        return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
-    finally:
-        reader.close()
-
-
-def _message_class(checked: CheckedBag, topic: str, msgtype: str) -> Any:
-    try:
-        return message_class(msgtype)
-    except VibTwinError:
-        raise BagError(
-            f"bag {checked.path}: {topic} is {msgtype}, a message type not available in this "
-            "ROS 2 installation; it cannot be decoded here"
-        ) from None
-
-
-def _decode(raw: bytes, cls: Any, msgtype: str, checked: CheckedBag, topic: str, i: int) -> Any:
-    """Message ``i`` of ``topic``, decoded by rclpy; BagError naming it if it cannot be."""
-    try:
-        return deserialize_message(raw, cls)
-    except Exception as exc:  # rclpy raises RMWError and others on bad bytes
-        raise BagError(
-            f"{checked.where(topic, i)}: cannot be decoded as {msgtype}: {_one_line(exc)}"
-        ) from None
-
-
-def messages(bag: Path, topic: str) -> Iterator[tuple[int, Any]]:
-    """(bag timestamp ns, decoded message) of one topic, in bag order."""
-    checked = check_bag(bag)
-    reader = _open_checked(checked)
-    try:
-        conns = _connections(checked, reader, [topic])
-        # rclpy's own deserialiser: rosbags' is stricter than the ROS middleware and
-        # refuses the trailing alignment bytes rmw_fastrtps writes after some messages.
-        msgtype = conns[0].msgtype
-        cls = _message_class(checked, topic, msgtype)
-        for _, t, raw, i in _indexed(reader, conns):
-            yield t, _decode(bytes(raw), cls, msgtype, checked, topic, i)
-    finally:
-        reader.close()
-
-
-def raw_messages(bag: Path, wanted: Sequence[str]) -> Iterator[tuple[str, str, bytes]]:
-    """(topic, message type, CDR bytes) of the wanted topics in bag order, one pass."""
-    checked = check_bag(bag)
-    reader = _open_checked(checked)
-    try:
-        for conn, _, raw, _ in _indexed(reader, _connections(checked, reader, wanted)):
-            yield conn.topic, conn.msgtype, raw
-    finally:
-        reader.close()
+    @cached_property
+    def config(self) -> dict[str, Any] | None:
+        """The run description a twin records on /vib_twin/config, if the bag has it."""
+        if not self.topics.get(CONFIG_TOPIC, ("", 0))[1]:
+            return None
+        for _, m in self.messages(CONFIG_TOPIC):
+            try:
+                loaded = yaml.load(m.data, Loader=_YAML_LOADER)
+            except yaml.YAMLError as exc:
+                raise BagError(
+                    f"{self.where(CONFIG_TOPIC, 0)}: not a YAML run description ({_one_line(exc)})"
+                ) from None
+            return loaded if isinstance(loaded, dict) else None
+        return None
 
 
 # --------------------------------------------------------------------------- decoding
@@ -458,14 +479,12 @@ class _TopicRows:
     filled chunk by chunk: the memory of the wanted values, not of the messages.
     """
 
-    def __init__(
-        self, checked: CheckedBag, topic: str, msgtype: str, fields: Collection[str] | None
-    ) -> None:
+    def __init__(self, bag: Bag, topic: str, msgtype: str, fields: Collection[str] | None) -> None:
         if msgtype not in (IMU, JOINT_STATE):
-            raise BagError(f"bag {checked.path}: {topic} is {msgtype}, not {IMU} or {JOINT_STATE}")
-        self.checked, self.topic, self.msgtype = checked, topic, msgtype
+            raise BagError(f"bag {bag.path}: {topic} is {msgtype}, not {IMU} or {JOINT_STATE}")
+        self.bag, self.topic, self.msgtype = bag, topic, msgtype
         self.cls = message_class(msgtype)
-        self.expected = max(checked.count(topic), 1)
+        self.expected = max(bag.count(topic), 1)
         self.fields = fields
         self.layout: CdrLayout | None = None
         self.names: tuple[str, ...] = ()
@@ -474,10 +493,10 @@ class _TopicRows:
         self.count = 0
 
     def where(self, index: int) -> str:
-        return self.checked.where(self.topic, index)
+        return self.bag.where(self.topic, index)
 
     def _decode(self, raw: bytes, index: int) -> Any:
-        return _decode(raw, self.cls, self.msgtype, self.checked, self.topic, index)
+        return self.bag.decode(raw, self.cls, self.msgtype, self.topic, index)
 
     def add(self, raw: bytes) -> None:
         if self.layout is None:
@@ -597,75 +616,3 @@ def _column(decoder: _TopicRows | None, name: str, width: int) -> NDArray[Any]:
     n = 0 if decoder is None else decoder.count
     not_read = decoder is not None and decoder.fields is not None and name not in decoder.fields
     return np.zeros((0, width) if n == 0 or not_read else (n, 0))
-
-
-def read_topic_rows(
-    bag: Path, topics: Sequence[str], fields: Collection[str] | None = None
-) -> dict[str, _TopicRows]:
-    """Several Imu/JointState topics in one pass over the bag; only ``fields`` (value
-    field names, e.g. ``linear_acceleration``; None: all) are kept, with the stamps."""
-    checked = check_bag(bag)
-    reader = _open_checked(checked)
-    decoders: dict[str, _TopicRows] = {}
-    try:
-        conns = _connections(checked, reader, topics)
-        for conn, _, raw, _ in _indexed(reader, conns):
-            decoder = decoders.get(conn.topic)
-            if decoder is None:
-                decoder = decoders[conn.topic] = _TopicRows(
-                    checked, conn.topic, conn.msgtype, fields
-                )
-            decoder.add(bytes(raw))
-    finally:
-        reader.close()
-    return decoders
-
-
-def read_imus(
-    bag: Path, topics: Sequence[str], fields: Collection[str] = IMU_FIELDS
-) -> dict[str, ImuSeries]:
-    """Imu topics of a bag, read in one pass (vectorised decoding); only ``fields`` of
-    ``IMU_FIELDS`` are read, the others are left empty."""
-    unknown = sorted(set(fields) - set(IMU_FIELDS))
-    if unknown:
-        raise BagError(f"Imu fields {unknown} do not exist; the fields are {list(IMU_FIELDS)}")
-    decoders = read_topic_rows(bag, topics, fields)
-    return {
-        topic: ImuSeries(
-            _column(decoders.get(topic), "stamp_ns", 0),
-            *(_column(decoders.get(topic), f, _IMU_WIDTHS[f]) for f in IMU_FIELDS),
-        )
-        for topic in topics
-    }
-
-
-def read_imu(bag: Path, topic: str, fields: Collection[str] = IMU_FIELDS) -> ImuSeries:
-    return read_imus(bag, [topic], fields)[topic]
-
-
-def read_joint_states(bag: Path, topic: str) -> JointStateSeries:
-    """Every message of a JointState topic; the joints must stay the same throughout."""
-    decoder = read_topic_rows(bag, [topic]).get(topic)
-    return JointStateSeries(
-        _column(decoder, "stamp_ns", 0),
-        decoder.names if decoder is not None else (),
-        _column(decoder, "position", 0),
-        _column(decoder, "velocity", 0),
-        _column(decoder, "effort", 0),
-    )
-
-
-def read_config(bag: Path) -> dict[str, Any] | None:
-    """The run description a twin records on /vib_twin/config, if the bag has it."""
-    if not topics(bag).get(CONFIG_TOPIC):
-        return None
-    for _, m in messages(bag, CONFIG_TOPIC):
-        try:
-            loaded = yaml.load(m.data, Loader=_YAML_LOADER)
-        except yaml.YAMLError as exc:
-            raise BagError(
-                f"{check_bag(bag).where(CONFIG_TOPIC, 0)}: not a YAML run description "
-                f"({_one_line(exc)})"
-            ) from None
-        return loaded if isinstance(loaded, dict) else None
-    return None

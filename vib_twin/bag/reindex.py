@@ -2,62 +2,56 @@
 
 A writer killed with SIGKILL leaves an MCAP file without summary section and footer, maybe
 with a truncated last chunk or record, and no (or a stale) ``metadata.yaml``. Each ``.mcap``
-file of the bag is read record by record from the start (our own parser of the MCAP record
-framing, so a truncated end only ends the scan): every complete message is kept, with its
-channel, schema, log time and serialized bytes; an uncompressed chunk cut short still gives
-the complete messages in it, a zstd chunk cut short what the decompressor can decode. A
-whole chunk that fails its CRC or does not decompress is left out and named (the file's
-summary, if it has one, still gives the channels it may have held). A
-damaged file is renamed ``*.mcap.damaged`` (never deleted) and written again, valid and
-indexed, with rosbags' Writer; intact files are kept as they are. ``metadata.yaml`` is then
-written from the files' contents (an old one is kept as ``metadata.yaml.bak``).
+file of the bag is read record by record from the start (the one parser of the MCAP record
+framing, :mod:`vib_twin.bag.mcap_format`, so a truncated end only ends the scan): every
+complete message is kept, with its channel, schema, log time and serialized bytes; an
+uncompressed chunk cut short still gives the complete messages in it, a zstd chunk cut
+short what the decompressor can decode. A whole chunk that fails its CRC or does not
+decompress is left out and named (the file's summary, if it has one, still gives the
+channels it may have held). A damaged file is renamed ``*.mcap.damaged`` (never deleted)
+and written again, valid and indexed, by the bag writer; intact files are kept as they are.
+``metadata.yaml`` is then written from the files' contents (an old one is kept as
+``metadata.yaml.bak``), marked cut short where a file was recovered.
 """
 
 from __future__ import annotations
 
+import io
 import struct
-import sys
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from itertools import chain
 from pathlib import Path
 
+import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
+from mcap.records import Channel, Schema
 
 from vib_twin.bag import metadata
-from vib_twin.bag.chunk_crc import ChunkCheck, first_fault
+from vib_twin.bag.chunk_crc import ChunkCheck, checked_records, chunk_records, scan_chunks
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.mcap_format import (
+    MAGIC,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    RECORD_HEAD,
+    Record,
+    chunk,
+    records,
+)
 from vib_twin.bag.writer import BagWriter, Storage, typestore
 
-if sys.version_info >= (3, 14):
-    from compression import zstd
-else:
-    from backports import zstd
-
-MAGIC = b"\x89MCAP\x30\r\n"
-OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = 0x02, 3, 4, 5, 6, 0x0F
+# a message record's content before its data: channel id, sequence, log time, publish time
+_MESSAGE = struct.Struct("<HIQQ")
 
 
 class ReindexError(BagError):
     """A bag cannot be reindexed; the message names the bag, file and what is wrong."""
-
-
-@dataclass(frozen=True)
-class SchemaRecord:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
-@dataclass(frozen=True)
-class ChannelRecord:
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-    metadata: dict[str, str]
 
 
 @dataclass(frozen=True)
@@ -67,16 +61,11 @@ class MessageRecord:
     data: bytes
 
 
-Record = SchemaRecord | ChannelRecord | MessageRecord
-
-
 @dataclass
 class ScanResult:
     """What a sequential scan of one MCAP file found."""
 
-    complete: bool = False  # reached the footer: the file is intact
     end_reason: str = ""  # why the scan stopped before a footer
-    truncated_bytes: int = 0  # bytes of the last, incomplete record
     left_out: list[ChunkCheck] = field(default_factory=list)  # whole chunks that fail checks
 
     def reason(self) -> str:
@@ -103,149 +92,68 @@ class ReindexReport:
     backup: Path | None
 
 
-class _Buf:
-    """Little-endian reads from a bytes object; raises EOFError past the end."""
-
-    def __init__(self, data: bytes | memoryview) -> None:
-        self.data = memoryview(data)
-        self.pos = 0
-
-    def take(self, n: int) -> memoryview:
-        if self.pos + n > len(self.data):
-            raise EOFError
-        out = self.data[self.pos : self.pos + n]
-        self.pos += n
-        return out
-
-    def u16(self) -> int:
-        return int(struct.unpack("<H", self.take(2))[0])
-
-    def u32(self) -> int:
-        return int(struct.unpack("<I", self.take(4))[0])
-
-    def u64(self) -> int:
-        return int(struct.unpack("<Q", self.take(8))[0])
-
-    def string(self) -> str:
-        return bytes(self.take(self.u32())).decode("utf8")
-
-    def left(self) -> int:
-        return len(self.data) - self.pos
+def _parse(record: Record) -> Schema | Channel | MessageRecord | None:
+    """A schema, channel or message record (whole); None for the others."""
+    if record.opcode == OP_MESSAGE:
+        channel_id, _, log_time, _ = _MESSAGE.unpack_from(record.body)
+        return MessageRecord(channel_id, log_time, record.body[_MESSAGE.size :])
+    stream = ReadDataStream(io.BytesIO(record.body))
+    parsed: Schema | Channel | None = None
+    if record.opcode == OP_SCHEMA:
+        parsed = Schema.read(stream)
+    elif record.opcode == OP_CHANNEL:
+        parsed = Channel.read(stream)
+    return parsed
 
 
-def _parse(opcode: int, body: memoryview) -> Record | None:
-    b = _Buf(body)
-    if opcode == OP_SCHEMA:
-        sid, name, enc = b.u16(), b.string(), b.string()
-        return SchemaRecord(sid, name, enc, bytes(b.take(b.u32())))
-    if opcode == OP_CHANNEL:
-        cid, sid, topic, enc = b.u16(), b.u16(), b.string(), b.string()
-        meta_b = _Buf(b.take(b.u32()))
-        meta: dict[str, str] = {}
-        while meta_b.left():
-            key = meta_b.string()
-            meta[key] = meta_b.string()
-        return ChannelRecord(cid, sid, topic, enc, meta)
-    if opcode == OP_MESSAGE:
-        cid, _seq, log_time, _pub = b.u16(), b.u32(), b.u64(), b.u64()
-        return MessageRecord(cid, log_time, bytes(b.take(b.left())))
-    return None
-
-
-def _records_in(data: memoryview) -> Iterator[Record]:
-    """Records inside a chunk's (possibly truncated) records area: the complete ones."""
-    b = _Buf(data)
-    while b.left() >= 9:
-        opcode = b.data[b.pos]
-        b.pos += 1
-        length = b.u64()
-        if length > b.left():
-            return
-        record = _parse(opcode, b.take(length))
-        if record is not None:
-            yield record
-
-
-def _chunk_records(
-    body: memoryview, whole: bool, offset: int, result: ScanResult
-) -> Iterator[Record]:
-    """Records of the chunk record at ``offset``; ``whole`` False: the chunk was cut short.
-    A whole chunk that fails its CRC or does not decompress gives none (it is noted in
-    ``result``); a cut one cannot be checked and gives what it holds whole."""
-    b = _Buf(body)
+def _chunk_records(record: Record, result: ScanResult) -> Iterator[Record]:
+    """The whole records of a chunk record; one cut short (the file ends inside it) gives
+    those its stored part holds. A whole chunk that fails its CRC or does not decompress
+    gives none (it is noted in ``result``)."""
     try:
-        b.u64(), b.u64()
-        uncompressed_size = b.u64()
-        crc = b.u32()
-        compression = b.string()
-        size = b.u64()
-    except EOFError:
+        found = chunk(record)
+    except ValueError:
         return
-    stored = b.data[b.pos : b.pos + size]
-    if compression == "":
-        data = stored
-    elif compression == "zstd":
-        try:
-            raw = (
-                zstd.decompress(bytes(stored))
-                if whole
-                else zstd.ZstdDecompressor().decompress(bytes(stored))
-            )
-        except zstd.ZstdError as exc:
-            if whole:
-                result.left_out.append(ChunkCheck(offset, crc, None, str(exc)))
+    if record.whole:
+        data, check = checked_records(found)
+        if data is None:
+            result.left_out.append(check)
             return
-        data = memoryview(raw[:uncompressed_size])
     else:
-        raise ReindexError(f"chunk compression {compression!r} is not supported (zstd or none)")
-    if whole and crc:
-        computed = zlib.crc32(data)
-        if computed != crc:
-            result.left_out.append(ChunkCheck(offset, crc, computed))
+        try:
+            data = chunk_records(found, whole=False)
+        except ValueError:
             return
-    yield from _records_in(data)
+    yield from (r for r in records(io.BytesIO(data)) if r.whole)
 
 
-def scan(path: Path, result: ScanResult) -> Iterator[Record]:
+def scan(path: Path, result: ScanResult) -> Iterator[Schema | Channel | MessageRecord]:
     """Every complete schema, channel and message record of an MCAP file, in file order."""
-    data = path.read_bytes()
-    if not data.startswith(MAGIC):
-        raise ReindexError(f"{path} is not an MCAP file (no MCAP magic at the start)")
-    b = _Buf(data)
-    b.pos = len(MAGIC)
-    while True:
-        if b.left() == 0:
-            result.end_reason = "file ends without footer (writer killed?)"
-            return
-        if b.left() < 9:
-            result.end_reason = "file ends inside a record header"
-            result.truncated_bytes = b.left()
-            return
-        opcode = b.data[b.pos]
-        b.pos += 1
-        length = b.u64()
-        if length > b.left():
+    with path.open("rb") as file:
+        if file.read(len(MAGIC)) != MAGIC:
+            raise ReindexError(f"{path} is not an MCAP file (no MCAP magic at the start)")
+        end = len(MAGIC)
+        for record in records(file):
+            end = record.offset + RECORD_HEAD.size + record.length
+            if record.opcode in (OP_FOOTER, OP_DATA_END):
+                return
+            if not record.whole:
+                result.end_reason = (
+                    f"last record (opcode 0x{record.opcode:02x}) truncated: "
+                    f"{len(record.body)} of {record.length} bytes"
+                )
+            inner = _chunk_records(record, result) if record.opcode == OP_CHUNK else [record]
+            for r in inner:
+                parsed = _parse(r) if r.whole else None
+                if parsed is not None:
+                    yield parsed
+        if not result.end_reason:
+            cut = end < path.stat().st_size
             result.end_reason = (
-                f"last record (opcode 0x{opcode:02x}) truncated: {b.left()} of {length} bytes"
+                "file ends inside a record header"
+                if cut
+                else "file ends without footer (writer killed?)"
             )
-            result.truncated_bytes = b.left() + 9
-            if opcode == OP_CHUNK:
-                yield from _chunk_records(b.take(b.left()), False, b.pos - 9, result)
-            return
-        body = b.take(length)
-        if opcode == OP_CHUNK:
-            yield from _chunk_records(body, True, b.pos - 9 - length, result)
-        elif opcode in (OP_FOOTER, OP_DATA_END):
-            result.complete = opcode == OP_FOOTER or _has_footer(data)
-            return
-        else:
-            record = _parse(opcode, body)
-            if record is not None:
-                yield record
-
-
-def _has_footer(data: bytes) -> bool:
-    return len(data) >= 2 * len(MAGIC) + 9 and data.endswith(MAGIC)
 
 
 def is_intact(path: Path) -> bool:
@@ -293,53 +201,46 @@ def mcap_file_meta(path: Path) -> metadata.FileMeta:
     return metadata.FileMeta(path, start, end, topics)
 
 
-def _qos(text: str) -> object:
-    import yaml
-
+def _qos(text: str) -> list[metadata.QosProfile]:
+    """A channel's ``offered_qos_profiles`` (the YAML of a list; '' for none)."""
     loaded = yaml.safe_load(text) if text else []
-    return loaded if loaded is not None else []
+    return list(loaded) if isinstance(loaded, list) else []
 
 
 def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[str, int]]:
     """Write the complete messages of ``damaged`` into a new valid MCAP file ``target``."""
     store = typestore()
     result = ScanResult()
-    schemas: dict[int, SchemaRecord] = {}
-    channels: dict[int, ChannelRecord] = {}
+    schemas: dict[int, Schema] = {}
+    topics: dict[int, str] = {}  # channel id -> topic
     tmp_bag = bag / f".reindex_{target.stem}"
-    writer = BagWriter(tmp_bag, Storage.MCAP)
-    writer.open()
     try:
-        for record in chain(_summary_records(damaged), scan(damaged, result)):
-            if isinstance(record, SchemaRecord):
-                schemas[record.id] = record
-            elif isinstance(record, ChannelRecord):
-                channels[record.id] = record
-                schema = schemas.get(record.schema_id)
-                msgtype = schema.name if schema is not None else "?"
-                if msgtype not in store.fielddefs:
-                    raise ReindexError(
-                        f"bag {bag}: file {damaged.name}: topic {record.topic} has message type "
-                        f"{msgtype!r}, unknown to the ROS 2 Jazzy typestore; cannot rewrite it"
-                    )
-                writer.add_topic(record.topic, msgtype)
-            else:
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    continue  # a message whose channel record was lost: cannot be typed
-                writer.write(channel.topic, record.log_time, record.data)
-    except BaseException:
-        writer.close()
+        with BagWriter(tmp_bag, Storage.MCAP) as writer:
+            for record in chain(_summary_records(damaged), scan(damaged, result)):
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    schema = schemas.get(record.schema_id)
+                    msgtype = schema.name if schema is not None else "?"
+                    if msgtype not in store.fielddefs:
+                        raise ReindexError(
+                            f"bag {bag}: file {damaged.name}: topic {record.topic} has message "
+                            f"type {msgtype!r}, unknown to the ROS 2 Jazzy typestore; cannot "
+                            "rewrite it"
+                        )
+                    topics[record.id] = record.topic
+                    qos = _qos(record.metadata.get("offered_qos_profiles", ""))
+                    writer.add_topic(record.topic, msgtype, qos)
+                elif record.channel_id in topics:  # (a message whose channel was lost: untyped)
+                    writer.write(topics[record.channel_id], record.log_time, record.data)
+        (written,) = writer.files
+        written.rename(target)
+    finally:
         _remove_tree(tmp_bag)
-        raise
-    writer.close()
-    (written,) = writer.files
-    written.rename(target)
-    _remove_tree(tmp_bag)
     return result, dict(writer.counts)
 
 
-def _summary_records(path: Path) -> list[SchemaRecord | ChannelRecord]:
+def _summary_records(path: Path) -> list[Schema | Channel]:
     """The schemas and channels of a file's summary, if it has one: a chunk left out may
     have held the records of channels whose messages are in other chunks."""
     try:
@@ -349,14 +250,7 @@ def _summary_records(path: Path) -> list[SchemaRecord | ChannelRecord]:
         return []
     if summary is None:
         return []
-    records: list[SchemaRecord | ChannelRecord] = [
-        SchemaRecord(s.id, s.name, s.encoding, bytes(s.data)) for s in summary.schemas.values()
-    ]
-    for c in summary.channels.values():
-        records.append(
-            ChannelRecord(c.id, c.schema_id, c.topic, c.message_encoding, dict(c.metadata))
-        )
-    return records
+    return [*summary.schemas.values(), *summary.channels.values()]
 
 
 def _remove_tree(path: Path) -> None:
@@ -396,7 +290,7 @@ def reindex(bag: Path) -> ReindexReport:
     reports: list[FileReport] = []
     metas: list[metadata.FileMeta] = []
     for path in files:
-        if is_intact(path) and first_fault([path]) is None:
+        if is_intact(path) and not any(c.problem for c in scan_chunks(path)):
             meta = mcap_file_meta(path)
             reports.append(FileReport(path, False, meta.message_count, counts=_counts(meta)))
             metas.append(meta)
@@ -432,13 +326,29 @@ def reindex(bag: Path) -> ReindexReport:
             f"bag {bag}: nothing recoverable, no complete message with its channel and "
             f"schema ({reasons})"
         )
+    # a bag rebuilt from damaged files does not hold its whole run: it is marked cut short
+    marks = [_cut_short_mark(bag)] + [
+        f"{r.path.name} recovered by `vib-twin bag reindex` ({r.end_reason})"
+        for r in reports
+        if r.recovered
+    ]
+    mark = "; ".join(m for m in marks if m)
     target = bag / metadata.METADATA_FILE
     backup = None
     if target.exists():
         backup = _free_name(target.with_name(target.name + ".bak"))
         target.replace(backup)
-    metadata.write(bag, metas, Storage.MCAP.value)
+    metadata.write(bag, metas, Storage.MCAP.value, {metadata.CUT_SHORT: mark} if mark else None)
     return ReindexReport(bag, reports, target, backup)
+
+
+def _cut_short_mark(bag: Path) -> str:
+    """The cut-short mark of the bag's metadata.yaml, if it has one that can be read."""
+    try:
+        custom = metadata.read(bag).get("custom_data")
+    except BagError:
+        return ""
+    return str(custom.get(metadata.CUT_SHORT) or "") if isinstance(custom, dict) else ""
 
 
 def _free_name(path: Path) -> Path:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from vib_twin.bag.reader import topics as bag_topics
+from vib_twin.bag.reader import Bag
 from vib_twin.bag.writer import BagWriter
 from vib_twin.bench.figures import Check, Figure, figure
 from vib_twin.bench.procs import BenchError, Child, Children, Finished, executable, run_once
@@ -192,7 +192,8 @@ def _record_run(work: Path, source: Path, count: int, rate: float) -> tuple[Load
         recorder.stop(grace_s=20.0)
         if recorder.result is None or recorder.result.returncode != 0:
             raise BenchError(f"bag_recorder failed: {recorder.tail()}")
-    received = sum(n for _, n in bag_topics(bag).values())
+    with Bag(bag) as opened:
+        received = sum(n for _, n in opened.topics.values())
     if received > int(match.group(1)):
         raise BenchError(f"bag {bag}: {received} messages of {match.group(1)} published")
     first, last = _receive_span_ns(bag)
@@ -214,7 +215,8 @@ def _take_run(work: Path, source: Path, count: int, rate: float) -> LoadRun:
     """The bare take loop (``vib_twin.bench.publisher take``) under the publisher, paced at ``rate``
     msg/s (0: as fast as it can publish)."""
     work.mkdir(parents=True)
-    specs = [f"{topic}:{msgtype}" for topic, (msgtype, _) in bag_topics(source).items()]
+    with Bag(source) as opened:
+        specs = [f"{topic}:{msgtype}" for topic, (msgtype, _) in opened.topics.items()]
     argv = [sys.executable, "-m", "vib_twin.bench.publisher", "take", str(count), *specs]
     with _load_children(work) as children:
         taker = children.start("take", argv)

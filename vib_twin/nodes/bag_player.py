@@ -31,14 +31,11 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from rclpy.qos import QoSProfile
-from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, QosDurability
-from rosbags.rosbag2.storage_mcap import McapReader
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool
 
-from vib_twin.bag.chunk_crc import check_files
-from vib_twin.bag.writer import typestore
+from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import (
     LiveNode,
@@ -51,17 +48,9 @@ from vib_twin.nodes.common import (
     wait_for_subscribers,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, describe_qos, summary_line
-from vib_twin.ros_interface import (
-    CONFIG_TOPIC,
-    LATCHED_QOS,
-    SENSOR_QOS,
-    clock_message,
-    message_class,
-)
+from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, clock_message, message_class
 
 CLOCK_TOPIC = "/clock"
-# Latched topics of the twins, for bags whose metadata has no offered QoS profiles.
-KNOWN_LATCHED = (CONFIG_TOPIC, "/xy_stage/trajectory")
 SPIN_PERIOD = 0.02  # s: longest time between executor turns (the pause service answers)
 PAUSED_SPIN = 0.05  # s: executor timeout while paused
 ACK_TIMEOUT = 5.0  # s: at the end, wait this long for the subscribers' acknowledgements
@@ -175,13 +164,12 @@ class PlayPlan:
 
 
 def playback_qos(connection: Connection) -> QoSProfile:
-    """Transient-local depth 1 where the recorded publishers were; else SENSOR_QOS."""
+    """Transient-local depth 1 where every recorded publisher was (the bag's
+    ``offered_qos_profiles``); else SENSOR_QOS, also for a topic recorded without profiles
+    (older bags), as rosbag2's player falls back to the default, volatile QoS."""
     ext = connection.ext
     offered = ext.offered_qos_profiles if isinstance(ext, ConnectionExtRosbag2) else []
-    if offered:
-        latched = all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
-    else:
-        latched = connection.topic in KNOWN_LATCHED
+    latched = bool(offered) and all(q.durability == QosDurability.TRANSIENT_LOCAL for q in offered)
     return LATCHED_QOS if latched else SENSOR_QOS
 
 
@@ -190,7 +178,7 @@ class BagPlayerNode(LiveNode):
 
     def __init__(
         self,
-        reader: AnyReader,
+        bag: Bag,
         plan: PlayPlan,
         args: argparse.Namespace,
         rate: float,
@@ -198,7 +186,7 @@ class BagPlayerNode(LiveNode):
         waits: tuple[float, int, float],  # the checked (settle, wanted, timeout)
     ) -> None:
         super().__init__("bag_player")
-        self.reader = reader
+        self.bag = bag
         self.plan = plan
         self.args = args
         self.waits = waits
@@ -268,7 +256,7 @@ class BagPlayerNode(LiveNode):
         tick = plan.first_ns
         end = plan.first_ns + plan.span_ns
         if plan.connections:
-            for conn, t, raw in self.reader.messages(plan.connections, start=plan.first_ns):
+            for conn, t, raw in self.bag.raw(plan.connections, start=plan.first_ns):
                 while tick <= t:
                     yield tick, None, b""
                     tick += self.tick_ns
@@ -294,47 +282,26 @@ class BagPlayerNode(LiveNode):
             _wait_before_play(self, self.args, executor, stop, *self.waits)
             return _play(self, self.args, executor, stop)
         finally:
-            self.reader.close()
+            self.bag.close()
 
 
-def _open(bag: Path) -> AnyReader:
-    if not bag.exists():
-        raise PlayError(f"bag {str(bag)!r} does not exist: give a rosbag2 bag directory")
-    try:
-        reader = AnyReader([bag], default_typestore=typestore())
-        reader.open()
-    except Exception as exc:  # rosbags raises several types on bad bags
-        raise PlayError(f"bag {str(bag)!r} cannot be read as a rosbag2 bag: {exc}") from None
-    # every chunk's CRC before the first message goes out: rosbags would stop mid-play
-    try:
-        check_files(bag, _storage_files(reader))
-    except BaseException:
-        reader.close()
-        raise
-    return reader
+def _open(path: Path) -> Bag:
+    """The bag, checked as ``analyze`` checks it (its metadata against its files, every
+    chunk's CRC) before the first message goes out: rosbags would stop mid-play."""
+    if not path.exists():
+        raise PlayError(f"bag {str(path)!r} does not exist: give a rosbag2 bag directory")
+    return Bag(path)
 
 
-def _storage_files(reader: AnyReader) -> list[Path]:
-    """The MCAP files rosbags opened (a bag directory's storages, or the one file given)."""
-    files = []
-    for bag_reader in reader.readers:
-        storage: Any = getattr(bag_reader, "storage", None)
-        for file_reader in getattr(storage, "storages", [storage]):
-            if isinstance(file_reader, McapReader):
-                files.append(Path(str(file_reader.path)))
-    return files
-
-
-def _plan(reader: AnyReader, args: argparse.Namespace, offset_s: float) -> PlayPlan:
-    bag_topics = sorted({c.topic for c in reader.connections})
+def _plan(bag: Bag, args: argparse.Namespace, offset_s: float) -> PlayPlan:
+    bag_topics = sorted(bag.topics)
     selected = args.topics if args.topics is not None else bag_topics
     unknown = [t for t in selected if t not in bag_topics]
     if unknown:
         raise PlayError(f"--topics {' '.join(unknown)}: not in the bag; it has {bag_topics}")
     remaps = _remaps(args.remap, bag_topics)
-    conns = [c for c in reader.connections if c.topic in selected and c.topic != CLOCK_TOPIC]
-    t0 = reader.start_time
-    last = max(reader.end_time - 1, t0)  # rosbags' end_time is the last stamp + 1
+    conns = [c for c in bag.connections if c.topic in selected and c.topic != CLOCK_TOPIC]
+    t0, last = bag.start_ns, bag.end_ns
     offset_ns = round(offset_s * 1e9)
     if t0 + offset_ns > last and offset_ns > 0:
         raise PlayError(
@@ -365,12 +332,12 @@ def _build(argv: list[str]) -> BagPlayerNode:
     settle = _number(
         "--discovery-settle", args.discovery_settle, "a number >= 0 (s)", lambda v: v >= 0
     )
-    reader = _open(args.bag)
+    bag = _open(args.bag)
     try:
-        plan = _plan(reader, args, offset)
-        return BagPlayerNode(reader, plan, args, rate, clock_hz, (settle, wanted, timeout))
+        plan = _plan(bag, args, offset)
+        return BagPlayerNode(bag, plan, args, rate, clock_hz, (settle, wanted, timeout))
     except BaseException:
-        reader.close()
+        bag.close()
         raise
 
 
@@ -390,7 +357,7 @@ def _wait_before_play(
         executor.spin_once(timeout_sec=0.02)
     settled = time.monotonic()
     plan = node.plan
-    bag_topics = {c.topic for c in node.reader.connections}
+    bag_topics = set(node.bag.topics)
     played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
     waited = played + (
         [CLOCK_TOPIC]
@@ -435,7 +402,7 @@ def _per_count(counts: dict[str, tuple[int, int]]) -> str:
 
 def _play(node: BagPlayerNode, args: argparse.Namespace, executor: Any, stop: StopFlag) -> int:
     plan = node.plan
-    bag_topics = {c.topic for c in node.reader.connections}
+    bag_topics = set(node.bag.topics)
     played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
     if CLOCK_TOPIC in bag_topics:
         log(node).info("the bag's recorded /clock is not replayed; /clock comes from the player")

@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from vib_twin.models.modes import Mode
 from vib_twin.ros_interface import MessageColumns, SampleColumns, TopicSpec, rows
 from vib_twin.runs import Run, Segment, TopicBatch
 from vib_twin.system_names import SystemName
+
+if TYPE_CHECKING:
+    from vib_twin.bag.reader import Bag
 
 
 @dataclass(frozen=True)
@@ -102,11 +105,11 @@ class TwinSystem(Protocol):
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]: ...
 
-    def analyze(self, bag: Path, **options: float) -> dict[str, Any]: ...
+    def analyze(self, bag: Bag, **options: float) -> dict[str, Any]: ...
 
     def summary(self, result: dict[str, Any]) -> str: ...
 
-    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+    def report(self, bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
         """What the run's page shows of ``analyze``'s result (``vib-twin report``)."""
         ...
 

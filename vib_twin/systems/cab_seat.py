@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 import yaml
@@ -68,6 +68,9 @@ from vib_twin.systems.base import (
     refuse_options,
     segment_steps,
 )
+
+if TYPE_CHECKING:
+    from vib_twin.bag.reader import Bag
 
 F = ParameterKind.FLOAT
 A = ParameterKind.FLOAT_ARRAY
@@ -645,7 +648,7 @@ class CabSeatSystem:
             result.append(SweepPoint(float(value), response_total_power(response, 1.0 / twin.dt)))
         return result
 
-    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
+    def analyze(self, bag: Bag, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.cab_seat import analyze_bag
 
         refuse_options(self.name, options)
@@ -656,7 +659,7 @@ class CabSeatSystem:
 
         return summary(result)
 
-    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+    def report(self, bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
         from vib_twin.analysis.cab_seat_report import report
 
         return report(bag, result, rows)

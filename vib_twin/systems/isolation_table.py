@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -70,6 +70,9 @@ from vib_twin.systems.base import (
     refuse_options,
     segment_steps,
 )
+
+if TYPE_CHECKING:
+    from vib_twin.bag.reader import Bag
 
 F = ParameterKind.FLOAT
 A = ParameterKind.FLOAT_ARRAY
@@ -555,7 +558,7 @@ class IsolationTableSystem:
             )
         return result
 
-    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
+    def analyze(self, bag: Bag, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.isolation_table import analyze_bag
 
         refuse_options(self.name, options)
@@ -566,7 +569,7 @@ class IsolationTableSystem:
 
         return summary(result)
 
-    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+    def report(self, bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
         from vib_twin.analysis.isolation_table_report import report
 
         return report(bag, result, rows)

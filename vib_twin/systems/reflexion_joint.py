@@ -19,7 +19,7 @@ import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -74,6 +74,9 @@ from vib_twin.systems.base import (
     segment_steps,
 )
 from vib_twin.systems.streamed import StreamedRun
+
+if TYPE_CHECKING:
+    from vib_twin.bag.reader import Bag
 
 F = ParameterKind.FLOAT
 CLOCK_TOPIC = "/clock"
@@ -793,7 +796,7 @@ class ReflexionJointSystem:
             "reflexion_joint has no design sweep yet; run scenarios with --set instead"
         )
 
-    def analyze(self, bag: Path, **options: float) -> dict[str, Any]:
+    def analyze(self, bag: Bag, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.reflexion_joint import DEFAULT_BASQUIN_EXPONENT, analyze_bag
 
         unknown = set(options) - {"basquin_exponent"}
@@ -806,7 +809,7 @@ class ReflexionJointSystem:
 
         return summary(result)
 
-    def report(self, bag: Path, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
+    def report(self, bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
         from vib_twin.analysis.reflexion_joint_report import report
 
         return report(bag, result, rows)
