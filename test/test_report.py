@@ -28,7 +28,7 @@ import pytest
 from conftest import vib_twin
 
 from vib_twin.analysis.errors import AnalysisError
-from vib_twin.analysis.report import ReportOutput, compare, report, run_report
+from vib_twin.analysis.report import ReportOutput, compare, report
 from vib_twin.analysis.report_commands import add_report_commands
 from vib_twin.bag import reader
 from vib_twin.errors import VibTwinError
@@ -196,7 +196,7 @@ def test_report_writes_a_page_per_run_an_index_and_real_pngs(written: ReportOutp
 
 
 def test_single_bag_report_has_no_index(bags: dict[str, Path], tmp_path: Path) -> None:
-    pages = run_report([bags["cab_stiff"]], tmp_path / "one")
+    pages = report([bags["cab_stiff"]], tmp_path / "one").pages
     assert [p.name for p in pages] == ["cab_stiff.html"]
     assert not (tmp_path / "one" / "index.html").exists()
 

@@ -95,11 +95,6 @@ def report(bags: Sequence[Path], out: Path) -> ReportOutput:
     return ReportOutput(tuple(pages), tuple(figures), main)
 
 
-def run_report(bags: Sequence[Path], out: Path) -> list[Path]:
-    """The pages written (run pages, then the index if several)."""
-    return list(report(bags, out).pages)
-
-
 def compare(bag_a: Path, bag_b: Path, out: Path) -> ReportOutput:
     """``compare.html``: the two runs' plots overlaid and the deltas of the headline numbers."""
     out = prepare_out(out)
@@ -132,7 +127,3 @@ def compare(bag_a: Path, bag_b: Path, out: Path) -> ReportOutput:
         )
     page = _write(out / COMPARE, compare_page(a, b, (slug_a, slug_b), shown))
     return ReportOutput((page,), tuple(figures), page)
-
-
-def run_compare(bag_a: Path, bag_b: Path, out: Path) -> Path:
-    return compare(bag_a, bag_b, out).main

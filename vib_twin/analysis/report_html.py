@@ -102,8 +102,13 @@ def headline_table(headlines: Sequence[Headline]) -> str:
     )
 
 
+def _finite(value: float | None, spec: str) -> str:
+    """``value`` in format ``spec``; a dash if there is none or it is not finite."""
+    return NOT_AVAILABLE if value is None or not math.isfinite(value) else format(value, spec)
+
+
 def _hz(value: float | None) -> str:
-    return NOT_AVAILABLE if value is None or not math.isfinite(value) else f"{value:.3f}"
+    return _finite(value, ".3f")
 
 
 def mode_table(rows: Sequence[ModeRow]) -> str:
@@ -114,8 +119,8 @@ def mode_table(rows: Sequence[ModeRow]) -> str:
             r.kind or NOT_AVAILABLE,
             _hz(r.model_hz),
             _hz(r.damped_hz),
-            NOT_AVAILABLE if not math.isfinite(r.damping_ratio) else f"{r.damping_ratio:.4g}",
-            NOT_AVAILABLE if not math.isfinite(r.time_constant_s) else f"{r.time_constant_s:.4g}",
+            _finite(r.damping_ratio, ".4g"),
+            _finite(r.time_constant_s, ".4g"),
             r.paper_label or NOT_AVAILABLE,
             _hz(r.paper_hz),
             NOT_AVAILABLE if r.error_percent is None else f"{r.error_percent:+.1f} %",
@@ -142,8 +147,8 @@ def mode_table(rows: Sequence[ModeRow]) -> str:
     )
 
 
-def figure_html(slug: str, fig: FigureSpec) -> str:
-    src = f"{slug}_{fig.name}.png"
+def figure_html(src: str, fig: FigureSpec) -> str:
+    """The PNG ``src`` with the figure's title and caption."""
     return (
         f'<figure><img src="{esc(src)}" alt="{esc(fig.title)}">'
         f"<figcaption>{esc(fig.title)}. {esc(fig.caption)}</figcaption></figure>"
@@ -188,7 +193,7 @@ def run_page(run: RunContent, index_link: str | None = None) -> str:
     body.append("<h2>Modes against the paper</h2>")
     body.append(mode_table(run.modes))
     body.append("<h2>Plots</h2>")
-    body += [figure_html(run.slug, f) for f in run.figures]
+    body += [figure_html(png_name(run.slug, f), f) for f in run.figures]
     body.append("<h2>What ran</h2>")
     body.append(
         f"<p>system <b>{esc(run.system)}</b>, scenario <b>{esc(run.scenario)}</b>; "
@@ -351,9 +356,5 @@ def compare_page(
         ),
         "<h2>Plots (A solid, B dashed)</h2>",
     ]
-    body += [
-        f'<figure><img src="{esc(src)}" alt="{esc(fig.title)}">'
-        f"<figcaption>{esc(fig.title)}. {esc(fig.caption)}</figcaption></figure>"
-        for src, fig in figure_names
-    ]
+    body += [figure_html(src, fig) for src, fig in figure_names]
     return page(f"vib_twin comparison: {la} vs {lb}", body)
