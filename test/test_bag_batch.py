@@ -1,6 +1,7 @@
 """The batch path of ``vib-twin simulate``: a topic's CDR bytes built at once equal rosbags'
-``serialize_cdr`` and rclpy's ``serialize_message``, and the bag written from columns equals
-the per-message path's bag, message for message, for every reader the project uses."""
+``serialize_cdr`` and rclpy's ``serialize_message``, and the bag the one writer makes of a run
+in rows of records (``BagWriter.write_rows``, the MCAP back-end's fast path) equals the bag
+of the same run written message by message in time order, for every reader the project uses."""
 
 from __future__ import annotations
 
@@ -25,25 +26,25 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from vib_twin import cli, systems
-from vib_twin.bag import reader
-from vib_twin.bag.batch import SerializedMessage, write_run
+from vib_twin import cli
 from vib_twin.bag.cdr import CdrLayout
 from vib_twin.bag.encode import encode, encode_bytes, layout_of
 from vib_twin.bag.errors import BagError
-from vib_twin.bag.mcap_file import CHUNK_SIZE
-from vib_twin.bag.writer import Storage
+from vib_twin.bag.mcap_format import CHUNK_SIZE
+from vib_twin.bag.metadata import qos_profile
+from vib_twin.bag.reader import Bag
+from vib_twin.bag.run_writer import write_run
+from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import (
     ClockColumns,
     ImuColumns,
     JointStateColumns,
     MessageColumns,
-    SampleColumns,
     message_class,
 )
+from vib_twin.runs import Run, Segment, TopicBatch
 from vib_twin.systems import get_system, load_values
-from vib_twin.systems.base import BatchOfflineRun
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -237,50 +238,68 @@ def test_stamps_beyond_int32_seconds_are_refused() -> None:
             encode(ClockColumns(np.array([0, ns], dtype=np.int64)), "/clock")
 
 
-# --- bags: the batch path against the per-message path -------------------------------------
-
-
-class PerMessageOnly:
-    """A twin without ``offline_batch``: ``vib-twin simulate`` takes the per-message path."""
-
-    def __init__(self, system: Any) -> None:
-        self._system = system
-
-    def __getattr__(self, name: str) -> Any:
-        if name == "offline_batch":
-            raise AttributeError(name)
-        return getattr(self._system, name)
-
+# --- bags: rows of records against message by message ---------------------------------------
 
 CAB = ["cab_seat", "--scenario", "bumps_both_sides_4p4kmh"]
 TABLE = ["isolation_table", "--scenario", "lcd_inspection_diagonal"]
 
 
-def simulate(out: Path, *args: str, per_message: bool = False, twin: list[str] = CAB) -> str:
-    """``vib-twin simulate`` (the cab's bump run) in this process; its standard output."""
-    argv = ["simulate", *twin, *args]
-    parsed = cli.build_parser().parse_args([*argv, "--out", str(out)])
+def simulate(out: Path, *args: str, twin: list[str] = CAB) -> str:
+    """``vib-twin simulate`` in this process; its standard output."""
+    parsed = cli.build_parser().parse_args(["simulate", *twin, *args, "--out", str(out)])
     printed = io.StringIO()
-    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(printed):
-        if per_message:
-            # the verb looks the twin up in the registry when it runs
-            patch.setattr(systems, "get_system", lambda name: PerMessageOnly(get_system(name)))
+    with contextlib.redirect_stdout(printed):
         assert parsed.func(parsed) == 0
     return printed.getvalue()
+
+
+def per_message(
+    out: Path,
+    twin: list[str],
+    duration: float,
+    storage: Storage = Storage.MCAP,
+    compress: bool = False,
+    topics: list[str] | None = None,
+) -> None:
+    """The same run written one message at a time (``BagWriter.write``), in time order and
+    in each segment's topic order at one stamp."""
+    system = get_system(twin[0])
+    values = load_values(system, None, {"scenario": twin[2], "duration": duration})
+    run = system.run(values)
+    specs = {spec.name: spec for spec in system.topics()}
+    wanted = set(topics or specs)
+    with BagWriter(out, storage, compress) as writer:
+        for batch in [*run.leading, *(b for s in run.segments for b in s.batches)]:
+            if batch.topic in wanted:
+                spec = specs[batch.topic]
+                writer.add_topic(spec.name, spec.msgtype, [qos_profile(spec.qos)])
+        run = system.run(values)
+        for batch in run.leading:
+            if batch.topic in wanted:
+                writer.write(batch.topic, int(batch.stamp_ns[0]), batch.datas()[0])
+        for segment in run.segments:
+            order = [b for b in segment.batches if b.topic in wanted]
+            messages = sorted(
+                (int(t), i, b.topic, data)
+                for i, b in enumerate(order)
+                for t, data in zip(b.stamp_ns, b.datas(), strict=True)
+            )
+            for stamp, _, topic, data in messages:
+                writer.write(topic, stamp, data)
 
 
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """2 s of the bump run (3 MCAP chunks), both ways; and compressed, with a topic subset."""
     root = tmp_path_factory.mktemp("batch")
-    subset = ["--compress", "--topics", "/seat/imu", "/vib_twin/config", "/cab/mounts"]
-    made = {}
-    for name, args in (("plain", ["--duration", "2"]), ("subset", ["--duration", "1.2", *subset])):
-        for way in ("batch", "per_message"):
-            out = root / f"{name}_{way}"
-            printed = simulate(out, *args, per_message=way == "per_message")
-            assert printed.startswith(f"wrote {out} (")
-            made[f"{name}_{way}"] = out
+    subset = ["/seat/imu", "/vib_twin/config", "/cab/mounts"]
+    made = {"plain_batch": root / "plain_batch", "subset_batch": root / "subset_batch"}
+    assert simulate(made["plain_batch"], "--duration", "2").startswith("wrote ")
+    simulate(made["subset_batch"], "--duration", "1.2", "--compress", "--topics", *subset)
+    made["plain_per_message"] = root / "plain_per_message"
+    per_message(made["plain_per_message"], CAB, 2.0)
+    made["subset_per_message"] = root / "subset_per_message"
+    per_message(made["subset_per_message"], CAB, 1.2, compress=True, topics=subset)
     return made
 
 
@@ -305,36 +324,9 @@ def records(bag: Path, log_time_order: bool = True) -> list[tuple[Any, ...]]:
         ]
 
 
-def layouts(bag: Path) -> dict[str, CdrLayout]:
-    """The layout of every sampled topic of the run that made ``bag``."""
-    config = reader.read_config(bag)
-    assert config is not None
-    system = get_system(config["system"])
-    assert isinstance(system, BatchOfflineRun)
-    batch = system.offline_batch({**config["parameters"], "duration": 0.002})
-    return {topic: layout_of(columns) for topic, columns in batch.samples.topics}
-
-
 def assert_same_bags(batch: Path, per_message: Path) -> None:
-    shapes = layouts(batch)
     for in_time_order in (True, False):
-        ours, theirs = records(batch, in_time_order), records(per_message, in_time_order)
-        assert len(ours) == len(theirs)
-        assert [r[:6] for r in ours] == [r[:6] for r in theirs]  # topic ... sequence
-        for k, (mine, old) in enumerate(zip(ours, theirs, strict=True)):
-            topic, data, old_data = mine[0], mine[6], old[6]
-            if topic in shapes:
-                assert_rclpy_agrees(data, old_data, shapes[topic], f"{topic} message {k}")
-            else:  # the configuration and the trajectory: serialized by rclpy on both paths
-                # rclpy leaves CDR's alignment padding uninitialised (a JointTrajectory's
-                # Duration after its names holds whatever the buffer held), so the bytes may
-                # differ there; every field must be equal, and so must the length.
-                assert len(data) == len(old_data), f"{topic} message {k}"
-                if data != old_data:
-                    msgtype = mine[2]
-                    assert repr(TS.deserialize_cdr(data, msgtype)) == repr(
-                        TS.deserialize_cdr(old_data, msgtype)
-                    ), f"{topic} message {k}"
+        assert records(batch, in_time_order) == records(per_message, in_time_order)
     meta = [
         yaml.safe_load((b / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         for b in (batch, per_message)
@@ -350,7 +342,7 @@ def assert_same_bags(batch: Path, per_message: Path) -> None:
         assert summary is not None and summary.statistics is not None
         summaries.append(summary)
     ours_s, old_s = summaries
-    # the chunk count may differ: the per-message writer closes a chunk mid-sample
+    # the chunk count may differ: message by message a chunk closes mid-row
     stats = [dict(vars(s.statistics)) for s in (ours_s, old_s) if s.statistics is not None]
     for s in stats:
         s.pop("chunk_count")
@@ -378,6 +370,43 @@ def test_compressed_topic_subset_equals_the_per_message_bag(bags: dict[str, Path
         "/vib_twin/config",
         "/cab/mounts",
     }
+
+
+def test_offered_qos_profiles_are_rosbag2_jazzys(bags: dict[str, Path]) -> None:
+    """Latched topics transient-local, the sensor streams as the nodes publish them; the
+    MCAP channel carries the same list as YAML text, as rosbag2 writes it."""
+    info = yaml.safe_load((bags["plain_batch"] / "metadata.yaml").read_text())
+    topics = {
+        t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+        for t in info["rosbag2_bagfile_information"]["topics_with_message_count"]
+    }
+    infinite = {"sec": 9223372036, "nsec": 854775807}
+    assert topics["/vib_twin/config"] == [
+        {
+            "history": "keep_last",
+            "depth": 1,
+            "reliability": "reliable",
+            "durability": "transient_local",
+            "deadline": infinite,
+            "lifespan": infinite,
+            "liveliness": "automatic",
+            "liveliness_lease_duration": infinite,
+            "avoid_ros_namespace_conventions": False,
+        }
+    ]
+    for topic in ("/clock", "/seat/imu", "/cab/mounts"):
+        (profile,) = topics[topic]
+        assert (profile["durability"], profile["reliability"], profile["depth"]) == (
+            "volatile",
+            "reliable",
+            1000,
+        )
+    with mcap_file(bags["plain_batch"]).open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    for channel in summary.channels.values():
+        text = channel.metadata["offered_qos_profiles"]
+        assert yaml.safe_load(text) == topics[channel.topic]
 
 
 def _chunks_and_indexes(path: Path) -> Iterator[tuple[Chunk, list[MessageIndex]]]:
@@ -447,15 +476,16 @@ def test_every_reader_reads_the_batch_bag_as_the_per_message_one(bags: dict[str,
                 ]
             )
     assert decoded[0] == decoded[1]  # mcap-ros2-support
-    for topic in ("/seat/imu", "/cab/imu"):
-        a, b = reader.read_imu(batch, topic), reader.read_imu(old, topic)
-        for field in ("stamp_ns", "orientation", "angular_velocity", "linear_acceleration"):
-            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-    for topic in ("/cab/joint_states", "/cab/mounts"):
-        c, d = reader.read_joint_states(batch, topic), reader.read_joint_states(old, topic)
-        assert c.names == d.names
-        for field in ("stamp_ns", "position", "velocity", "effort"):
-            np.testing.assert_array_equal(getattr(c, field), getattr(d, field))
+    with Bag(batch) as batch_bag, Bag(old) as old_bag:
+        for topic in ("/seat/imu", "/cab/imu"):
+            a, b = batch_bag.imu(topic), old_bag.imu(topic)
+            for field in ("stamp_ns", "orientation", "angular_velocity", "linear_acceleration"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        for topic in ("/cab/joint_states", "/cab/mounts"):
+            c, d = batch_bag.joint_states(topic), old_bag.joint_states(topic)
+            assert c.names == d.names
+            for field in ("stamp_ns", "position", "velocity", "effort"):
+                np.testing.assert_array_equal(getattr(c, field), getattr(d, field))
     infos = []
     for bag in (batch, old):
         info = json.loads(vib_twin("bag", "info", str(bag), "--json").stdout)
@@ -470,60 +500,43 @@ def test_every_reader_reads_the_batch_bag_as_the_per_message_one(bags: dict[str,
     assert analyses[0] == analyses[1]
 
 
-def test_offline_batch_is_offline_run_message_for_message() -> None:
-    system = get_system("cab_seat")
-    assert isinstance(system, BatchOfflineRun)
-    values = load_values(system, None, {"duration": 0.3})
-    run = list(system.offline_run(values))
-    batch = list(system.offline_batch(values).messages())
-    assert [(m.stamp_ns, m.topic) for m in batch] == [(m.stamp_ns, m.topic) for m in run]
-    for mine, old in zip(batch, run, strict=True):
-        assert mine.message == old.message, (mine.stamp_ns, mine.topic)
-
-
 def test_isolation_table_batch_bag_equals_the_per_message_bag(tmp_path: Path) -> None:
     """The table's run: two leading messages (config, trajectory) and the stage topic."""
-    made = {}
-    for way in ("batch", "per_message"):
-        made[way] = tmp_path / way
-        simulate(made[way], "--duration", "1.5", per_message=way != "batch", twin=TABLE)
-    assert_same_bags(made["batch"], made["per_message"])
-    topics = {r[0] for r in records(made["batch"])}
+    simulate(tmp_path / "batch", "--duration", "1.5", twin=TABLE)
+    per_message(tmp_path / "per_message", TABLE, 1.5)
+    assert_same_bags(tmp_path / "batch", tmp_path / "per_message")
+    topics = {r[0] for r in records(tmp_path / "batch")}
     assert {"/xy_stage/trajectory", "/xy_stage/joint_states", "/table/imu"} <= topics
 
 
-def test_sqlite3_batch_bag_equals_the_per_message_one(tmp_path: Path) -> None:
-    made = {}
-    for way in ("batch", "per_message"):
-        made[way] = tmp_path / way
-        simulate(made[way], "--duration", "0.2", "--storage", "sqlite3", per_message=way != "batch")
-    shapes = layouts(made["batch"])
+def test_sqlite3_bag_holds_the_messages_of_the_mcap_one(tmp_path: Path) -> None:
+    simulate(tmp_path / "sqlite3", "--duration", "0.2", "--storage", "sqlite3")
+    simulate(tmp_path / "mcap", "--duration", "0.2")
     got = []
-    for way in ("batch", "per_message"):
-        with AnyReader([made[way]], default_typestore=TS) as r:
-            got.append([(c.topic, t, bytes(raw)) for c, t, raw in r.messages()])
-    assert [g[:2] for g in got[0]] == [g[:2] for g in got[1]]
-    for (topic, _, ours), (_, _, old) in zip(got[0], got[1], strict=True):
-        if topic in shapes:
-            assert_rclpy_agrees(ours, old, shapes[topic], topic)
-        else:
-            assert ours == old
+    for way in ("sqlite3", "mcap"):
+        with AnyReader([tmp_path / way], default_typestore=TS) as r:
+            got.append(sorted((c.topic, t, bytes(raw)) for c, t, raw in r.messages()))
+    assert got[0] == got[1]
+    metas = [
+        yaml.safe_load((tmp_path / way / "metadata.yaml").read_text())
+        for way in ("sqlite3", "mcap")
+    ]
+    assert [m["rosbag2_bagfile_information"]["topics_with_message_count"] for m in metas][
+        0
+    ] == metas[1]["rosbag2_bagfile_information"]["topics_with_message_count"]
 
 
 def test_only_the_configuration_topic(tmp_path: Path) -> None:
-    made = {}
-    for way in ("batch", "per_message"):
-        made[way] = tmp_path / way
-        printed = simulate(
-            made[way],
-            "--duration",
-            "0.1",
-            "--topics",
-            "/vib_twin/config",
-            per_message=way != "batch",
-        )
-        assert printed.endswith("(1 messages)\n")
-    assert_same_bags(made["batch"], made["per_message"])
+    printed = simulate(tmp_path / "b", "--duration", "0.1", "--topics", "/vib_twin/config")
+    assert printed.endswith("(1 messages)\n")
+    per_message(tmp_path / "m", CAB, 0.1, topics=["/vib_twin/config"])
+    assert_same_bags(tmp_path / "b", tmp_path / "m")
+
+
+def _clock_run(stamps: list[int]) -> Run:
+    ns = np.array(stamps, dtype=np.int64)
+    batch = TopicBatch("/clock", ns, encode_bytes(ClockColumns(np.maximum(ns, 0))))
+    return Run((), iter([Segment((batch,), len(ns))]))
 
 
 def test_existing_bag_and_bad_input_are_refused(tmp_path: Path) -> None:
@@ -534,20 +547,13 @@ def test_existing_bag_and_bad_input_are_refused(tmp_path: Path) -> None:
     with pytest.raises(VibTwinError, match="not published by cab_seat"):
         simulate(tmp_path / "c", "--duration", "0.05", "--topics", "/nope")
     assert not (tmp_path / "c").exists()
-    samples = SampleColumns(
-        np.array([-1, 0], dtype=np.int64), (("/clock", ClockColumns(np.zeros(2, np.int64))),)
-    )
+    clock = {"/clock": "rosgraph_msgs/msg/Clock"}
     with pytest.raises(BagError, match="cannot be negative"):
-        write_run(tmp_path / "d", [], samples, {"/clock": "rosgraph_msgs/msg/Clock"})
-    with pytest.raises(BagError, match="columns of rosgraph_msgs/msg/Clock"):
-        write_run(tmp_path / "e", [], samples, {"/clock": "std_msgs/msg/String"})
-    leading = [SerializedMessage("/x", 0, b"\x00\x01\x00\x00\x01\x00\x00\x00\x00")]
-    good = SampleColumns(np.zeros(1, np.int64), (("/clock", ClockColumns(np.zeros(1, np.int64))),))
-    types = {"/x": "no_msgs/msg/Nope", "/clock": "rosgraph_msgs/msg/Clock"}
+        write_run(tmp_path / "d", _clock_run([-1, 0]), clock, clock)
+    with pytest.raises(BagError, match="go backwards"):
+        write_run(tmp_path / "e", _clock_run([2, 1]), clock, clock)
     with pytest.raises(BagError, match="unknown to the ROS 2 Jazzy typestore"):
-        write_run(tmp_path / "f", leading, good, types)
-    assert not (tmp_path / "f").exists()  # refused before anything is created
-    assert (
-        write_run(tmp_path / "g", [], good, {"/clock": "rosgraph_msgs/msg/Clock"}, Storage.MCAP)
-        == 1
-    )
+        write_run(tmp_path / "f", _clock_run([0]), {"/clock": "no_msgs/msg/Nope"}, clock)
+    for name in "def":
+        assert not (tmp_path / name).exists()  # refused before anything is created
+    assert write_run(tmp_path / "g", _clock_run([0]), clock, clock, Storage.MCAP) == 1

@@ -17,6 +17,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from vib_twin.bag.metadata import QosProfile
 from vib_twin.bag.writer import BagWriter
 
 IDLE_WAIT_S = 0.1  # the writer thread's wait for new messages before it flushes chunks
@@ -66,9 +67,10 @@ class BatchCache:
         self._thread = threading.Thread(target=self._run, name="bag-writer", daemon=True)
         self._thread.start()
 
-    def add_topic(self, topic: str, msgtype: str) -> None:
+    def add_topic(self, topic: str, msgtype: str, qos: list[QosProfile]) -> None:
+        """Add a topic with the QoS profiles its publishers offer (for ``metadata.yaml``)."""
         with self._writer_lock:
-            self.writer.add_topic(topic, msgtype)
+            self.writer.add_topic(topic, msgtype, qos)
 
     def put(self, batch: list[Batch]) -> int:
         """Queue a pass of batches; the number of messages dropped (cache full)."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.metadata import QosProfile
-from vib_twin.bag.writer import BagWriter, Storage
+from vib_twin.bag.writer import BagWriter, Storage, typestore
 from vib_twin.runs import Run, Segment, TopicBatch
 
 
@@ -63,11 +63,16 @@ def _slice(batch: TopicBatch, start: int, stop: int) -> TopicBatch:
     return TopicBatch(batch.topic, batch.stamp_ns[start:stop], batch.raw[start:stop])
 
 
-def _check(batch: TopicBatch, msgtypes: Mapping[str, str]) -> None:
+def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str]) -> None:
     """Refuse what cannot be written (before the bag directory exists, for the first
-    segment): an unknown topic, stamps that go backwards or below 0."""
+    segment): an unknown topic or type, stamps that go backwards or below 0."""
     if batch.topic not in msgtypes:
         raise BagError(f"topic {batch.topic}: not among the run's topics {sorted(msgtypes)}")
+    if msgtypes[batch.topic] not in known:
+        raise BagError(
+            f"topic {batch.topic}: message type {msgtypes[batch.topic]!r} is unknown to the "
+            "ROS 2 Jazzy typestore; cannot record it"
+        )
     stamps = batch.stamp_ns
     if len(stamps) != len(batch.raw):
         raise BagError(f"topic {batch.topic}: {len(stamps)} stamps for {len(batch.raw)} messages")
@@ -103,8 +108,9 @@ def write_run(
     segment is in the writer (the durability benchmark samples time and memory there)."""
     first = next(run.segments, None)
     leading = [b for b in run.leading if b.topic in wanted]
+    known = typestore().fielddefs
     for batch in leading + ([] if first is None else list(first.batches)):
-        _check(batch, msgtypes)
+        _check(batch, msgtypes, known)
     plan = _SplitPlan(max_duration_ns)
     profiles = qos or {}
     with BagWriter(
@@ -118,7 +124,7 @@ def write_run(
             batches = [b for b in segment.batches if b.topic in wanted]
             for batch in batches:
                 if segment is not first:
-                    _check(batch, msgtypes)
+                    _check(batch, msgtypes, known)
                 writer.add_topic(batch.topic, msgtypes[batch.topic], profiles.get(batch.topic, ()))
             plan.write(writer, batches)
             if after_segment is not None:

@@ -46,6 +46,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
 from vib_twin.bag.errors import BagWriteError
+from vib_twin.bag.metadata import qos_profile
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, split_ros_args
@@ -128,7 +129,7 @@ class BagRecorderNode(LiveNode):
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
-        self.cache.add_topic(topic, msgtype)
+        self.cache.add_topic(topic, msgtype, [qos_profile(p.qos_profile) for p in publishers])
 
         def on_message(data: bytes, info: Any) -> None:
             # an executor turn took it (services are spun now and then): same path
@@ -182,7 +183,9 @@ class BagRecorderNode(LiveNode):
             except Exception as exc:
                 raise VibTwinError(f"bag {self.output}: writing failed: {exc}") from exc
             finally:
-                self.writer.close()  # nothing to do after a failure: the writer closed the bag
+                # an exception on its way out marks the bag cut short (after a failed
+                # write there is nothing to do: the writer closed the bag)
+                self.writer.close(sys.exc_info()[1])
         if failure is not None:
             print(f"bag_recorder: error: {failure}", file=sys.stderr)
             return WRITE_FAILED
