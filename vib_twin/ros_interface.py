@@ -9,7 +9,7 @@ from __future__ import annotations
 import array
 import importlib
 import math
-from collections.abc import Collection, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any, ClassVar
 
@@ -345,37 +345,3 @@ def rows(columns: MessageColumns, start: int, stop: int) -> MessageColumns:
         if isinstance(value := getattr(columns, f.name), np.ndarray)
     }
     return replace(columns, **parts)
-
-
-@dataclass(frozen=True)
-class SampleColumns:
-    """Messages of several topics sampled together: sample k is message k of every topic,
-    in the order of ``topics``, all logged (bag time) at ``stamp_ns[k]``."""
-
-    stamp_ns: StampArray
-    topics: tuple[tuple[str, MessageColumns], ...]
-
-    def __post_init__(self) -> None:
-        n = len(self)
-        for topic, columns in self.topics:
-            if len(columns) != n:
-                raise VibTwinError(
-                    f"topic {topic}: {len(columns)} messages for {n} samples; one per sample"
-                )
-        names = [topic for topic, _ in self.topics]
-        if len(set(names)) != len(names):
-            raise VibTwinError(f"sample columns name a topic twice: {names}")
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
-
-    def only(self, topics: Collection[str]) -> SampleColumns:
-        """The same samples with just these topics (in their order here)."""
-        return SampleColumns(self.stamp_ns, tuple(t for t in self.topics if t[0] in topics))
-
-    def messages(self) -> Iterator[tuple[int, str, Any]]:
-        """(log time ns, topic, message object) one at a time, in bag order."""
-        for k in range(len(self)):
-            ns = int(self.stamp_ns[k])
-            for topic, columns in self.topics:
-                yield ns, topic, columns.message(k)

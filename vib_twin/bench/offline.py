@@ -27,14 +27,14 @@ from vib_twin.models.joint_rig import RigIntegrator, RigState
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.reflexion_joint import COMPILED_RTOL, N_DOF, OUTPUT_STEP
 from vib_twin.systems import get_system, load_values
+from vib_twin.systems.base import segment_steps
 from vib_twin.systems.cab_seat import CabSeatTwin
 from vib_twin.systems.isolation_table import IsolationTableTwin
 from vib_twin.systems.reflexion_joint import (
     CONTROLLER_NODE,
-    JOINT_TOPIC,
     ReflexionJointTwin,
+    YawTestLoop,
     controller_from,
-    yaw_test_run,
 )
 
 CAB_SCENARIO = "bumps_both_sides_4p4kmh"
@@ -193,13 +193,14 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
 
     def yaw() -> None:
         run_twin = ReflexionJointTwin(values)
-        controller = controller_from(values, prefix)
-        positions = []  # X, x_G, phi at 1 kHz; every message is built, then dropped
-        for item in yaw_test_run(run_twin, controller, reference_rate):
-            if item.topic == JOINT_TOPIC:
-                position = item.message.position
-                positions.append((position[0], position[3], position[4]))
-        result["yaw"] = positions
+        loop = YawTestLoop(run_twin, controller_from(values, prefix), reference_rate)
+        steps = segment_steps(None, run_twin.control_ns * 1e-9)
+        positions = []  # X, x_G, phi at 1 kHz; every message is encoded, then dropped
+        while not loop.done:
+            columns = loop.run(loop.step + steps)
+            columns.segment()
+            positions.append(columns.position[:, [0, 3, 4]])
+        result["yaw"] = np.concatenate(positions)
 
     wall = best_wall(sizes.repeats, yaw)
     ours = sizes.yaw_duration_s / wall
@@ -211,8 +212,8 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
         Check.VALUE_AT_LEAST,
         baseline=reference_speed(1e9 / twin.control_ns),
         baseline_label=REFERENCE_LABEL,
-        note=f"yaw_test_run over {sizes.yaw_duration_s:g} s (10 kHz control, 10 RK4 "
-        f"substeps, compiled), messages built, best of {sizes.repeats}: {wall:.3f} s",
+        note=f"the offline yaw test's loop over {sizes.yaw_duration_s:g} s (10 kHz control, "
+        f"10 RK4 substeps, compiled), messages encoded, best of {sizes.repeats}: {wall:.3f} s",
     )
     # The same closed loop by plain solve_ivp: one RK45 call per control period with the
     # command held (the natural solve_ivp form of a sampled PD), the RHS the compiled
@@ -246,7 +247,7 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
 
     loop_wall = best_wall(sizes.repeats, ours_loop)
     if not np.array_equal(looped["states"][:, :3], positions):
-        raise BenchError("the closed loop without messages is not yaw_test_run's")
+        raise BenchError("the closed loop without messages is not the offline run's")
     fine = RigIntegrator(twin.rig().dynamics, period, 400)
     reference = closed_loop(lambda state, fx, fz, k: fine.advance(state, fx, fz))
     ours_error = relative_error(positions, reference[:, :3])
@@ -293,7 +294,7 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
         baseline=baseline_speed,
         baseline_label="solve_ivp RK45 per control period of the rig's closed loop",
         note=f"ours: the same loop by the compiled RK4 (10 substeps) and the PD, no messages "
-        f"(bit for bit yaw_test_run's states; with every message built {ours:.2f} sim s/s, "
+        f"(bit for bit the offline run's states; with every message encoded {ours:.2f} sim s/s, "
         f"{ours / baseline_speed:.1f}x); RK45 rtol={rtol:g} (loosest of the ladder with error "
         f"<= {threshold:.1e}; error {baseline_error:.1e}, ours {ours_error:.1e} vs our RK4 at "
         f"400 substeps) over {sizes.yaw_duration_s:g} s, {twin.steps} solve_ivp calls, "

@@ -6,7 +6,7 @@ import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -15,7 +15,7 @@ from vib_twin.bag.encode import encode_bytes
 from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
-from vib_twin.ros_interface import MessageColumns, SampleColumns, TopicSpec, rows
+from vib_twin.ros_interface import MessageColumns, TopicSpec, rows
 from vib_twin.runs import Run, Segment, TopicBatch
 from vib_twin.system_names import SystemName
 
@@ -60,15 +60,6 @@ def pair_with_reference(
 
 
 @dataclass(frozen=True)
-class TopicMessage:
-    """One message of a run: stamp (ns, simulation time), topic, message object."""
-
-    stamp_ns: int
-    topic: str
-    message: Any
-
-
-@dataclass(frozen=True)
 class SweepPoint:
     value: float
     metrics: dict[str, float]
@@ -93,8 +84,6 @@ class TwinSystem(Protocol):
 
     def topics(self) -> list[TopicSpec]: ...
 
-    def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]: ...
-
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """The offline run: what the live nodes would publish, as segments of about
         ``segment_s`` simulated seconds (default :data:`DEFAULT_SEGMENT_S`). Bad input
@@ -112,29 +101,6 @@ class TwinSystem(Protocol):
     def report(self, bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
         """What the run's page shows of ``analyze``'s result (``vib-twin report``)."""
         ...
-
-
-@dataclass(frozen=True)
-class OfflineBatch:
-    """A whole offline run as columns: the ``leading`` messages (the latched configuration),
-    then the samples, every topic one message per sample. :meth:`messages` is the same run
-    one message at a time, in the order ``offline_run`` yields it."""
-
-    leading: tuple[TopicMessage, ...]
-    samples: SampleColumns
-
-    def messages(self) -> Iterator[TopicMessage]:
-        yield from self.leading
-        for ns, topic, message in self.samples.messages():
-            yield TopicMessage(ns, topic, message)
-
-
-@runtime_checkable
-class BatchOfflineRun(Protocol):
-    """A twin that also offers its offline run as columns; ``vib-twin simulate`` then writes
-    the bag from them in bulk (``vib_twin.bag.batch``) instead of message by message."""
-
-    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch: ...
 
 
 DEFAULT_SEGMENT_S = 1.0  # simulated s per segment: a few MB of encoded messages

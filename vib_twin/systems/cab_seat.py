@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, cast
@@ -52,17 +52,14 @@ from vib_twin.ros_interface import (
     ImuColumns,
     JointStateColumns,
     MessageColumns,
-    SampleColumns,
     TopicSpec,
     config_message,
 )
 from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
-    OfflineBatch,
     ReferenceMode,
     SweepPoint,
-    TopicMessage,
     check_supports_span_a_plane,
     column_segments,
     refuse_options,
@@ -597,29 +594,6 @@ class CabSeatSystem:
             TopicSpec(MOUNT_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
             TopicSpec(CONFIG_TOPIC, "std_msgs/msg/String", LATCHED_QOS),
         ]
-
-    def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]:
-        twin = CabSeatTwin(values)
-        motion, response = twin.simulate()
-        yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
-        for k in range(motion.time.size):
-            ns = twin.stamp_ns(k)
-            for topic, msg in twin.live_messages(
-                k,
-                response.position[k],
-                response.velocity[k],
-                response.acceleration[k],
-                motion.displacement[k],
-                motion.velocity[k],
-            ):
-                yield TopicMessage(ns, topic, msg)
-
-    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
-        """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
-        twin = CabSeatTwin(values)
-        stamps, topics = _whole_run(twin)
-        config = TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
-        return OfflineBatch((config,), SampleColumns(stamps, topics))
 
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """The whole base motion and response first (bad input fails here), then its

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -53,7 +53,6 @@ from vib_twin.ros_interface import (
     ImuColumns,
     JointStateColumns,
     MessageColumns,
-    SampleColumns,
     TopicSpec,
     config_message,
     stamp,
@@ -61,10 +60,8 @@ from vib_twin.ros_interface import (
 from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
-    OfflineBatch,
     ReferenceMode,
     SweepPoint,
-    TopicMessage,
     check_supports_span_a_plane,
     column_segments,
     refuse_options,
@@ -502,20 +499,6 @@ class IsolationTableSystem:
             TopicSpec(TRAJECTORY_TOPIC, "trajectory_msgs/msg/JointTrajectory", LATCHED_QOS),
             TopicSpec(CONFIG_TOPIC, "std_msgs/msg/String", LATCHED_QOS),
         ]
-
-    def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]:
-        yield from self.offline_batch(values).messages()
-
-    def offline_batch(self, values: Mapping[str, ParameterValue]) -> OfflineBatch:
-        """``offline_run`` as columns, for ``vib-twin simulate``'s bulk bag writer."""
-        twin = IsolationTableTwin(values)
-        trajectory = twin.planned_trajectory()
-        topics = twin.run_columns(trajectory)
-        leading = (
-            TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text())),
-            TopicMessage(0, TRAJECTORY_TOPIC, trajectory_message(trajectory)),
-        )
-        return OfflineBatch(leading, SampleColumns(topics[0][1].stamp_ns, topics))
 
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """The whole run simulated first (bad input fails here), then its messages encoded

@@ -59,21 +59,17 @@ from vib_twin.ros_interface import (
     TopicSpec,
     Values,
     WrenchColumns,
-    clock_message,
     config_message,
-    joint_state_message,
 )
 from vib_twin.runs import Run, Segment, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     ReferenceMode,
     SweepPoint,
-    TopicMessage,
     column_segments,
     encoded,
     segment_steps,
 )
-from vib_twin.systems.streamed import StreamedRun
 
 if TYPE_CHECKING:
     from vib_twin.bag.reader import Bag
@@ -521,49 +517,6 @@ class ReflexionJointTwin:
         return str(yaml.safe_dump(doc, sort_keys=True))
 
 
-def yaw_test_run(
-    twin: ReflexionJointTwin, controller: YawTestController, reference_rate: float
-) -> Iterator[TopicMessage]:
-    """The lockstep yaw test in one process: the messages of the live run, in its order."""
-    rig = twin.rig()
-    reference_ns = round(1e9 / reference_rate)
-    last_reference = -1
-    for k in range(twin.steps + 1):
-        ns = twin.stamp_ns(k)
-        measured = rig.actuator_state()
-        yield TopicMessage(ns, CLOCK_TOPIC, clock_message(ns))
-        yield TopicMessage(ns, ACTUATOR_STATE_TOPIC, actuator_state_message(ns, measured))
-        fx, fz = controller.command(ns * 1e-9, measured)
-        yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, (fx, 0.0, fz)))
-        if ns // reference_ns != last_reference:
-            last_reference = ns // reference_ns
-            yield TopicMessage(ns, REFERENCE_TOPIC, reference_message(ns, controller))
-        if k % twin.joint_decimation == 0:
-            for topic, msg in rig_messages(ns, rig.outputs(fx, fz)):
-                yield TopicMessage(ns, topic, msg)
-        if k < twin.steps:
-            rig.advance(fx, fz)
-
-
-def free_run(twin: ReflexionJointTwin) -> Iterator[TopicMessage]:
-    """The unconstrained 7-DOF joint (free or forced) by the model's compiled DOP853."""
-    scenario = twin.scenario
-    rate = as_float(twin.values, "output_rate")
-    out_ns = round(1e9 / rate)
-    n = int(round(twin.duration * 1e9 / out_ns))
-    force = None
-    if scenario.kind == "forced":
-        force = HarmonicForce(scenario.force_at_e, scenario.force_frequency)
-    times = np.arange(n + 1, dtype=np.float64) * (out_ns * 1e-9)
-    result = twin.model.simulate((0.0, times[-1]), twin.initial_state(), force, t_eval=times)
-    for k, t in enumerate(times):
-        ns = k * out_ns
-        q, qd = result.state[k, :N_DOF], result.state[k, N_DOF:]
-        yield TopicMessage(ns, JOINT_TOPIC, joint_state_message(ns, JOINT_NAMES, q, qd))
-        if force is not None:
-            yield TopicMessage(ns, ACTUATOR_WRENCH_TOPIC, wrench_message(ns, force(t)))
-
-
 def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator[Segment]:
     """The unconstrained 7-DOF joint (free or forced) by the model's compiled DOP853, whole
     (here, before the first segment: bad input fails before a bag exists), then encoded a
@@ -628,7 +581,7 @@ class YawColumns:
 
 
 class YawTestLoop:
-    """``yaw_test_run``'s closed loop, run a segment at a time: at control period k the
+    """The lockstep yaw test's closed loop, run a segment at a time: at control period k the
     state is measured, the PD command computed from it at t_k, the reference sampled when a
     new reference period begins, the joint coordinates and constraint forces output every
     ``joint_decimation`` periods, and the rig integrated to t_k+1 holding the command."""
@@ -738,31 +691,6 @@ class ReflexionJointSystem:
             TopicSpec(REFERENCE_TOPIC, "sensor_msgs/msg/JointState", SENSOR_QOS),
             TopicSpec(CONFIG_TOPIC, "std_msgs/msg/String", LATCHED_QOS),
         ]
-
-    def offline_run(self, values: Mapping[str, ParameterValue]) -> Iterator[TopicMessage]:
-        twin = ReflexionJointTwin(values)
-        if twin.scenario.kind != "yaw_test":
-            yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text()))
-            yield from free_run(twin)
-            return
-        prefix = f"{CONTROLLER_NODE}."
-        controller_values = {
-            k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)
-        }
-        controller = controller_from(values, prefix)
-        yield TopicMessage(0, CONFIG_TOPIC, config_message(twin.config_text(controller_values)))
-        yield from yaw_test_run(twin, controller, as_float(values, prefix + "reference_rate"))
-
-    def offline_stream(
-        self, values: Mapping[str, ParameterValue], segment_s: float | None = None
-    ) -> StreamedRun | None:
-        """The yaw test as a stream; None for the free and forced runs."""
-        twin = ReflexionJointTwin(values)
-        if twin.scenario.kind != "yaw_test":
-            return None
-        run = self.run(values, segment_s)
-        config = TopicMessage(0, CONFIG_TOPIC, config_message(self._config_text(twin, values)))
-        return StreamedRun((config,), run.segments)
 
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """Free and forced runs: the compiled DOP853 over the whole run, then its outputs a
