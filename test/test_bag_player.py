@@ -8,6 +8,7 @@ Every message arrives with the recorded bytes, /clock follows the bag time monot
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from conftest import exe, vib_twin
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -352,7 +354,7 @@ def test_latched_config_reaches_a_late_joiner_and_sigterm_stops_the_player(
     assert Record(out).raw["/vib_twin/config"] == Record(bag).raw["/vib_twin/config"]
 
 
-def test_qos_follows_the_recorded_offered_profiles_else_known_latched_topics() -> None:
+def test_qos_follows_the_recorded_offered_profiles_and_is_volatile_without_them() -> None:
     from rclpy.qos import DurabilityPolicy
     from rosbags.interfaces import (
         Connection,
@@ -395,10 +397,54 @@ def test_qos_follows_the_recorded_offered_profiles_else_known_latched_topics() -
     assert playback_qos(connection("/map", [tl])).depth == 1
     assert playback_qos(connection("/vib_twin/config", [vol])).durability == volatile
     assert playback_qos(connection("/mixed", [tl, vol])).durability == volatile
-    assert playback_qos(connection("/vib_twin/config", [])).durability == latched
-    assert playback_qos(connection("/xy_stage/trajectory", [])).durability == latched
-    sensor = playback_qos(connection("/seat/imu", []))
-    assert sensor.durability == volatile and sensor.depth == 1000
+    # an older bag, recorded without profiles: the default (volatile), as rosbag2 plays it,
+    # whatever the topic's name
+    for topic in ("/vib_twin/config", "/xy_stage/trajectory", "/seat/imu"):
+        sensor = playback_qos(connection(topic, []))
+        assert sensor.durability == volatile and sensor.depth == 1000, topic
+
+
+def _miscount(bag: Path) -> None:
+    path = bag / "metadata.yaml"
+    doc = yaml.safe_load(path.read_text())
+    for t in doc["rosbag2_bagfile_information"]["topics_with_message_count"]:
+        if t["topic_metadata"]["name"] == "/seat/imu":
+            t["message_count"] = 700  # as a recorder killed mid-run left it
+    path.write_text(yaml.safe_dump(doc))
+
+
+def _forget_a_file(bag: Path) -> None:
+    (file,) = bag.glob("*.mcap")
+    shutil.copy(file, bag / "source_1.mcap")  # a later split file the metadata never got
+
+
+@pytest.mark.parametrize(
+    ("damage", "fragment"),
+    [
+        (
+            _miscount,
+            "metadata.yaml is stale: it counts 700 /seat/imu messages, the files hold 2001",
+        ),
+        (_forget_a_file, "metadata.yaml is stale: it does not list source_1.mcap"),
+    ],
+)
+def test_stale_metadata_is_refused_as_analyze_refuses_it(
+    damage: Any, fragment: str, bag: Path, tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    stale = tmp_path / "source"
+    shutil.copytree(bag, stale)
+    damage(stale)
+    analyzed = vib_twin("analyze", str(stale), check=False)
+    assert analyzed.returncode == 2 and fragment in analyzed.stderr, analyzed.stderr
+    result = subprocess.run(
+        [exe("bag_player"), str(stale), "--discovery-settle", "0"],
+        env=ros_env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    # the same line as analyze's, after the node's "error: "
+    assert lines[0] == "error: " + analyzed.stderr.strip().removeprefix("vib-twin: error: ")
 
 
 @pytest.mark.parametrize(
