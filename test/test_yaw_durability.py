@@ -14,14 +14,15 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
 from vib_twin.bag import metadata
+from vib_twin.bag.run_writer import write_run
 from vib_twin.bag.writer import typestore
 from vib_twin.bench.durability import check_bag, expected_files
 from vib_twin.bench.mcap_scan import FileScan, ScanError
 from vib_twin.cli import build_parser, main
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import message_class
+from vib_twin.runs import Run, Segment
 from vib_twin.systems import get_system, load_values
-from vib_twin.systems.streamed import Segment, StreamedRun, write_stream
 
 DURATION = 0.05  # s: 501 control periods, 51 of each 1 kHz topic
 SPLIT = 0.02  # s of bag time per file
@@ -37,10 +38,8 @@ def _types() -> dict[str, str]:
     return {s.name: s.msgtype for s in get_system("reflexion_joint").topics()}
 
 
-def _stream(segment_s: float, seen: list[int] | None = None) -> StreamedRun:
-    system = get_system("reflexion_joint")
-    stream = system.offline_stream(_values(), segment_s)  # type: ignore[attr-defined]
-    assert stream is not None
+def _stream(segment_s: float, seen: list[int] | None = None) -> Run:
+    stream = get_system("reflexion_joint").run(_values(), segment_s)
 
     def counted(segments: Iterator[Segment]) -> Iterator[Segment]:
         for segment in segments:
@@ -48,7 +47,7 @@ def _stream(segment_s: float, seen: list[int] | None = None) -> StreamedRun:
                 seen.append(segment.steps)
             yield segment
 
-    return StreamedRun(stream.leading, counted(stream.segments))
+    return Run(stream.leading, counted(stream.segments))
 
 
 def file_messages(path: Path) -> Messages:
@@ -78,7 +77,7 @@ def simulate(*argv: str) -> None:
 def one_piece(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("yaw") / "one_piece"
     seen: list[int] = []
-    write_stream(bag, _stream(1.0, seen), _types(), set(_types()))
+    write_run(bag, _stream(1.0, seen), _types(), set(_types()))
     assert seen == [501]  # one segment: every control period of the run
     return bag
 
@@ -87,7 +86,7 @@ def test_segmented_run_is_the_one_piece_run_bit_for_bit(one_piece: Path, tmp_pat
     # 123 control periods per segment: cuts between reference samples and output samples
     seen: list[int] = []
     bag = tmp_path / "segmented"
-    count = write_stream(bag, _stream(0.0123, seen), _types(), set(_types()))
+    count = write_run(bag, _stream(0.0123, seen), _types(), set(_types()))
     assert seen == [123, 123, 123, 123, 9]
     whole, cut = bag_messages(one_piece), bag_messages(bag)
     assert count == sum(len(m) for m in whole.values()) == 3 * 501 + 3 * 51 + 1
@@ -96,21 +95,16 @@ def test_segmented_run_is_the_one_piece_run_bit_for_bit(one_piece: Path, tmp_pat
         assert cut[topic] == whole[topic], topic  # stamps and bytes, message for message
 
 
-def test_streamed_messages_are_the_live_runs_and_canonical_cdr(one_piece: Path) -> None:
-    """Field for field the message objects of ``offline_run`` (what the live nodes
-    publish), and each payload exactly rosbags' CDR of the message it decodes to."""
-    system = get_system("reflexion_joint")
-    expected: dict[str, list[tuple[int, object]]] = defaultdict(list)
-    for item in system.offline_run(_values()):
-        expected[item.topic].append((item.stamp_ns, item.message))
+def test_streamed_messages_are_canonical_cdr(one_piece: Path) -> None:
+    """Each payload reads in rclpy (what the live nodes take) and is exactly rosbags' CDR
+    of the message it decodes to. (The live lockstep bag against the offline one:
+    test_live_yaw_test.)"""
     got = bag_messages(one_piece)
     store = typestore()
     for topic, msgtype in _types().items():
-        assert len(got[topic]) == len(expected[topic]), topic
         cls = message_class(msgtype)
-        for (stamp, raw), (want_stamp, want) in zip(got[topic], expected[topic], strict=True):
-            assert stamp == want_stamp
-            assert deserialize_message(raw, cls) == want, topic
+        for _, raw in got[topic]:
+            deserialize_message(raw, cls)
             if topic != "/vib_twin/config":  # that one is rclpy's own bytes, as before
                 again = store.serialize_cdr(store.deserialize_cdr(raw, msgtype), msgtype)
                 assert bytes(again) == raw, topic
