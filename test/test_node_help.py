@@ -218,6 +218,67 @@ def test_an_argument_outside_ros_args_is_refused_in_one_line() -> None:
     )
 
 
+def _params_file(path: Path, sections: dict[str, dict[str, object]]) -> str:
+    path.write_text(
+        "".join(f"{node}:\n  ros__parameters:\n" + "".join(f"    {k}: {v}\n" for k, v in
+                params.items()) for node, params in sections.items())
+    )  # fmt: skip
+    return str(path)
+
+
+def test_a_parameter_read_before_the_node_exists_is_what_rcl_gives_the_node(
+    tmp_path: Path, ros_env: dict[str, str]
+) -> None:
+    """cab_seat_sim chooses its class from ``ros_parameter`` (no probe node): for each
+    command line it must be the value the node itself then declares from rcl."""
+    import rclpy
+    from rclpy.node import Node
+
+    from vib_twin.nodes.common import ros_parameter
+
+    mount, scenario = {"base_excitation": "mount_imu"}, {"base_excitation": "scenario"}
+    node_then_all = _params_file(tmp_path / "a.yaml", {"cab_seat_sim": scenario, "/**": mount})
+    own = _params_file(tmp_path / "b.yaml", {"/cab_seat_sim": mount})
+    renamed = _params_file(tmp_path / "c.yaml", {"seat2": mount, "/x/cab_seat_sim": mount})
+    other_first = _params_file(tmp_path / "d.yaml", {"cab_seat_sim": {"rate_hz": 500.0}})
+    cases = [
+        [],
+        ["-p", "base_excitation:=mount_imu"],
+        ["-p", "cab_seat_sim:base_excitation:=mount_imu"],
+        ["-p", "other:base_excitation:=mount_imu"],
+        ["--params-file", node_then_all],  # the /** section comes later: it wins
+        ["-p", "base_excitation:=mount_imu", "--params-file", node_then_all],  # /** first
+        ["--params-file", own, "-p", "base_excitation:=scenario"],
+        ["-p", "base_excitation:=scenario", "--params-file", own],
+        ["-p", "base_excitation:=mount_imu", "-p", "cab_seat_sim:base_excitation:=scenario"],
+        [
+            "--params-file",
+            other_first,
+            "-p",
+            "base_excitation:=mount_imu",
+            "-p",
+            "cab_seat_sim:base_excitation:=scenario",
+        ],  # fmt: skip
+        ["-r", "__node:=seat2", "--params-file", renamed],
+        ["-r", "__node:=seat2", "--params-file", own],
+        ["-r", "__ns:=/x", "--params-file", renamed],
+    ]
+    seen = set()
+    for case in cases:
+        argv = ["cab_seat_sim", "--ros-args", *case]
+        rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+        try:
+            node = Node("cab_seat_sim")
+            declared = node.declare_parameter("base_excitation", "scenario").value
+            node.destroy_node()
+        finally:
+            rclpy.shutdown()
+        read = ros_parameter(argv[1:], "cab_seat_sim", "base_excitation") or "scenario"
+        assert read == declared, case
+        seen.add(declared)
+    assert seen == {"mount_imu", "scenario"}
+
+
 def test_vib_twin_help() -> None:
     result = _run(exe("vib-twin"), "--help")
     assert result.returncode == 0, result.stderr

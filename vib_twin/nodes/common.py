@@ -429,30 +429,42 @@ def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def ros_parameter(argv: Sequence[str], node_name: str, name: str) -> Any:
     """What the ``--ros-args`` of ``argv`` set parameter ``name`` of node ``node_name`` to
-    (None if nothing), the last setting winning as in rcl: ``-p [NODE:]NAME:=VALUE`` and
-    the ``/**``, NODE and /NODE sections of each ``--params-file``. For a choice to make
-    before the node exists (a probe node would be one more node on the graph); the node
-    declares and checks the value again. Call after ``rclpy.init``: rcl has read the files."""
+    (None if nothing): for a choice made before the node exists (a probe node would be
+    one more node on the graph); the node declares and checks the value again.
+
+    rcl's rules (test_node_help.py checks them against rclpy): ``-p [NODE:]NAME:=VALUE``
+    and the sections of each ``--params-file`` set a value per node name (``/**`` without
+    one), the last setting winning; the node then applies the names that match it (``/**``,
+    ``/*``, its fully qualified name after ``__node``/``__ns`` remaps) in the order each
+    name first appeared."""
     _, ros = split_ros_args(argv)
-    scopes = ("", "/**", node_name, f"/{node_name}")
-    value = None
+    namespace = ""
+    values: dict[str, Any] = {}  # per node name, in order of first appearance
     for flag, operand in zip(ros, ros[1:], strict=False):
-        if flag in ("-p", "--param"):
-            key, sep, text = operand.partition(":=")
-            scope, _, key = key.rpartition(":")
-            if sep and key == name and scope in scopes:
-                value = parse_overrides([f"{key}={text}"])[key]
+        rule, sep, text = operand.partition(":=")
+        scope, _, key = rule.rpartition(":")
+        if flag in ("-r", "--remap") and sep and scope in ("", node_name):
+            node_name = text if key == "__node" else node_name
+            namespace = text.rstrip("/") if key == "__ns" else namespace
+        elif flag in ("-p", "--param") and sep:
+            scope = "/" + (scope or "/**").lstrip("/")
+            values.setdefault(scope, None)
+            if key == name:
+                values[scope] = parse_overrides([f"{key}={text}"])[key]
         elif flag == "--params-file":
             try:
                 document = read_yaml(Path(operand))
-            except VibTwinError:
+            except VibTwinError:  # rcl has read it: not here, then
                 continue
-            for scope in scopes[1:]:
-                section = document.get(scope) if isinstance(document, dict) else None
+            for scope, section in document.items() if isinstance(document, dict) else ():
+                scope = "/" + str(scope).lstrip("/")
+                values.setdefault(scope, None)
                 params = section.get("ros__parameters") if isinstance(section, dict) else None
                 if isinstance(params, dict) and name in (flat := flatten(params)):
-                    value = flat[name]
-    return value
+                    values[scope] = flat[name]
+    matching = ("/**", "/*", f"{namespace}/{node_name}")
+    chosen = [v for scope, v in values.items() if scope in matching and v is not None]
+    return chosen[-1] if chosen else None
 
 
 PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
