@@ -92,6 +92,13 @@ def test_reindex_recovers_truncated_file_and_rebuilds_metadata(bag: Path, tmp_pa
 
     with AnyReader([work], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         assert dict(Counter(c.topic for c, _, _ in reader.messages())) == counts
+    # the rewritten file keeps the offered QoS; the bag no longer holds its whole run: marked
+    (config,) = [t for t in info["topics_with_message_count"]
+                 if t["topic_metadata"]["name"] == "/vib_twin/config"]  # fmt: skip
+    assert config["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    mark = info["custom_data"]["vib_twin.cut_short"]
+    assert mark.startswith(f"{src.name} recovered by `vib-twin bag reindex` (last record"), mark
+    assert f"Cut short:         {mark}" in bag_cmd("bag", "info", str(work)).stdout
 
 
 def test_reindex_of_intact_bag_only_rewrites_metadata(bag: Path, tmp_path: Path) -> None:
@@ -106,6 +113,33 @@ def test_reindex_of_intact_bag_only_rewrites_metadata(bag: Path, tmp_path: Path)
     old = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert new["message_count"] == old["message_count"] == 5 * 1501 + 1
     assert new["duration"] == old["duration"]
+    assert new["topics_with_message_count"] == old["topics_with_message_count"]  # QoS too
+    assert new["custom_data"] is None  # nothing was lost: not cut short
+
+
+def test_a_bag_marked_cut_short_says_so_in_info_analyze_and_report(
+    bag: Path, tmp_path: Path
+) -> None:
+    work = tmp_path / "cut_short"  # past the bumps (the report's spectra need a response)
+    vib_twin("simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh", "--duration", "8",
+             "--set", "rate_hz=400", "--out", str(work))  # fmt: skip
+    path = work / "metadata.yaml"
+    doc = yaml.safe_load(path.read_text())
+    mark = "SIGTERM at bag time 1.2 s: closed with what was written"
+    doc["rosbag2_bagfile_information"]["custom_data"] = {"vib_twin.cut_short": mark}
+    path.write_text(yaml.safe_dump(doc))
+    assert f"\nCut short:         {mark}\n" in bag_cmd("bag", "info", str(work)).stdout
+    assert json.loads(bag_cmd("bag", "info", str(work), "--json").stdout)["cut_short"] == mark
+    assert json.loads(bag_cmd("bag", "info", str(bag), "--json").stdout)["cut_short"] == ""
+    analyzed = bag_cmd("analyze", str(work), "--json")
+    assert analyzed.returncode == 0, analyzed.stderr
+    assert analyzed.stderr == f"vib-twin: bag {work} was cut short: {mark}\n"
+    assert json.loads(analyzed.stdout)["cut_short"] == mark
+    intact = bag_cmd("analyze", str(bag), "--json")
+    assert "cut_short" not in json.loads(intact.stdout) and intact.stderr == ""
+    assert bag_cmd("report", str(work), "--out", str(tmp_path / "r")).returncode == 0
+    page = (tmp_path / "r" / "cut_short.html").read_text()
+    assert f"This run was cut short ({mark})" in page
 
 
 @pytest.mark.parametrize(
