@@ -30,7 +30,7 @@ from conftest import vib_twin
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.report import ReportOutput, compare, report
 from vib_twin.analysis.report_commands import add_report_commands
-from vib_twin.bag import reader
+from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.systems import get_system
 
@@ -86,6 +86,11 @@ CHROMIUM_MISSING = (
 )
 
 
+def recorded_config(bag: Path) -> Any:
+    with Bag(bag) as opened:
+        return opened.config
+
+
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("bags")
@@ -99,9 +104,9 @@ def analyses(bags: dict[str, Path]) -> dict[str, dict[str, Any]]:
     """``system.analyze`` of each bag, computed here independently of the report."""
     result = {}
     for name in ("cab_soft", "cab_stiff", "table", "yaw"):
-        config = reader.read_config(bags[name])
-        assert config is not None
-        result[name] = get_system(str(config["system"])).analyze(bags[name])
+        with Bag(bags[name]) as bag:
+            assert bag.config is not None
+            result[name] = get_system(str(bag.config["system"])).analyze(bag)
     return result
 
 
@@ -223,7 +228,7 @@ def test_cab_seat_page_shows_analyze_numbers_modes_and_config(
     assert vdv_8h == pytest.approx(iso["vdv"] * (8 * 3600 / 8.0) ** 0.25, rel=1e-3)
     assert "action 0.5 / limit 1.15" in text and "action 9.1 / limit 21" in text
     # modal table: the recorded parameters' modes against Table 2
-    values = system.schema.validate(reader.read_config(bags["cab_soft"])["parameters"], "t")
+    values = system.schema.validate(recorded_config(bags["cab_soft"])["parameters"], "t")
     for mode in system.modes(values):
         assert f"<td>{mode.frequency_hz:.3f}</td>" in text
     for ref in system.reference_modes():
@@ -274,7 +279,7 @@ def test_reflexion_joint_page_shows_tracking_forces_and_durability(
     # the paper's 3.8 Hz pitch mode in a row of its own (the model's pitch pair grows)
     text = path.read_text(encoding="utf-8")
     system = get_system("reflexion_joint")
-    values = system.schema.validate(reader.read_config(bags["yaw"])["parameters"], "t")
+    values = system.schema.validate(recorded_config(bags["yaw"])["parameters"], "t")
     for mode in system.modes(values):
         assert f"<td>{mode.kind.value}</td>" in text
         if mode.frequency_hz is None and mode.time_constant_s is not None:
