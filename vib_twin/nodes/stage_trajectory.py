@@ -29,12 +29,13 @@ from vib_twin.config import as_float
 from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.nodes.take import Inbox
-from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, joint_state_message, stamp_ns
+from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, stamp_ns
 from vib_twin.systems.isolation_table import (
     STAGE_JOINT_TOPIC,
     STAGE_SCHEMA,
     TRAJECTORY_TOPIC,
     scenario_from,
+    stage_setpoints,
     trajectory_from_message,
     trajectory_message,
 )
@@ -128,12 +129,9 @@ class StageTrajectoryNode(LiveNode):
         self.far_clock = None
         for start in range(first, last + 1, FILL_CHUNK):
             ks = np.arange(start, min(start + FILL_CHUNK, last + 1))
-            ns = np.round(ks * self.dt_ns).astype(np.int64)
-            q, qd, _ = self.trajectory.evaluate(ns * 1e-9)
-            for i, k_ns in enumerate(ns):
-                self.setpoint_publisher.publish(
-                    joint_state_message(int(k_ns), self.trajectory.joint_names, q[i], qd[i])
-                )
+            setpoints = stage_setpoints(np.round(ks * self.dt_ns).astype(np.int64), self.trajectory)
+            for i in range(len(setpoints)):
+                self.setpoint_publisher.publish(setpoints.message(i))
         self.next_sample = last + 1
 
     def run(self, executor: Any, stop: StopFlag) -> int:

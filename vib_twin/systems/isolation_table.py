@@ -378,6 +378,12 @@ def rpy_matrices(rpy: FloatArray) -> FloatArray:
     return result
 
 
+def stage_setpoints(stamps: StampArray, trajectory: StageTrajectory) -> JointStateColumns:
+    """/xy_stage/joint_states at ``stamps`` (``stage_trajectory`` live): the planned motion."""
+    q, qd, _ = trajectory.evaluate(stamps * 1e-9)
+    return JointStateColumns(stamps, trajectory.joint_names, q, qd)
+
+
 class IsolationTableTwin:
     """One configured isolation-table twin."""
 
@@ -463,8 +469,7 @@ class IsolationTableTwin:
         then the stage's setpoints (``stage_trajectory`` publishes them live)."""
         x, v, a = self.simulation(trajectory).run()  # the same bits as step by step
         stamps = np.rint(np.arange(x.shape[0]) * self.dt_ns).astype(np.int64)  # stamp_ns(k)
-        stage_q, stage_qd, _ = trajectory.evaluate(stamps * 1e-9)
-        stage = JointStateColumns(stamps, trajectory.joint_names, stage_q, stage_qd)
+        stage = stage_setpoints(stamps, trajectory)
         return (*self.table_columns(stamps, x, v, a), (STAGE_JOINT_TOPIC, stage))
 
 
