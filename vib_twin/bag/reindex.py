@@ -19,7 +19,7 @@ from __future__ import annotations
 import io
 import struct
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import chain
 from pathlib import Path
 
@@ -27,9 +27,10 @@ import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Channel, Schema
+from mcap.summary import Summary
 
 from vib_twin.bag import metadata
-from vib_twin.bag.chunk_crc import ChunkCheck, checked_records, chunk_records, scan_chunks
+from vib_twin.bag.chunk_crc import ChunkCheck, checked_records, chunk_records
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.mcap_format import (
     MAGIC,
@@ -65,6 +66,7 @@ class MessageRecord:
 class ScanResult:
     """What a sequential scan of one MCAP file found."""
 
+    ended: bool = False  # reached the data's end (DataEnd or the footer)
     end_reason: str = ""  # why the scan stopped before a footer
     left_out: list[ChunkCheck] = field(default_factory=list)  # whole chunks that fail checks
 
@@ -136,6 +138,7 @@ def scan(path: Path, result: ScanResult) -> Iterator[Schema | Channel | MessageR
         for record in records(file):
             end = record.offset + RECORD_HEAD.size + record.length
             if record.opcode in (OP_FOOTER, OP_DATA_END):
+                result.ended = True
                 return
             if not record.whole:
                 result.end_reason = (
@@ -156,49 +159,41 @@ def scan(path: Path, result: ScanResult) -> Iterator[Schema | Channel | MessageR
             )
 
 
-def is_intact(path: Path) -> bool:
-    """True if the MCAP file has its summary and footer (readable by index)."""
-    try:
-        with path.open("rb") as f:
-            summary = make_reader(f).get_summary()
-    except Exception:
-        return False
-    return summary is not None and summary.statistics is not None
-
-
-def mcap_file_meta(path: Path) -> metadata.FileMeta:
-    """Per-file description of an intact MCAP file, counted from its messages."""
+def _describe(path: Path, result: ScanResult) -> tuple[metadata.FileMeta, bool]:
+    """The file as one scan of it finds it (its channels in id order, their counts and
+    times), and whether it is intact: its summary there, every chunk whole and sound."""
     store = typestore()
+    summary = _summary(path)
+    schemas: dict[int, str] = {}
+    channels: dict[int, Channel] = {}
     counts: dict[int, int] = {}
     start, end = 2**63 - 1, 0
-    with path.open("rb") as f:
-        reader = make_reader(f)
-        summary = reader.get_summary()
-        assert summary is not None
-        for _schema, channel, message in reader.iter_messages(log_time_order=False):
-            counts[channel.id] = counts.get(channel.id, 0) + 1
-            start = min(start, message.log_time)
-            end = max(end, message.log_time)
-        topics = []
-        for cid, channel in sorted(summary.channels.items()):
-            schema = summary.schemas.get(channel.schema_id)
-            msgtype = schema.name if schema is not None else ""
-            qos = channel.metadata.get("offered_qos_profiles", "")
-            topics.append(
-                metadata.TopicMeta(
-                    name=channel.topic,
-                    msgtype=msgtype,
-                    count=counts.get(cid, 0),
-                    serialization_format=channel.message_encoding,
-                    offered_qos_profiles=_qos(qos),
-                    type_description_hash=(
-                        store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ""
-                    ),
-                )
+    for record in chain(_summary_records(summary), scan(path, result)):
+        if isinstance(record, Schema):
+            schemas[record.id] = record.name
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        else:
+            counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+            start, end = min(start, record.log_time), max(end, record.log_time)
+    topics = []
+    for cid, channel in sorted(channels.items()):
+        msgtype = schemas.get(channel.schema_id, "")
+        topics.append(
+            metadata.TopicMeta(
+                name=channel.topic,
+                msgtype=msgtype,
+                count=counts.get(cid, 0),
+                serialization_format=channel.message_encoding,
+                offered_qos_profiles=_qos(channel.metadata.get("offered_qos_profiles", "")),
+                type_description_hash=(
+                    store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ""
+                ),
             )
-    if not counts:
-        start = end = 0
-    return metadata.FileMeta(path, start, end, topics)
+        )
+    meta = metadata.FileMeta(path, start if counts else 0, end if counts else 0, topics)
+    whole = summary is not None and summary.statistics is not None
+    return meta, whole and result.ended and not result.left_out
 
 
 def _qos(text: str) -> list[metadata.QosProfile]:
@@ -207,7 +202,9 @@ def _qos(text: str) -> list[metadata.QosProfile]:
     return list(loaded) if isinstance(loaded, list) else []
 
 
-def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[str, int]]:
+def _rewrite(
+    damaged: Path, target: Path, bag: Path
+) -> tuple[ScanResult, metadata.FileMeta, dict[str, int]]:
     """Write the complete messages of ``damaged`` into a new valid MCAP file ``target``."""
     store = typestore()
     result = ScanResult()
@@ -216,7 +213,7 @@ def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[s
     tmp_bag = bag / f".reindex_{target.stem}"
     try:
         with BagWriter(tmp_bag, Storage.MCAP) as writer:
-            for record in chain(_summary_records(damaged), scan(damaged, result)):
+            for record in chain(_summary_records(_summary(damaged)), scan(damaged, result)):
                 if isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
@@ -233,24 +230,26 @@ def _rewrite(damaged: Path, target: Path, bag: Path) -> tuple[ScanResult, dict[s
                     writer.add_topic(record.topic, msgtype, qos)
                 elif record.channel_id in topics:  # (a message whose channel was lost: untyped)
                     writer.write(topics[record.channel_id], record.log_time, record.data)
-        (written,) = writer.files
-        written.rename(target)
+        (written,) = writer.closed_files
+        written.path.rename(target)
     finally:
         _remove_tree(tmp_bag)
-    return result, dict(writer.counts)
+    return result, replace(written, path=target), dict(writer.counts)
 
 
-def _summary_records(path: Path) -> list[Schema | Channel]:
-    """The schemas and channels of a file's summary, if it has one: a chunk left out may
-    have held the records of channels whose messages are in other chunks."""
+def _summary(path: Path) -> Summary | None:
+    """The file's summary section, if it has one that reads."""
     try:
         with path.open("rb") as f:
-            summary = make_reader(f).get_summary()
+            return make_reader(f).get_summary()
     except Exception:  # no footer or summary: the scan finds what there is
-        return []
-    if summary is None:
-        return []
-    return [*summary.schemas.values(), *summary.channels.values()]
+        return None
+
+
+def _summary_records(summary: Summary | None) -> list[Schema | Channel]:
+    """The schemas and channels of a file's summary: a chunk left out may have held the
+    records of channels whose messages are in other chunks."""
+    return [] if summary is None else [*summary.schemas.values(), *summary.channels.values()]
 
 
 def _remove_tree(path: Path) -> None:
@@ -290,8 +289,8 @@ def reindex(bag: Path) -> ReindexReport:
     reports: list[FileReport] = []
     metas: list[metadata.FileMeta] = []
     for path in files:
-        if is_intact(path) and not any(c.problem for c in scan_chunks(path)):
-            meta = mcap_file_meta(path)
+        meta, intact = _describe(path, ScanResult())
+        if intact:
             reports.append(FileReport(path, False, meta.message_count, counts=_counts(meta)))
             metas.append(meta)
             continue
@@ -303,7 +302,7 @@ def reindex(bag: Path) -> ReindexReport:
             )
         path.rename(damaged)
         try:
-            result, counts = _rewrite(damaged, path, bag)
+            result, meta, counts = _rewrite(damaged, path, bag)
         except BaseException:
             if path.exists():
                 path.unlink()  # our partial output; the user's data is back in place below
@@ -314,7 +313,6 @@ def reindex(bag: Path) -> ReindexReport:
             path.unlink()  # an empty file we wrote; the damaged original stays aside
             reports.append(FileReport(path, True, 0, damaged, result.reason(), counts))
             continue
-        meta = mcap_file_meta(path)
         reports.append(FileReport(path, True, total, damaged, result.reason(), counts))
         metas.append(meta)
     if not any(m.message_count for m in metas):
