@@ -366,14 +366,19 @@ def rpy_quaternions(rpy: FloatArray) -> FloatArray:
 def rpy_matrices(rpy: FloatArray) -> FloatArray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) for every row of ``rpy`` (N, 3): (N, 3, 3)."""
     r, p, y = (rpy[:, i] for i in range(3))
-    zero, one = np.zeros_like(r), np.ones_like(r)
 
-    def matrix(rows: list[list[FloatArray]]) -> FloatArray:
-        return np.stack([np.stack(row, axis=-1) for row in rows], axis=-2)
+    def about(axis: int, angle: FloatArray) -> FloatArray:
+        # filled in place: stacking its nine columns was most of the live node's work per sample
+        m = np.zeros((angle.shape[0], 3, 3))
+        i, j = [k for k in range(3) if k != axis]
+        c, s = np.cos(angle), np.sin(angle)
+        m[:, axis, axis] = 1.0
+        m[:, i, i], m[:, j, j] = c, c
+        # R_y = [[c, 0, s], [0, 1, 0], [-s, 0, c]]: about y the sine's signs swap
+        m[:, i, j], m[:, j, i] = (s, -s) if axis == 1 else (-s, s)
+        return m
 
-    rx = matrix([[one, zero, zero], [zero, np.cos(r), -np.sin(r)], [zero, np.sin(r), np.cos(r)]])
-    ry = matrix([[np.cos(p), zero, np.sin(p)], [zero, one, zero], [-np.sin(p), zero, np.cos(p)]])
-    rz = matrix([[np.cos(y), -np.sin(y), zero], [np.sin(y), np.cos(y), zero], [zero, zero, one]])
+    rx, ry, rz = about(0, r), about(1, p), about(2, y)
     result: FloatArray = rz @ ry @ rx
     return result
 
