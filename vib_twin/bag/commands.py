@@ -59,7 +59,8 @@ def add_bag_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
     p.add_argument(
         "--check",
         action="store_true",
-        help="read every chunk and check its CRC; exit 2 naming a damaged one",
+        help="also print how many MCAP chunks were read and how many have a CRC (every chunk "
+        "is checked whenever a bag is opened: a damaged one exits 2, named)",
     )
     p.set_defaults(func=cmd_bag_info)
 
