@@ -47,10 +47,10 @@ def _values(system: str, extra: dict[str, Any]) -> dict[str, Any]:
 
 
 def _rows(run: Run) -> dict[str, tuple[list[int], bytes, int]]:
-    """Per topic: every stamp, the CDR of every message back to back, the segments' steps."""
+    """Per sampled topic: every stamp, the CDR of every message back to back, the
+    segments' steps. (The leading messages are left out: rclpy's serialize_message leaves
+    their CDR alignment padding uninitialised, so their bytes differ from run to run.)"""
     out: dict[str, tuple[list[int], bytes, int]] = {}
-    for batch in run.leading:
-        out[batch.topic] = (batch.stamp_ns.tolist(), batch.raw.tobytes(), 0)
     steps = 0
     for segment in run.segments:
         steps += segment.steps
@@ -108,8 +108,13 @@ def assert_same_message(got: Any, want: Any, what: str) -> None:
 def test_a_run_does_not_depend_on_its_segments(system: str, extra: dict[str, Any]) -> None:
     twin = get_system(system)
     values = _values(system, extra)
-    whole = _rows(twin.run(values, 10.0))
-    cut = _rows(twin.run(values, 0.0073))  # a length no topic's period divides
+    whole_run, cut_run = twin.run(values, 10.0), twin.run(values, 0.0073)  # 0.0073: no period
+    msgtypes = {t.name: t.msgtype for t in twin.topics()}
+    for a, b in zip(whole_run.leading, cut_run.leading, strict=True):
+        cls = message_class(msgtypes[a.topic])
+        assert a.topic == b.topic and a.stamp_ns.tolist() == b.stamp_ns.tolist() == [0]
+        assert deserialize_message(a.datas()[0], cls) == deserialize_message(b.datas()[0], cls)
+    whole, cut = _rows(whole_run), _rows(cut_run)
     assert whole == cut
     steps = {s for _, _, s in whole.values()}
     assert len(steps) == 1 and steps.pop() > 0
