@@ -337,7 +337,7 @@ def decimation(control_ns: int, rate_hz: float, name: str) -> int:
     return int(n)
 
 
-# -- messages (the live nodes and the offline run build the same ones) ---------------------
+# -- messages: each topic's columns, encoded offline; the live nodes publish one row's -------
 
 
 def actuator_state_columns(stamps: StampArray, measured: FloatArray) -> JointStateColumns:
