@@ -66,8 +66,9 @@ class Inbox:
                 item = take(msg_type, raw)
                 if item is None:
                     break
-                messages.append(item[0])
-                stamps.append(item[1][stamp])
+                message, info = item
+                messages.append(message)
+                stamps.append(info[stamp])
         return stamps, messages
 
     def take_all(self, limit: int = 1000) -> list[tuple[int, Any]]:
