@@ -27,18 +27,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import StderrLines, exe
+from conftest import StderrLines, exe, vib_twin
 from conftest import stop as conftest_stop
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from vib_twin.bag.batch import write_run
+from vib_twin.bag.encode import encode_bytes
 from vib_twin.bag.errors import BagError, BagWriteError
+from vib_twin.bag.metadata import CUT_SHORT
 from vib_twin.bag.reindex import reindex
+from vib_twin.bag.run_writer import write_run
 from vib_twin.bag.writer import BagWriter, Storage
-from vib_twin.ros_interface import ClockColumns, SampleColumns
+from vib_twin.ros_interface import ClockColumns
+from vib_twin.runs import Run, Segment, TopicBatch
 
 TOPICS = ["/seat/imu", "/clock"]
 CLOCK = "rosgraph_msgs/msg/Clock"
@@ -273,6 +276,9 @@ def test_recorder_on_a_full_disk_stops_with_one_line_and_a_readable_bag(
     assert assert_gap_free_from_zero(stamps, TOPICS) >= 100
     assert (out / "full.mcap").stat().st_size <= limit
     assert sorted(p.name for p in out.iterdir()) == ["full.mcap", "metadata.yaml"]
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["custom_data"][CUT_SHORT].startswith("no space left writing full.mcap")
+    assert vib_twin("bag", "info", str(out)).returncode == 0  # (analyze: no config topic)
 
 
 def test_the_end_of_a_file_cut_back_on_a_full_disk(tmp_path: Path, ros_env: dict[str, str]) -> None:
@@ -360,19 +366,21 @@ def small_filesystem(tmp_path: Path) -> Iterator[Path]:
         subprocess.run(["umount", "-l", str(mount)], check=False)
 
 
-def test_batch_writer_on_a_really_full_filesystem(small_filesystem: Path) -> None:
-    """``vib-twin simulate``'s bulk path: a clear error; the run is made again in seconds."""
+def test_run_writer_on_a_really_full_filesystem(small_filesystem: Path) -> None:
+    """``vib-twin simulate``'s path: the recorder's failure, a bag of the whole chunks."""
     bag = small_filesystem / "bag"
     with pytest.raises(BagWriteError) as failed:
-        write_run(bag, [], _samples(200_000), {"/clock": CLOCK})  # ~9 MB
-    assert str(failed.value).startswith(
+        write_run(bag, _run(200_000), CLOCKS, CLOCKS)  # ~9 MB
+    error = str(failed.value)
+    assert error.startswith(
         f"bag {bag}: no space left writing {bag}/bag.mcap ([Errno 28] No space left on device)"
-        ": writing stopped after "
-    )
-    assert str(failed.value).endswith(
-        f"; the bag is incomplete (no metadata.yaml): free space and run again, or run "
-        f"`vib-twin bag reindex {bag}` to keep its complete chunks"
-    )
+        ": writing stopped; the bag holds "
+    ), error
+    assert error.endswith("; free space (or write elsewhere) and run again"), error
+    n = meta_counts(bag)["/clock"]
+    assert n == failed.value.kept_messages  # no 1 MiB chunk fits in 256 kB
+    assert rosbags_counts(bag) == ({"/clock": n} if n else {})
+    assert mcap_stamps(bag).get("/clock", []) == [k * MS for k in range(n)]
 
 
 @pytest.mark.parametrize("storage", [Storage.MCAP, Storage.SQLITE3])
@@ -463,9 +471,14 @@ def _snapshot(path: Path) -> object:
     return _tree(path) if path.is_dir() else path.read_bytes()
 
 
-def _samples(n: int) -> SampleColumns:
+CLOCKS = {"/clock": CLOCK}
+
+
+def _run(n: int) -> Run:
+    """A run of ``n`` clock messages, 1 ms apart, in one segment."""
     stamps = np.arange(n, dtype=np.int64) * MS
-    return SampleColumns(stamps, (("/clock", ClockColumns(stamps)),))
+    batch = TopicBatch("/clock", stamps, encode_bytes(ClockColumns(stamps)))
+    return Run((), iter([Segment((batch,), n)]))
 
 
 def test_an_existing_output_is_refused_without_overwrite(tmp_path: Path) -> None:
@@ -480,7 +493,7 @@ def test_an_existing_output_is_refused_without_overwrite(tmp_path: Path) -> None
         BagWriter(bag, Storage.SQLITE3)
     assert str(refused.value) == message
     with pytest.raises(BagError) as refused:
-        write_run(bag, [], _samples(3), {"/clock": CLOCK})
+        write_run(bag, _run(3), CLOCKS, CLOCKS)
     assert str(refused.value) == message
     assert _tree(bag) == before
 
@@ -494,7 +507,7 @@ def test_overwrite_replaces_a_bag_once_the_new_one_started(tmp_path: Path, way: 
         with BagWriter(bag, overwrite=True) as writer:
             clock_passes(writer, 1)
     else:
-        assert write_run(bag, [], _samples(7), {"/clock": CLOCK}, overwrite=True) == 7
+        assert write_run(bag, _run(7), CLOCKS, CLOCKS, overwrite=True) == 7
     assert sorted(p.name for p in bag.iterdir()) == ["bag.mcap", "metadata.yaml"]
     assert meta_counts(bag) == {"/clock": PER_PASS if way == "writer" else 7}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]  # nothing left aside
@@ -536,7 +549,7 @@ def test_overwrite_never_replaces_what_is_not_a_bag(tmp_path: Path) -> None:
             BagWriter(path, overwrite=True)
         assert str(refused.value) == message
         with pytest.raises(BagError) as refused:
-            write_run(path, [], _samples(2), {"/clock": CLOCK}, overwrite=True)
+            write_run(path, _run(2), CLOCKS, CLOCKS, overwrite=True)
         assert str(refused.value) == message
     assert {path: _snapshot(path) for path in reasons} == before
 
@@ -557,7 +570,7 @@ def test_old_bag_is_kept_when_the_new_one_cannot_start(tmp_path: Path, way: str)
         if way == "writer":
             BagWriter(bag, overwrite=True).open()
         else:
-            write_run(bag, [], _samples(2), {"/clock": CLOCK}, overwrite=True)
+            write_run(bag, _run(2), CLOCKS, CLOCKS, overwrite=True)
     assert "File name too long" in str(failed.value)
     assert _tree(bag) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["x", bag.name])

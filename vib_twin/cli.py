@@ -6,7 +6,6 @@ import argparse
 import json
 import math
 import os
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -189,8 +188,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"valid: {sorted(types)}"
         )
     qos = {spec.name: [qos_profile(spec.qos)] for spec in topics}
-    # SIGTERM as an exception, as SIGINT is: the bag is closed marked cut short (exit 143)
-    signal.signal(signal.SIGTERM, _terminate)
     count = write_run(
         args.out,
         system.run(values),
@@ -204,10 +201,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out} ({count} messages)")
     return 0
-
-
-def _terminate(signum: int, frame: object) -> None:
-    raise SystemExit(128 + signum)
 
 
 def _split_ns(max_duration: float | None) -> int | None:
@@ -408,7 +401,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     except KeyboardInterrupt as exc:
         print(f"vib-twin: interrupted: {_notes(exc) or 'stopped'}", file=sys.stderr)
         status = 130
-    except SystemExit as exc:  # SIGTERM (cmd_simulate's handler), a bag cut short
+    except SystemExit as exc:  # SIGTERM during simulate (write_run): a bag cut short
         if _notes(exc):
             print(f"vib-twin: terminated: {_notes(exc)}", file=sys.stderr)
         raise

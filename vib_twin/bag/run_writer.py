@@ -7,12 +7,20 @@ written topic by topic (or in rows of every topic), so left alone each topic wou
 its own place. A segment is therefore written in slices at the split instants
 (:class:`_SplitPlan`): every file then holds every topic up to the same instant, the files a
 message-by-message write in time order would make.
+
+SIGINT and SIGTERM stop a run as exceptions (KeyboardInterrupt, ``SystemExit(143)``), which
+close the bag marked cut short; one that arrives while the writer is writing waits until the
+write returns (:class:`_Signals`), so the files and their counts never disagree.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Collection, Mapping, Sequence
+import signal
+import threading
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 
 import numpy as np
 
@@ -30,7 +38,7 @@ class _SplitPlan:
         self.max_duration_ns = max_duration_ns
         self.lo: int | None = None  # the current file's earliest stamp
 
-    def write(self, writer: BagWriter, batches: Sequence[TopicBatch]) -> None:
+    def write(self, writer: BagWriter, batches: Sequence[TopicBatch], signals: _Signals) -> None:
         """Write the batches, sliced at the split instants they cross."""
         nexts = [0] * len(batches)
 
@@ -53,10 +61,55 @@ class _SplitPlan:
                     part.append(batch if whole else _slice(batch, start, stop))
                     self.lo = min(self.lo, int(batch.stamp_ns[start]))
                     nexts[i] = stop
-            writer.write_rows(part)
+            with signals.writing():
+                writer.write_rows(part)
             rest = left()
             if rest:  # they open the next file, which begins at the earliest of them
                 self.lo = min(int(batches[i].stamp_ns[nexts[i]]) for i in rest)
+
+
+class _Signals:
+    """SIGINT / SIGTERM as exceptions, raised at once between writes and held while
+    :meth:`writing`."""
+
+    def __init__(self) -> None:
+        self._writing = False
+        self._pending: int | None = None
+
+    @contextmanager
+    def installed(self) -> Iterator[_Signals]:
+        if threading.current_thread() is not threading.main_thread():
+            yield self  # only the main thread takes signals
+            return
+        old = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield self
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self._writing:
+            self._pending = signum
+        else:
+            _raise_for(signum)
+
+    @contextmanager
+    def writing(self) -> Iterator[None]:
+        self._writing = True
+        try:
+            yield
+        finally:
+            self._writing = False
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            _raise_for(pending)
+
+
+def _raise_for(signum: int) -> None:
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise SystemExit(128 + signum)
 
 
 def _slice(batch: TopicBatch, start: int, stop: int) -> TopicBatch:
@@ -113,21 +166,33 @@ def write_run(
         _check(batch, msgtypes, known)
     plan = _SplitPlan(max_duration_ns)
     profiles = qos or {}
-    with BagWriter(
-        path, storage, compress=compress, max_duration_ns=max_duration_ns, overwrite=overwrite
-    ) as writer:
-        for batch in leading:
-            writer.add_topic(batch.topic, msgtypes[batch.topic], profiles.get(batch.topic, ()))
-            plan.write(writer, [batch])
-        segment = first
-        while segment is not None:
-            batches = [b for b in segment.batches if b.topic in wanted]
-            for batch in batches:
-                if segment is not first:
-                    _check(batch, msgtypes, known)
-                writer.add_topic(batch.topic, msgtypes[batch.topic], profiles.get(batch.topic, ()))
-            plan.write(writer, batches)
-            if after_segment is not None:
-                after_segment(segment, writer)
-            segment = next(run.segments, None)
+    signals = _Signals()
+    with signals.installed():
+        writer = BagWriter(
+            path, storage, compress=compress, max_duration_ns=max_duration_ns, overwrite=overwrite
+        ).open()
+        error: BaseException | None = None
+        try:
+            for batch in leading:
+                topic = batch.topic
+                writer.add_topic(topic, msgtypes[topic], profiles.get(topic, ()))
+                plan.write(writer, [batch], signals)
+            segment = first
+            while segment is not None:
+                batches = [b for b in segment.batches if b.topic in wanted]
+                for batch in batches:
+                    if segment is not first:
+                        _check(batch, msgtypes, known)
+                    topic = batch.topic
+                    writer.add_topic(topic, msgtypes[topic], profiles.get(topic, ()))
+                plan.write(writer, batches, signals)
+                if after_segment is not None:
+                    after_segment(segment, writer)
+                segment = next(run.segments, None)
+        except BaseException as exc:
+            error = exc
+            raise
+        finally:
+            with signals.writing():  # a signal now waits until the bag is closed
+                writer.close(error)
         return sum(writer.counts.values())

@@ -64,6 +64,7 @@ from rosbags.typesys.store import Typestore
 from vib_twin.bag import metadata
 from vib_twin.bag.errors import BagError, BagWriteError
 from vib_twin.bag.mcap_file import McapFile, RowRecords
+from vib_twin.bag.mcap_format import CHUNK_SIZE
 from vib_twin.runs import TopicBatch
 
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
@@ -263,7 +264,7 @@ class Sqlite3File(Sqlite3Writer):
         self._types: set[str] = set()
         self.counts: dict[int, int] = {}
         self.start_ns, self.end_ns = 2**63 - 1, 0
-        self._payload = 0
+        self._payload = self._committed_payload = 0
         # counts and time span at the last commit: what a failed write keeps
         self._committed: tuple[dict[int, int], int, int] = ({}, self.start_ns, 0)
 
@@ -326,14 +327,19 @@ class Sqlite3File(Sqlite3Writer):
         self._payload = size
         self.counts[channel_id] += k - start
         self.start_ns, self.end_ns = lo, hi
+        if close_full:
+            self.close_chunk_if_full()
         return k
 
     def close_chunk_if_full(self) -> None:
-        pass
+        """Commit once an MCAP chunk's worth is uncommitted: a failed write keeps the rest."""
+        if self._payload - self._committed_payload >= CHUNK_SIZE:
+            self.flush()
 
     def flush(self) -> None:
         self.conn.commit()
         self._committed = (dict(self.counts), self.start_ns, self.end_ns)
+        self._committed_payload = self._payload
 
     def describe(self) -> metadata.FileMeta:
         topics = [
@@ -697,8 +703,11 @@ class BagWriter:
         """Close the bag after a failed write, keeping what reached its files whole, with a
         ``metadata.yaml`` of exactly that; the error saying so (raised again on later
         calls)."""
-        written = sum(self.counts.values())
         current, self._file = self._file, None
+        # every message handed to the writer (the current file counts one it was writing)
+        written = sum(f.message_count for f in self.closed_files)
+        written += sum(current.counts.values()) if current is not None else 0
+        written = max(written, sum(self.counts.values()))
         self._open = False
         self._free_reserve()  # room for what follows on a full disk
         where: Path = self.path
