@@ -204,7 +204,7 @@ def test_batch_cache_drops_what_does_not_fit_and_writes_the_rest(tmp_path: Path)
     writer.open()
     cache = BatchCache(writer, max_messages=100, max_bytes=10**9, on_drop=on_drop)
     for topic, msgtype in TYPES.items():
-        cache.add_topic(topic, msgtype)
+        cache.add_topic(topic, msgtype, [])
     first, *rest = passes(300, seed=3)
     assert cache.put(first) == 0
     assert writer.entered.wait(30.0)  # the writer thread holds the first pass
@@ -241,7 +241,7 @@ def test_batch_cache_counts_bytes_too(tmp_path: Path) -> None:
     writer.open()
     cache = BatchCache(writer, max_messages=10**6, max_bytes=20_000)
     for topic, msgtype in TYPES.items():
-        cache.add_topic(topic, msgtype)
+        cache.add_topic(topic, msgtype, [])
     first, *rest = all_passes = passes(400, seed=4)
     cache.put(first)
     assert writer.entered.wait(30.0)
