@@ -40,6 +40,10 @@ class _SplitPlan:
 
     def write(self, writer: BagWriter, batches: Sequence[TopicBatch], signals: _Signals) -> None:
         """Write the batches, sliced at the split instants they cross."""
+        if self.max_duration_ns is None:  # one file: nothing to slice
+            with signals.writing():
+                writer.write_rows(batches)
+            return
         nexts = [0] * len(batches)
 
         def left() -> list[int]:

@@ -437,6 +437,7 @@ class BagWriter:
         self._typestore = typestore()
         self._topics: dict[str, tuple[str, list[metadata.QosProfile]]] = {}  # added order
         self._channels: dict[str, int] = {}  # topic -> channel id in the current file
+        self._rows: dict[tuple[int, ...], RowRecords] = {}  # by channel ids and row sizes
         self._file: StorageFile | None = None
         self._file_messages = 0
         self._last_flush = time.monotonic()
@@ -628,14 +629,15 @@ class BagWriter:
     def _write_shared(self, batches: Sequence[TopicBatch]) -> None:
         stamps = batches[0].stamp_ns
         raws = [b.raw for b in batches]
-        records: RowRecords | None = None
         n, k = len(stamps), 0
         while k < n:
             file = self._next_file_if_due(int(stamps[k]))
             assert isinstance(file, McapFile)
-            if records is None or records.channel_ids != [self._channels[b.topic] for b in batches]:
+            shape = (*(self._channels[b.topic] for b in batches), *(r.shape[1] for r in raws))
+            records = self._rows.get(shape)
+            if records is None:  # once per file and set of topics: a dtype and a buffer
                 ids = [self._channels[b.topic] for b in batches]
-                records = RowRecords(ids, [raw.shape[1] for raw in raws])
+                records = self._rows[shape] = RowRecords(ids, [raw.shape[1] for raw in raws])
             stop = n
             if self.max_duration_ns is not None:
                 lo = min(file.start_ns, int(stamps[k])) if self._file_messages else int(stamps[k])
