@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from vib_twin.excitation.checks import as_real
+from vib_twin.excitation.checks import check_real
 from vib_twin.excitation.errors import ExcitationError
 
 FloatArray = NDArray[np.float64]
@@ -70,35 +70,6 @@ class RoadProfile(Protocol):
         ...
 
 
-class Road(Protocol):
-    """A road: the profiles of its left and right wheel tracks."""
-
-    def tracks(self) -> tuple[RoadProfile, RoadProfile]:
-        """``(left, right)`` wheel-track profiles."""
-        ...
-
-
-def _check_real(
-    owner: str,
-    name: str,
-    value: object,
-    unit: str,
-    *,
-    minimum: float,
-    strict: bool,
-    allow_inf: bool = False,
-) -> None:
-    x = as_real(value)
-    kind = "a number" if allow_inf else "a finite number"
-    valid = f"{kind} {'>' if strict else '>='} {minimum:g} {unit}"
-    if x is None:
-        raise ExcitationError(f"{owner}.{name} = {value!r} is invalid; it must be {valid}")
-    finite = math.isfinite(x) or (allow_inf and x == math.inf)
-    in_range = x > minimum if strict else x >= minimum
-    if not (finite and in_range):
-        raise ExcitationError(f"{owner}.{name} = {value!r} {unit} is invalid; it must be {valid}")
-
-
 def _check_int(owner: str, name: str, value: object, minimum: int) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ExcitationError(
@@ -141,11 +112,11 @@ class HalfSineBumps:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        _check_real(owner, "height", self.height, "m", minimum=0.0, strict=True)
-        _check_real(owner, "length", self.length, "m", minimum=0.0, strict=True)
+        check_real(owner, "height", self.height, "m", minimum=0.0)
+        check_real(owner, "length", self.length, "m", minimum=0.0)
         # A zero gap (bumps back to back) is still a well-defined road.
-        _check_real(owner, "gap", self.gap, "m", minimum=0.0, strict=False)
-        _check_real(owner, "start", self.start, "m", minimum=0.0, strict=False)
+        check_real(owner, "gap", self.gap, "m", minimum=0.0, strict=False)
+        check_real(owner, "start", self.start, "m", minimum=0.0, strict=False)
         _check_int(owner, "count", self.count, 1)
 
     @property
@@ -243,15 +214,7 @@ class FlatRoad:
     length: float = math.inf
 
     def __post_init__(self) -> None:
-        _check_real(
-            type(self).__name__,
-            "length",
-            self.length,
-            "m",
-            minimum=0.0,
-            strict=True,
-            allow_inf=True,
-        )
+        check_real(type(self).__name__, "length", self.length, "m", minimum=0.0, allow_inf=True)
 
     def height(self, s: npt.ArrayLike) -> FloatArray:
         return np.zeros_like(_as_distance(type(self).__name__, s))
@@ -283,7 +246,7 @@ class PeriodicProfile:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        _check_real(owner, "step", self.step, "m", minimum=0.0, strict=True)
+        check_real(owner, "step", self.step, "m", minimum=0.0)
         y = np.array(self.samples, dtype=np.float64)  # private copy: callers may mutate
         if y.ndim != 1 or y.size < 4:
             raise ExcitationError(
@@ -357,11 +320,11 @@ class Iso8608Road:
                 f"{owner}.road_class = {self.road_class!r} is invalid; "
                 f"valid ISO 8608 classes are {', '.join(ISO8608_GD_N0)}"
             )
-        _check_real(owner, "length", self.length, "m", minimum=0.0, strict=True)
+        check_real(owner, "length", self.length, "m", minimum=0.0)
         _check_int(owner, "seed", self.seed, 0)
-        _check_real(owner, "n_min", self.n_min, "cycles/m", minimum=0.0, strict=True)
-        _check_real(owner, "n_max", self.n_max, "cycles/m", minimum=self.n_min, strict=True)
-        _check_real(owner, "dx", self.dx, "m", minimum=0.0, strict=True)
+        check_real(owner, "n_min", self.n_min, "cycles/m", minimum=0.0)
+        check_real(owner, "n_max", self.n_max, "cycles/m", minimum=self.n_min)
+        check_real(owner, "dx", self.dx, "m", minimum=0.0)
         if self.n_max * self.dx > 1.0 / _MIN_SAMPLES_PER_WAVELENGTH:
             raise ExcitationError(
                 f"{owner}.dx = {self.dx!r} m is too coarse for n_max = {self.n_max!r} "

@@ -9,36 +9,18 @@ motion as a ``trajectory_msgs/JointTrajectory`` whose points are those of a
     (position, velocity) at both ends; acceleration is its second derivative (linear
     within a segment, jerk constant).
 
-That rule reproduces a profile exactly when the profile is polynomial of degree <= 3
-between points, so the planners here put a point at every breakpoint of the profile:
+That rule is exact for a profile polynomial of degree <= 3 between points, so the
+planners (:class:`AxisMove`, :func:`plan_moves`, :func:`raster_scan`) put a point at every
+breakpoint; :func:`sine_trajectory` is not polynomial, so there the rule is only close.
 
-* :class:`AxisMove` -- one point-to-point move: trapezoidal velocity (quadratic pieces)
-  or, with ``jerk``, a jerk-limited 7-phase S-curve (cubic pieces); optional dwells.
-* :func:`plan_moves` -- each joint runs its own list of consecutive moves from t = 0; the
-  trajectory's points are the union of every joint's breakpoints, each joint's state at
-  a point coming from its own exact piecewise polynomial, so the union stays exact.
-* :func:`raster_scan` -- lines on one axis, a step of the other axis between lines.
-* :func:`sine_trajectory` -- A sin(w t + phi) sampled every ``step``; not polynomial, so
-  the Hermite rule is only close (error bound :func:`sine_hermite_error_bound`).
-
-Conventions
------------
-* A :class:`Breakpoint` stores the acceleration and jerk of the phase that *starts* at
-  it (right limits; the trapezoidal profile's acceleration jumps at breakpoints). The
-  last breakpoint of a move is at rest, with acceleration and jerk 0. The points of a
-  :class:`StageTrajectory` built here follow the same convention, and
-  :meth:`StageTrajectory.evaluate` is right-continuous: at an interior point it returns
-  the values of the segment that starts there.
-* Times closer than :data:`TIME_RESOLUTION` (1 ns, the resolution of a ROS Duration) are
-  one point: phases and dwells shorter than that are not allowed (a cruise or
-  constant-acceleration phase that comes out shorter than 1 ns at an exactly critical
-  stroke is dropped, see :class:`AxisMove`), and breakpoints of different joints within
-  1 ns of each other (floating-point round-off of sums that are equal on paper) are
-  merged into one point at the later time.
-* Conditioning: the Hermite acceleration on a segment of length h carries a round-off
-  error of about 6 ulp(position) / h^2 (positions are float64): 1e-11 m/s^2 for h = 5 ms
-  at 1 m, but large for sub-millisecond segments. Plans whose joints have genuinely
-  distinct breakpoints a few microseconds apart are exact on paper but not in float64.
+Conventions: a :class:`Breakpoint`, and a point built here, carries the acceleration and
+jerk of the phase that *starts* at it (right limits), so :meth:`StageTrajectory.evaluate`
+is right-continuous. Times closer than :data:`TIME_RESOLUTION` are one point: shorter
+phases and dwells are refused or dropped (see :class:`AxisMove`), and breakpoints of
+different joints within it (round-off of sums equal on paper) merge at the later time.
+Conditioning: the Hermite acceleration on a segment of length h carries a round-off of
+about 6 ulp(position) / h^2, so joints with distinct breakpoints microseconds apart are
+exact on paper but not in float64.
 """
 
 from __future__ import annotations
@@ -52,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from vib_twin.excitation.checks import as_real
+from vib_twin.excitation.checks import check_real
 from vib_twin.excitation.errors import ExcitationError
 
 FloatArray = NDArray[np.float64]
@@ -72,34 +54,8 @@ _FEASIBILITY_RTOL = 1e-9
 _MAX_SINE_POINTS = 10_000_000
 
 
-# ---------------------------------------------------------------------- validation
-
-
-def _check_real(
-    owner: str,
-    name: str,
-    value: object,
-    unit: str,
-    *,
-    minimum: float | None = None,
-    strict: bool = True,
-) -> float:
-    """``value`` as a float; it must be finite and, with ``minimum``, above it."""
-    x = as_real(value)
-    if minimum is None:
-        valid = "a finite number"
-    else:
-        valid = f"a finite number {'>' if strict else '>='} {minimum:g} {unit}".rstrip()
-    if x is None:
-        raise ExcitationError(f"{owner}.{name} = {value!r} is invalid; it must be {valid}")
-    in_range = minimum is None or (x > minimum if strict else x >= minimum)
-    if not (math.isfinite(x) and in_range):
-        raise ExcitationError(f"{owner}.{name} = {value!r} {unit} is invalid; it must be {valid}")
-    return x
-
-
 def _check_dwell(owner: str, name: str, value: object) -> float:
-    x = _check_real(owner, name, value, "s", minimum=0.0, strict=False)
+    x = check_real(owner, name, value, "s", minimum=0.0, strict=False)
     if 0.0 < x < TIME_RESOLUTION:
         raise ExcitationError(
             f"{owner}.{name} = {value!r} s is invalid; it must be 0 or at least the "
@@ -123,14 +79,12 @@ def _check_joint_names(owner: str, names: object) -> tuple[str, ...]:
                 f"{owner}: joint_names[{i}] = {name!r} is invalid; joint names must be "
                 "non-empty strings"
             )
-    seen: set[str] = set()
-    for name in out:
-        if name in seen:
-            raise ExcitationError(
-                f"{owner}: joint name {name!r} is duplicated in joint_names = {out}; "
-                "joint names must be unique"
-            )
-        seen.add(name)
+    repeated = [name for i, name in enumerate(out) if name in out[:i]]
+    if repeated:
+        raise ExcitationError(
+            f"{owner}: joint name {repeated[0]!r} is duplicated in joint_names = {out}; "
+            "joint names must be unique"
+        )
     return out
 
 
@@ -156,12 +110,8 @@ def _float_array(owner: str, name: str, value: object, unit: str) -> FloatArray:
 
 @dataclass(frozen=True)
 class Breakpoint:
-    """State of one axis at a breakpoint of its motion profile.
-
-    ``acceleration`` (m/s^2) and ``jerk`` (m/s^3) are right limits: the values on the
-    phase that starts here (where a trapezoidal profile's acceleration jumps, this is
-    the value after the jump). Position (m) and velocity (m/s) are continuous.
-    """
+    """State of one axis at a breakpoint of its motion profile (position and velocity are
+    continuous; acceleration and jerk are those of the phase that starts here)."""
 
     time: float  # s
     position: float  # m
@@ -222,18 +172,18 @@ class AxisMove:
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
-        stroke = _check_real(owner, "stroke", self.stroke, "m")
+        stroke = check_real(owner, "stroke", self.stroke, "m")
         if stroke == 0.0:
             raise ExcitationError(
                 f"{owner}.stroke = {self.stroke!r} m is invalid; it must be a finite non-zero "
                 "distance (|stroke| > 0; its sign is the direction of the move)"
             )
-        speed = _check_real(owner, "speed", self.speed, "m/s", minimum=0.0)
-        accel = _check_real(owner, "acceleration", self.acceleration, "m/s^2", minimum=0.0)
+        speed = check_real(owner, "speed", self.speed, "m/s", minimum=0.0)
+        accel = check_real(owner, "acceleration", self.acceleration, "m/s^2", minimum=0.0)
         jerk = None
         if self.jerk is not None:
             try:
-                jerk = _check_real(owner, "jerk", self.jerk, "m/s^3", minimum=0.0)
+                jerk = check_real(owner, "jerk", self.jerk, "m/s^3", minimum=0.0)
             except ExcitationError as exc:
                 raise ExcitationError(f"{exc} (or None for a trapezoidal profile)") from None
         _check_dwell(owner, "dwell_after", self.dwell_after)
@@ -300,8 +250,8 @@ class AxisMove:
         limits; the last breakpoint is at rest at ``p0 + stroke`` with a = j = 0.
         """
         owner = f"{type(self).__name__}.breakpoints"
-        t = _check_real(owner, "t0", t0, "s")
-        p = _check_real(owner, "p0", p0, "m")
+        t = check_real(owner, "t0", t0, "s")
+        p = check_real(owner, "p0", p0, "m")
         p_end = p + float(self.stroke)
         out: list[Breakpoint] = []
         if self.dwell_before > 0.0:
@@ -553,21 +503,14 @@ class StageTrajectory:
         pos: FloatArray = p0 + tau * (v0 + tau * (c2 + tau * c3))
         vel: FloatArray = v0 + tau * (2.0 * c2 + 3.0 * tau * c3)
         acc: FloatArray = 2.0 * c2 + 6.0 * tau * c3
-        before = tt < time[0]
-        if before.any():
-            pos[before] = self.position[0]
-            vel[before] = 0.0
-            acc[before] = 0.0
-        after = tt > time[-1]
-        if after.any():
-            pos[after] = self.position[-1]
-            vel[after] = 0.0
-            acc[after] = 0.0
+        pos[tt < time[0]] = self.position[0]
+        pos[tt >= time[-1]] = self.position[-1]
+        held = (tt < time[0]) | (tt > time[-1])
+        vel[held] = 0.0
+        acc[held] = 0.0
         at_end = tt == time[-1]
-        if at_end.any():
-            pos[at_end] = self.position[-1]
-            vel[at_end] = self.velocity[-1]
-            acc[at_end] = self.acceleration[-1]
+        vel[at_end] = self.velocity[-1]
+        acc[at_end] = self.acceleration[-1]
         return pos, vel, acc
 
     # -- peaks (analytic on the Hermite segments) -----------------------------
@@ -615,6 +558,13 @@ def _merge_times(times: FloatArray) -> FloatArray:
     return merged
 
 
+def _is_list(value: object, length: int | None = None) -> bool:
+    """A sequence other than a string (of ``length`` items, if given)."""
+    if not isinstance(value, Sequence) or isinstance(value, (str, bytes)):
+        return False
+    return length is None or len(value) == length
+
+
 def plan_moves(
     joint_names: Sequence[str],
     moves: Sequence[Sequence[AxisMove]],
@@ -632,31 +582,23 @@ def plan_moves(
     """
     owner = "plan_moves"
     names = _check_joint_names(owner, joint_names)
-    if (
-        isinstance(moves, (str, bytes))
-        or not isinstance(moves, Sequence)
-        or len(moves) != len(names)
-    ):
+    if not _is_list(moves, len(names)):
         count = len(moves) if isinstance(moves, Sequence) else type(moves).__name__
         raise ExcitationError(
             f"{owner}: moves has {count} entries for the {len(names)} joints {names}; it must "
             "hold one list of AxisMove per joint"
         )
-    if (
-        isinstance(start_positions, (str, bytes))
-        or not isinstance(start_positions, Sequence)
-        or (len(start_positions) != len(names))
-    ):
+    if not _is_list(start_positions, len(names)):
         raise ExcitationError(
             f"{owner}: start_positions = {start_positions!r} is invalid; it must hold one "
             f"position (m) per joint of {names}"
         )
     profiles: list[list[Breakpoint]] = []
     for j, (name, joint_moves, start) in enumerate(zip(names, moves, start_positions, strict=True)):
-        p = _check_real(owner, f"start_positions[{j}]", start, "m")
+        p = check_real(owner, f"start_positions[{j}]", start, "m")
         t = 0.0
         points = [Breakpoint(t, p, 0.0, 0.0, 0.0)]
-        if isinstance(joint_moves, (str, bytes)) or not isinstance(joint_moves, Sequence):
+        if not _is_list(joint_moves):
             raise ExcitationError(
                 f"{owner}: moves[{j}] (joint {name!r}) = {joint_moves!r} is invalid; it must "
                 "be a list of AxisMove"
@@ -770,12 +712,12 @@ def sine_trajectory(
     """
     owner = "sine_trajectory"
     names = _check_joint_names(owner, (joint_name,))
-    amp = _check_real(owner, "amplitude", amplitude, "m", minimum=0.0)
-    w = _check_real(owner, "omega", omega, "rad/s", minimum=0.0)
-    phi = _check_real(owner, "phase", phase, "rad")
-    off = _check_real(owner, "offset", offset, "m")
-    dur = _check_real(owner, "duration", duration, "s", minimum=TIME_RESOLUTION, strict=False)
-    dt = _check_real(owner, "step", step, "s", minimum=TIME_RESOLUTION, strict=False)
+    amp = check_real(owner, "amplitude", amplitude, "m", minimum=0.0)
+    w = check_real(owner, "omega", omega, "rad/s", minimum=0.0)
+    phi = check_real(owner, "phase", phase, "rad")
+    off = check_real(owner, "offset", offset, "m")
+    dur = check_real(owner, "duration", duration, "s", minimum=TIME_RESOLUTION, strict=False)
+    dt = check_real(owner, "step", step, "s", minimum=TIME_RESOLUTION, strict=False)
     n = max(1, math.ceil(dur / dt - 1e-9))
     if n + 1 > _MAX_SINE_POINTS:
         raise ExcitationError(
