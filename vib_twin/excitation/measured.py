@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+from vib_twin.excitation.checks import as_real
 from vib_twin.excitation.errors import ExcitationError, ExcitationFileError
 
 FloatArray = NDArray[np.float64]
@@ -43,12 +44,10 @@ ACCELERATION_HEADER: Final = ("t", "a1", "a2", "a3", "a4")
 MIN_SAMPLES: Final = 4
 SOURCES: Final = ("displacement", "acceleration")
 
-# Degree of the baseline removed from doubly integrated acceleration: 1, t (unknown
-# initial displacement and velocity), t^2 (constant accelerometer bias) and t^3 (bias
-# drifting linearly, e.g. with temperature).
+# The cubic baseline of integrate_acceleration (t^3: a bias drifting linearly, e.g. with
+# temperature).
 _BASELINE_DEGREE: Final = 3
-# Order of the Butterworth high-pass; applied forward and backward, so the magnitude is
-# that of order 4 and the phase is zero.
+# Applied forward and backward: the magnitude of order 4, zero phase.
 _HIGHPASS_ORDER: Final = 2
 # MeasuredBaseMotion holds uniform grids only: every step within this fraction of the
 # mean step (float rounding of t0 + k dt stays ~1e-9 even for long records).
@@ -131,12 +130,8 @@ def _frozen_copy(values: npt.ArrayLike) -> FloatArray:
 
 
 def _check_positive(name: str, value: float, unit: str) -> None:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float, np.integer, np.floating))
-        or not math.isfinite(value)
-        or value <= 0.0
-    ):
+    x = as_real(value)
+    if x is None or not math.isfinite(x) or x <= 0.0:
         raise ExcitationError(
             f"{name} = {value!r} is invalid; it must be a finite number > 0 {unit}"
         )
@@ -152,27 +147,23 @@ def integrate_acceleration(
 
     Time runs along axis 0 (shape (n,) or (n, channels)). Integration constants, sensor
     bias and drift are unobservable from acceleration, so the result is the dynamic
-    motion above ``highpass_hz``, with zero mean. Method:
+    motion above ``highpass_hz``, with zero mean:
 
     1. integrate twice with the trapezoidal rule, starting from zero;
     2. subtract from the displacement its least-squares cubic in t (and the cubic's
-       derivative from the velocity, keeping v = dx/dt): this removes the unknown
-       initial displacement and velocity, a constant bias (t^2) and a linearly drifting
-       bias (t^3) exactly. The fit is made on displacement, not acceleration: a trend
-       fitted to the acceleration also takes part of the signal, which integrated twice
-       grows as t^3 (centimetres of acceleration error become metres of displacement);
-    3. zero-phase 2nd-order Butterworth high-pass at ``highpass_hz``, forward and
-       backward (scipy ``filtfilt``), on displacement and velocity alike, to remove the
-       drift left by integrated noise. The edges use Gustafsson's initial conditions
-       (``method='gust'``) instead of reflection padding: with a cut-off this low the
-       edge transient dominates the error, and on a 20 s record of a 2 Hz sine it is
-       0.3-0.5 % r.m.s. with Gustafsson's method against ~1 % with mirror padding.
+       derivative from the velocity, keeping v = dx/dt): the unknown initial displacement
+       and velocity, a constant bias (t^2) and a linearly drifting bias (t^3) go exactly.
+       The fit is made on displacement: a trend fitted to the acceleration also takes part
+       of the signal, which integrated twice grows as t^3;
+    3. zero-phase 2nd-order Butterworth high-pass at ``highpass_hz`` (scipy ``filtfilt``)
+       on displacement and velocity alike, for the drift left by integrated noise, with
+       Gustafsson's edge conditions (``method='gust'``): at a cut-off this low the edge
+       transient dominates the error, and it is smaller than with mirror padding.
 
-    Default cut-off 0.2 Hz: a decade below the 2-4 Hz tractor body modes and well below
-    the cab mount modes, so those pass unchanged (|H|^2 = 0.9999 at 2 Hz), while drift
-    with periods above ~5 s is removed. Low-frequency motion is lost with it: at
-    4.4 km/h the paper's 4.75 m-pitch bumps excite ~0.26 Hz, which is attenuated and
-    cannot be recovered from accelerometers at all without a lower cut-off and a longer
+    The default 0.2 Hz is a decade below the 2-4 Hz tractor body modes and well below the
+    cab mount modes, so those pass unchanged, while drift with periods above ~5 s goes.
+    Slower motion goes with it: at 4.4 km/h the paper's 4.75 m-pitch bumps excite
+    ~0.26 Hz, which accelerometers cannot give back without a lower cut-off and a longer
     record. The first and last ~1/highpass_hz seconds are the least accurate.
     """
     _check_positive("dt", dt, "s")
@@ -446,9 +437,7 @@ def _uniform_time(table: _Table, dt_rtol: float) -> FloatArray:
             "strictly increasing",
         )
     step = float(np.median(steps))
-    # A step may also be off by the rounding of its two printed stamps (1e-6 s for
-    # microsecond stamps, i.e. 1e-3 of a 1 kHz step), but never by half a step, so a
-    # dropped or repeated sample is caught however coarsely the stamps are printed.
+    # Text stamps are no better than their digits, but never off by half a step.
     rounding = np.minimum(table.time_rounding[:-1] + table.time_rounding[1:], 0.5 * step)
     allowed = dt_rtol * step + rounding
     off = np.flatnonzero(np.abs(steps - step) > allowed)
@@ -488,10 +477,8 @@ def load_base_motion_csv(
 
     ``dt_rtol``: each time step may differ from the median step by this fraction plus
     the rounding of its two printed stamps (half a unit in their last digit each, capped
-    at half a step). Rounding is allowed for separately because text stamps cannot be
-    better than their digits (microsecond stamps scatter by 1e-3 of a 1 kHz step),
-    whereas a dropped, repeated or re-rated sample must be caught however they are
-    printed. The accepted time column is replaced by the exact uniform grid from its
+    at half a step, so a dropped or repeated sample is caught however coarsely they are
+    printed). The accepted time column is replaced by the exact uniform grid from its
     first to its last value.
 
     ``drift_removal`` (acceleration files): ``zero_phase`` (:func:`integrate_acceleration`)
