@@ -262,8 +262,6 @@ def integrate_acceleration_causal(
     """:class:`CausalDoubleIntegrator` over a whole record (n, channels): what a live twin
     computes sample by sample, for comparing a file with a stream."""
     acc = np.asarray(acceleration, dtype=np.float64)
-    if acc.ndim != 2 or not np.all(np.isfinite(acc)):
-        raise ExcitationError(f"acceleration must be finite with shape (n, channels), {acc.shape}")
     integrator = CausalDoubleIntegrator(dt, highpass_hz, acc.shape[1])
     disp, vel = np.empty_like(acc), np.empty_like(acc)
     for k in range(acc.shape[0]):

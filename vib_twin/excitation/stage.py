@@ -198,11 +198,6 @@ class AxisMove:
     # -- timing ---------------------------------------------------------------
 
     @property
-    def direction(self) -> float:
-        """+1.0 or -1.0: the sign of ``stroke``."""
-        return math.copysign(1.0, self.stroke)
-
-    @property
     def peak_speed(self) -> float:
         """Speed reached (m/s): ``speed``, up to the 1 ns rule of the class docstring."""
         return self._shape.peak_speed
@@ -225,7 +220,7 @@ class AxisMove:
     def _motion_phases(self) -> list[tuple[float, float, float]]:
         """(duration, acceleration at start, jerk) of each motion phase, signed."""
         s = self._shape
-        d = self.direction
+        d = math.copysign(1.0, self.stroke)
         a, j = s.peak_acceleration, s.jerk
         if j == 0.0:
             phases = [(s.t_accel, a, 0.0), (s.t_cruise, 0.0, 0.0), (s.t_accel, -a, 0.0)]
@@ -380,11 +375,7 @@ def _breakpoint_state(
     Taylor expansion from the latest breakpoint at or before t with its (right-limit)
     acceleration and jerk; the last breakpoint, at rest with a = j = 0, holds after it.
     """
-    bt = np.array([b.time for b in points])
-    bp = np.array([b.position for b in points])
-    bv = np.array([b.velocity for b in points])
-    ba = np.array([b.acceleration for b in points])
-    bj = np.array([b.jerk for b in points])
+    bt, bp, bv, ba, bj = np.array([dataclasses.astuple(b) for b in points]).T
     k = np.clip(np.searchsorted(bt, t, side="right") - 1, 0, bt.size - 1)
     tau = t - bt[k]
     p: FloatArray = bp[k] + tau * (bv[k] + tau * (ba[k] / 2.0 + tau * bj[k] / 6.0))
@@ -706,9 +697,9 @@ def sine_trajectory(
     ``amplitude`` A (m) > 0, ``omega`` w (rad/s) > 0, ``phase`` phi (rad), ``duration``
     (s). Points are equally spaced at duration / ceil(duration / step) <= ``step`` (s),
     the first at 0 and the last at ``duration``. The Hermite reconstruction between
-    points is within :func:`sine_hermite_error_bound` (e.g. 4e-10 m for A = 10 mm at
-    10 Hz with 1 ms steps). Outside [0, duration] the trajectory holds (at rest), so a
-    sine not starting or ending at rest jumps in velocity there.
+    points is within :func:`sine_hermite_error_bound`. Outside [0, duration] the
+    trajectory holds (at rest), so a sine not starting or ending at rest jumps in velocity
+    there.
     """
     owner = "sine_trajectory"
     names = _check_joint_names(owner, (joint_name,))

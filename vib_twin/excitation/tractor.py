@@ -71,28 +71,17 @@ class TractorBody:
                 f"({rear_x:g} .. {self.front_axle_x:g} m)"
             )
 
-    def wheel_positions(self) -> FloatArray:
-        """(x, y) of the tyre contacts: front-left, front-right, rear-left, rear-right."""
+    def _matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        # tyre contacts front-left, front-right, rear-left, rear-right: (x, y)
         xf, xr = self.front_axle_x, self.front_axle_x - self.wheelbase
         tf, tr = self.front_track / 2, self.rear_track / 2
-        return np.array([[xf, tf], [xf, -tf], [xr, tr], [xr, -tr]])
-
-    def _matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        wheels = self.wheel_positions()
-        dirs = np.column_stack(
-            [np.ones(4), wheels[:, 1], -(wheels[:, 0] - self.body_cg_x)]
-        )  # body heave/roll/pitch -> wheel-point vertical motion
+        wheels = np.array([[xf, tf], [xf, -tf], [xr, tr], [xr, -tr]])
+        # body heave/roll/pitch -> wheel-point vertical motion
+        dirs = np.column_stack([np.ones(4), wheels[:, 1], -(wheels[:, 0] - self.body_cg_x)])
         k = np.array([self.front_tyre_stiffness] * 2 + [self.rear_tyre_stiffness] * 2)
         c = np.array([self.front_tyre_damping] * 2 + [self.rear_tyre_damping] * 2)
         mass = np.diag([self.body_mass, self.body_roll_inertia, self.body_pitch_inertia])
         return mass, (dirs.T * c) @ dirs, (dirs.T * k) @ dirs, dirs.T * c, dirs.T * k
-
-    def natural_frequencies_hz(self) -> FloatArray:
-        """Undamped body modes on the tyres (bounce, pitch, roll), ascending."""
-        mass, _, stiffness, _, _ = self._matrices()
-        eig = np.linalg.eigvals(np.linalg.solve(mass, stiffness)).real
-        result: FloatArray = np.sort(np.sqrt(eig)) / (2 * np.pi)
-        return result
 
     def mount_base_motion(
         self,
