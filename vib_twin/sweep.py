@@ -19,15 +19,18 @@ Backends (``--backend``):
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from enum import StrEnum
-from typing import Any, Protocol
+from functools import partial
+from typing import Any
 
 from vib_twin.config import ParameterValue
 from vib_twin.errors import ConfigError
 from vib_twin.systems import get_system
 from vib_twin.systems.base import SweepPoint
+
+Point = Callable[[float], SweepPoint]  # one run of the sweep, picklable (a partial)
 
 
 class SweepBackend(StrEnum):
@@ -43,96 +46,53 @@ def sweep_point(
     return get_system(system).sweep(values, parameter, [value])[0]
 
 
-class SweepRunner(Protocol):
-    def __init__(self, jobs: int, scheduler: str | None) -> None: ...
-
-    def run(
-        self,
-        system: str,
-        values: Mapping[str, ParameterValue],
-        parameter: str,
-        points: Sequence[float],
-    ) -> list[SweepPoint]: ...
+def _serial(
+    point: Point, points: Sequence[float], jobs: int, scheduler: str | None
+) -> list[SweepPoint]:
+    return [point(v) for v in points]
 
 
-class SerialSweep:
-    def __init__(self, jobs: int, scheduler: str | None) -> None:
-        del jobs, scheduler
-
-    def run(
-        self,
-        system: str,
-        values: Mapping[str, ParameterValue],
-        parameter: str,
-        points: Sequence[float],
-    ) -> list[SweepPoint]:
-        return [sweep_point(system, values, parameter, v) for v in points]
+def _process(
+    point: Point, points: Sequence[float], jobs: int, scheduler: str | None
+) -> list[SweepPoint]:
+    if scheduler:
+        raise ConfigError("--scheduler is for --backend dask; the process pool is local")
+    with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(points)))) as pool:
+        futures = [pool.submit(point, v) for v in points]
+        return [f.result() for f in futures]
 
 
-class ProcessSweep:
-    def __init__(self, jobs: int, scheduler: str | None) -> None:
+def _dask(
+    point: Point, points: Sequence[float], jobs: int, scheduler: str | None
+) -> list[SweepPoint]:
+    from distributed import Client, LocalCluster
+
+    cluster: Any = None
+    try:
         if scheduler:
-            raise ConfigError("--scheduler is for --backend dask; the process pool is local")
-        self.jobs = jobs
-
-    def run(
-        self,
-        system: str,
-        values: Mapping[str, ParameterValue],
-        parameter: str,
-        points: Sequence[float],
-    ) -> list[SweepPoint]:
-        workers = max(1, min(self.jobs, len(points)))
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(sweep_point, system, dict(values), parameter, v) for v in points]
-            return [f.result() for f in futures]
-
-
-class DaskSweep:
-    def __init__(self, jobs: int, scheduler: str | None) -> None:
-        self.jobs = jobs
-        self.scheduler = scheduler
-
-    def run(
-        self,
-        system: str,
-        values: Mapping[str, ParameterValue],
-        parameter: str,
-        points: Sequence[float],
-    ) -> list[SweepPoint]:
-        from distributed import Client, LocalCluster
-
-        cluster: Any = None
-        try:
-            if self.scheduler:
-                client = Client(self.scheduler, timeout="5s")
-            else:
-                cluster = LocalCluster(
-                    n_workers=self.jobs, threads_per_worker=1, processes=True,
-                    dashboard_address=None,
-                )  # fmt: skip
-                client = Client(cluster)
-        except OSError as exc:
-            raise ConfigError(
-                f"--scheduler {self.scheduler!r}: cannot reach the Dask scheduler ({exc})"
-            ) from None
-        try:
-            futures = client.map(
-                sweep_point, [system] * len(points), [dict(values)] * len(points),
-                [parameter] * len(points), list(points), pure=False,
-            )  # fmt: skip
-            result: list[SweepPoint] = client.gather(futures)
-            return result
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            client = Client(scheduler, timeout="5s")
+        else:
+            cluster = LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
+            )
+            client = Client(cluster)
+    except OSError as exc:
+        raise ConfigError(
+            f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc})"
+        ) from None
+    try:
+        result: list[SweepPoint] = client.gather(client.map(point, list(points), pure=False))
+        return result
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
-SWEEP_BACKENDS: dict[SweepBackend, type[SweepRunner]] = {
-    SweepBackend.SERIAL: SerialSweep,
-    SweepBackend.PROCESS: ProcessSweep,
-    SweepBackend.DASK: DaskSweep,
+SWEEP_BACKENDS = {
+    SweepBackend.SERIAL: _serial,
+    SweepBackend.PROCESS: _process,
+    SweepBackend.DASK: _dask,
 }
 
 
@@ -158,4 +118,5 @@ def run_sweep(
     if not points:
         raise ConfigError("--values: give at least one value to sweep")
     get_system(system).sweep(values, parameter, [])  # checks the parameter name up front
-    return SWEEP_BACKENDS[kind](workers, scheduler).run(system, values, parameter, points)
+    point = partial(sweep_point, system, dict(values), parameter)
+    return SWEEP_BACKENDS[kind](point, points, workers, scheduler)

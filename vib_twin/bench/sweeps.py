@@ -40,7 +40,7 @@ def cpu_bound(iterations: int) -> int:
 
 def _pool_wall(task: Callable[[int], object], args: list[int], workers: int) -> float:
     """Wall time of ``task`` over ``args`` on a fresh pool (start included), the way
-    ``vib_twin.sweep.ProcessSweep`` runs its points."""
+    ``vib_twin.sweep``'s process backend runs its points."""
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(task, a) for a in args]
