@@ -53,7 +53,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vib_twin.analysis.errors import AnalysisError
-from vib_twin.analysis.spectra import as_signal, check_sampling_rate, sampling_rate_from_times
+from vib_twin.analysis.spectra import (
+    as_signal,
+    check_sampling_rate,
+    periodogram,
+    sampling_rate_from_times,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -68,9 +73,7 @@ RESIDUAL_WINDOW_S: Final = 1.0  # residual vibration: max deviation over the las
 class SettlingResult:
     """Settling of one channel after a move ending at ``move_end`` (units of the response).
 
-    settling_time: s from ``move_end`` until the response stays within +/- tolerance of
-        ``final_value``; 0.0 if it never leaves the band after the move; ``math.inf`` if
-        it is still outside the band at the end of the record (then ``settled`` is False).
+    settling_time: s, as defined in the module docstring (``math.inf`` when not ``settled``).
     peak_during_move: max |response - response[0]| for t <= move_end, the excursion from
         the equilibrium at the start of the record.
     peak_after_move: max |response - final_value| for t > move_end.
@@ -87,16 +90,6 @@ class SettlingResult:
     peak_after_move: float
     residual_amplitude: float
     message: str
-
-
-def _check_time(time: ArrayLike) -> tuple[FloatArray, float]:
-    """``time`` as an array and its sampling rate; messages name the parameter ``time``."""
-    t = as_signal(time, name="time", min_samples=2)
-    try:
-        fs = sampling_rate_from_times(t)
-    except AnalysisError as exc:  # the shared check calls its argument time_s
-        raise AnalysisError(str(exc).replace("time_s", "time")) from exc
-    return t, fs
 
 
 def _finite(name: str, value: float, what: str) -> float:
@@ -118,17 +111,12 @@ def settling_time(
 ) -> SettlingResult:
     """Settling time, peaks and residual vibration of ``response`` after a move.
 
-    ``time`` (s) must be strictly increasing and uniformly sampled (steps within 1 % of
-    their median, as ``spectra.sampling_rate_from_times``); ``response`` has one sample per
-    time stamp. ``move_end`` (s) must lie in the record, with at least RESIDUAL_WINDOW_S =
-    1 s of record after it; when ``final_value`` is None, the final-value window (last
-    10 % of the record, at least 0.5 s) must also lie after ``move_end``. ``tolerance`` is
-    the half-width of the settling band, > 0, in the units of the response.
-
-    See the module docstring for the definitions; the result fields are described in
-    ``SettlingResult``.
+    ``time`` (s) uniformly sampled (``spectra.sampling_rate_from_times``); ``move_end`` (s)
+    in the record, RESIDUAL_WINDOW_S of record after it; ``tolerance`` > 0, the half-width
+    of the settling band in the units of the response.
     """
-    t, fs = _check_time(time)
+    t = as_signal(time, name="time", min_samples=2)
+    fs = sampling_rate_from_times(t, name="time")
     x = as_signal(response, name="response", min_samples=2)
     if x.size != t.size:
         raise AnalysisError(
@@ -283,21 +271,14 @@ def _nominal(n: int) -> float:
     return float(f"{_NOMINAL_DECADE[n % 10] * 10.0 ** (n // 10):.3g}")
 
 
-def _read_only(a: NDArray[np.generic]) -> None:
-    a.setflags(write=False)  # frozen means frozen: no consumer edits a shared spectrum
-
-
 def third_octave_velocity(
     velocity: ArrayLike, fs: float, f_low: float = 1.0, f_high: float = 80.0
 ) -> ThirdOctaveSpectrum:
     """One-third-octave band r.m.s. of ``velocity`` (m/s) sampled at ``fs`` Hz.
 
-    Bands: every IEC 61260 base-10 centre 10^(n/10) Hz from ``f_low`` to ``f_high``
-    (nominal values accepted: 1 ... 80 Hz gives the 20 bands 1, 1.25, ..., 63, 80 Hz).
-    ``fs`` must be at least twice the upper edge of the highest band (178 Hz for 80 Hz).
-    Band values from the record's periodogram (rectangular window, mean removed), bins in
-    [lower, upper); a band narrower than 1/T is NaN (the 1 Hz band, 0.23 Hz wide, needs
-    T >= 4.3 s). A record that resolves none of the bands is refused.
+    Bands: every centre 10^(n/10) Hz from ``f_low`` to ``f_high`` (nominal values accepted:
+    1 ... 80 Hz gives the 20 bands 1, 1.25, ..., 63, 80 Hz); ``fs`` at least twice the
+    upper edge of the highest band. A record that resolves none of the bands is refused.
     """
     n_band = _band_numbers(f_low, f_high)
     centre = 10.0 ** (n_band / 10.0)
@@ -318,11 +299,7 @@ def third_octave_velocity(
             f"{_nominal(int(n_band[0])):g} to {_nominal(int(n_band[-1])):g} Hz (the widest "
             f"is {float(width[-1]):g} Hz): record at least {1.0 / float(width[-1]):g} s"
         )
-    x = x - x.mean()
-    power = np.abs(np.fft.rfft(x)) ** 2 / n**2
-    power[1:] *= 2.0
-    if n % 2 == 0:
-        power[-1] /= 2.0  # the Nyquist bin has no negative-frequency twin
+    power = periodogram(x, 0, n // 2)
     freq = np.fft.rfftfreq(n, 1.0 / fs)
     # Bin k goes to the band whose [lower, upper) holds it; cumulative sums make it O(N).
     csum = np.concatenate(([0.0], np.cumsum(power)))
@@ -332,7 +309,7 @@ def third_octave_velocity(
     band_rms = np.where(width >= df, np.sqrt(mean_square), np.nan).astype(np.float64)
     nominal = np.array([_nominal(int(k)) for k in n_band], dtype=np.float64)
     for a in (n_band, centre, nominal, lower, upper, band_rms):
-        _read_only(a)
+        a.setflags(write=False)  # frozen means frozen: no consumer edits a shared spectrum
     return ThirdOctaveSpectrum(
         band=n_band,
         centre_hz=centre,

@@ -66,28 +66,31 @@ def check_sampling_rate(fs: float, minimum_hz: float = 0.0, why: str = "") -> fl
     return value
 
 
-def sampling_rate_from_times(time_s: ArrayLike, rel_tolerance: float = 0.01) -> float:
+def sampling_rate_from_times(
+    time_s: ArrayLike, rel_tolerance: float = 0.01, name: str = "time_s"
+) -> float:
     """Sampling rate of uniformly sampled timestamps (s), from the median step.
 
     Every step must lie within ``rel_tolerance`` of the median: the spectral and ISO 2631
     functions assume uniform sampling, and silently using a mean rate on a record with gaps
-    or jitter would smear the spectrum. Resample such records first.
+    or jitter would smear the spectrum. Resample such records first. Messages call the
+    timestamps ``name``.
     """
-    t = as_signal(time_s, name="time_s", min_samples=2)
+    t = as_signal(time_s, name=name, min_samples=2)
     if not (math.isfinite(rel_tolerance) and rel_tolerance >= 0.0):
         raise AnalysisError(f"rel_tolerance must be finite and >= 0, got {rel_tolerance!r}")
     dt = np.diff(t)
     if np.any(dt <= 0.0):
         i = int(np.flatnonzero(dt <= 0.0)[0])
         raise AnalysisError(
-            f"time_s must be strictly increasing; time_s[{i + 1}]={t[i + 1]!r} follows "
-            f"time_s[{i}]={t[i]!r}"
+            f"{name} must be strictly increasing; {name}[{i + 1}]={t[i + 1]!r} follows "
+            f"{name}[{i}]={t[i]!r}"
         )
     step = float(np.median(dt))
     worst = float(np.max(np.abs(dt - step))) / step
     if worst > rel_tolerance:
         raise AnalysisError(
-            f"time_s is not uniformly sampled: steps range from {dt.min():.6g} s to "
+            f"{name} is not uniformly sampled: steps range from {dt.min():.6g} s to "
             f"{dt.max():.6g} s around a median of {step:.6g} s (deviation {worst:.1%} > "
             f"rel_tolerance {rel_tolerance:.1%}); resample to a uniform grid first"
         )
@@ -314,15 +317,22 @@ def total_power(signal: ArrayLike, fs: float, f_low: float = 0.0, f_high: float 
     x = as_signal(signal, min_samples=2)
     fs = check_sampling_rate(fs)
     lo, hi = _check_band(f_low, f_high, fs / 2.0)
-    n = x.size
-    f = np.fft.rfftfreq(n, 1.0 / fs)
+    f = np.fft.rfftfreq(x.size, 1.0 / fs)
     inside = np.flatnonzero((f >= lo) & (f <= hi))  # one run of bins: f increases
     if inside.size == 0:
         return 0.0
-    first, last = int(inside[0]), int(inside[-1])
-    # only the band's bins are kept past the FFT: the memory of a long record's spectrum once
-    spectrum = np.abs(np.fft.rfft(x - x.mean())[first : last + 1]) ** 2 / n**2
-    spectrum[1 if first == 0 else 0 :] *= 2.0  # every bin but DC
+    return float(periodogram(x, int(inside[0]), int(inside[-1])).sum())
+
+
+def periodogram(x: FloatArray, first: int, last: int) -> FloatArray:
+    """Bins ``first`` to ``last`` of the one-sided periodogram of ``x``, mean removed, each
+    bin the mean square of its content (rectangular window: the bins add up to the variance).
+
+    Only those bins are kept past the FFT: the memory of a long record's spectrum once.
+    """
+    n = x.size
+    power = np.abs(np.fft.rfft(x - x.mean())[first : last + 1]) ** 2 / n**2
+    power[1 if first == 0 else 0 :] *= 2.0  # every bin but DC
     if n % 2 == 0 and last == n // 2:
-        spectrum[-1] /= 2.0  # the Nyquist bin has no negative-frequency twin
-    return float(spectrum.sum())
+        power[-1] /= 2.0  # the Nyquist bin has no negative-frequency twin
+    return power
