@@ -49,10 +49,8 @@ F2_HZ = 100.0  # band-limiting low-pass corner
 Q_BUTTERWORTH = 1.0 / math.sqrt(2.0)
 
 # Sampling-rate rule fs >= 4 f2 = 400 Hz: then the digital filter is within 3 % of the
-# analog weighting over the whole 0.5-100 Hz band (measured max deviation 2.6 % at 400 Hz,
-# 1.3 % at 500 Hz, 0.5 % at 1 kHz, 0.02 % at 5 kHz). Lower rates crush the band top
-# against Nyquist, where the bilinear low-pass must reach zero: 12 % off at 80 Hz and 22 %
-# at 100 Hz for fs = 300 Hz, 26 % and 59 % for 250 Hz.
+# analog weighting over the whole 0.5-100 Hz band. Lower rates crush the band top against
+# Nyquist, where the bilinear low-pass must reach zero.
 MIN_FS_HZ = 4.0 * F2_HZ
 
 GRAVITY_MS2 = 9.80665
@@ -87,14 +85,11 @@ class _Params:
     f3: float
     f4: float
     q4: float
-    f5: float | None = None
-    q5: float | None = None
-    f6: float | None = None
-    q6: float | None = None
+    step: tuple[float, float, float, float] | None = None  # upward step f5, Q5, f6, Q6
 
 
 _PARAMS: dict[Weighting, _Params] = {
-    Weighting.WK: _Params(f3=12.5, f4=12.5, q4=0.63, f5=2.37, q5=0.91, f6=3.35, q6=0.91),
+    Weighting.WK: _Params(f3=12.5, f4=12.5, q4=0.63, step=(2.37, 0.91, 3.35, 0.91)),
     Weighting.WD: _Params(f3=2.0, f4=2.0, q4=0.63),
 }
 
@@ -125,8 +120,8 @@ def _sections(weighting: Weighting) -> list[_Section]:
     # The bilinear transform squeezes frequencies, which makes the a-v transition's 1/f tail
     # fall short by ~ (pi/fs)^2 (f^2 - f4^2) / 3 near f2. Prewarping the low-pass at
     # sqrt(2 f2^2 - f4^2) instead of f2 raises its gain near f2 by the same amount, cancelling
-    # that leading error at the band edge (0.5 % instead of 3.3 % at fs = 1 kHz). At ~141 Hz
-    # it stays below 0.4 fs for every accepted rate (fs >= MIN_FS_HZ).
+    # that leading error at the band edge. At ~141 Hz it stays below 0.4 fs for every
+    # accepted rate (fs >= MIN_FS_HZ).
     low_pass_prewarp = math.sqrt(2.0 * F2_HZ**2 - p.f4**2)
     sections = [
         # Polynomials in s (the high-pass multiplied through by s^2): no division by s at DC.
@@ -134,14 +129,14 @@ def _sections(weighting: Weighting) -> list[_Section]:
         _Section(b=(0.0, 0.0, w2 * w2), a=(1.0, w2 / q, w2 * w2), prewarp_hz=low_pass_prewarp),
         _Section(b=(0.0, w4 * w4 / w3, w4 * w4), a=(1.0, w4 / p.q4, w4 * w4), prewarp_hz=p.f4),
     ]
-    if p.f5 is not None and p.q5 is not None and p.f6 is not None and p.q6 is not None:
-        w5, w6 = 2.0 * math.pi * p.f5, 2.0 * math.pi * p.f6
-        # Times w6^2 top and bottom: the (w5/w6)^2 gain factor is then already included.
+    if p.step is not None:
+        f5, q5, f6, q6 = p.step
+        w5, w6 = 2.0 * math.pi * f5, 2.0 * math.pi * f6
+        # Times w6^2 top and bottom: the (w5/w6)^2 gain factor is then already included;
+        # prewarped at the geometric centre of the step.
         sections.append(
             _Section(
-                b=(1.0, w5 / p.q5, w5 * w5),
-                a=(1.0, w6 / p.q6, w6 * w6),
-                prewarp_hz=math.sqrt(p.f5 * p.f6),  # geometric centre of the step
+                b=(1.0, w5 / q5, w5 * w5), a=(1.0, w6 / q6, w6 * w6), prewarp_hz=math.sqrt(f5 * f6)
             )
         )
     return sections
@@ -187,11 +182,7 @@ def _bilinear_biquad(sec: _Section, fs: float) -> FloatArray:
 
 
 def weighting_sos(weighting: Weighting | str, fs: float) -> FloatArray:
-    """Digital weighting filter as second-order sections, shape (n_sections, 6).
-
-    Rows: band-limiting high-pass, band-limiting low-pass, a-v transition and (Wk) upward
-    step, each from its own analog section by a prewarped bilinear transform.
-    """
+    """Digital weighting filter as second-order sections (one row per analog section)."""
     w = _weighting(weighting)
     fs = _check_weighting_fs(fs, w)
     return np.vstack([_bilinear_biquad(sec, fs) for sec in _sections(w)])
@@ -227,12 +218,6 @@ def _window_samples(fs: float, tau: float) -> int:
             f"tau={tau:g} s is shorter than one sample at fs={fs:g} Hz; use tau >= {1 / fs:g} s"
         )
     return n
-
-
-def weighted_rms(aw: ArrayLike) -> float:
-    """Overall weighted r.m.s. a_w = sqrt(mean(a_w(t)^2)) (ISO 2631-1 6.1), m/s^2."""
-    x = as_signal(aw, name="aw")
-    return float(np.sqrt(np.mean(x * x)))
 
 
 def running_rms(aw: ArrayLike, fs: float, tau: float = TAU_RUNNING_RMS_S) -> FloatArray:
@@ -454,7 +439,8 @@ def whole_body_metrics(
             f"{TAU_RUNNING_RMS_S:g} s running r.m.s. window"
         )
     # Block by block (issue 6: memory independent of the record's length); the values are
-    # those of weighted_rms, mtvv, vdv and crest_factor on the whole weighted record.
+    # those of the overall r.m.s. (ISO 2631-1 6.1), mtvv, vdv and crest_factor on the whole
+    # weighted record.
     sums = _WeightedSums(n_window)
     skip = n_settle
     for block in weighted_blocks(x, fs, w, start_at_rest=start_at_rest):
