@@ -15,7 +15,6 @@ from vib_twin.models.reflexion_joint import (
     ReflexionJointModel,
     ReflexionJointParameters,
     _kinematics,
-    _moment_numerators_printed,
     paper_parameters,
 )
 
@@ -162,6 +161,73 @@ def test_a51_correction_and_atan2_form(model: ReflexionJointModel) -> None:
     along_theta = _a51_printed(p, 0.0 + 1e-12, 1e-6, misprint=True)
     along_phi = _a51_printed(p, 1e-6, 1e-12, misprint=True)
     assert abs(along_theta - along_phi) > 1e-3 * p.ball_radius**2
+
+
+def _moment_numerators_printed(
+    p: ReflexionJointParameters, phi: float, theta: float
+) -> tuple[float, float, float, float]:
+    """The printed long forms of P_Bx y_px, P_Bx z_px, P_By x_py, P_Bz x_pz.
+
+    Valid for 0 < theta, phi < theta2 (the printed beta = asin sqrt(1 - s gamma1) needs
+    gamma1 >= 0).
+    """
+    r = p.ball_radius
+    p1, p2, p3 = p.back_pressure_1, p.back_pressure_2, p.internal_pressure
+    t1, t2 = p.flat_face_angle, p.seal_pitch_angle
+    cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    rho = np.sqrt(1 - ct**2 * cf**2)
+    k8 = 8 / 3 * r**3 * np.sin(t2) ** 2 * np.cos(t2)
+    y_c = -r * ct * sf / rho
+    y1 = (
+        -(r**3) / 3 * st**2
+        - cf / 3 * np.sqrt((r**2 - y_c**2) ** 3)
+        + np.sqrt((r**2 * ct**2 - y_c**2) ** 3) / (3 * ct)
+    )
+    y3 = k8 * st * ct * cf
+    y2 = -(y1 + y3)
+    y2p = -y1
+    y1p = k8 * st * ct * cf - y2p
+    n_ypx = p1 * y1 + p2 * y2 + p3 * y3 - p1 * y1p - p2 * y2p
+    z_c = -r * cf * st / rho
+    z1 = (
+        -(r**3) / 3 * sf**2
+        - ct / 3 * np.sqrt((r**2 - z_c**2) ** 3)
+        + np.sqrt((r**2 * cf**2 - z_c**2) ** 3) / (3 * cf)
+    )
+    z3 = k8 * sf * cf * ct
+    z2 = -(z1 + z3)
+    z2p = -z1
+    z1p = -k8 * sf * cf * ct - z2p
+    n_zpx = p1 * z1 + p2 * z2 + p3 * z3 - p1 * z1p - p2 * z2p
+
+    def n_x(angle: float) -> float:
+        s_a, c_a = np.sin(angle), np.cos(angle)
+        alpha = np.arccos(np.cos(t2) / c_a)
+        gamma1 = np.arcsin(np.tan(angle) / np.tan(t2))
+        beta = np.arcsin(np.sqrt(1 - np.sin(gamma1)))
+        c23 = 2 * r**3 / 3
+        s_hat = c23 * (
+            np.sin(t2) ** 3 * s_a**2 * np.cos(gamma1) ** 3
+            + 0.75
+            * np.sin(t2)
+            * np.cos(t2)
+            * (
+                np.sin(t2) * s_a * c_a * (2 * beta + np.sin(2 * beta))
+                - 4 * np.cos(t2) * s_a**2 * np.sin(beta)
+            )
+        )
+        q = 1.5 * np.pi * np.sin(t2) ** 2 * np.cos(t2) * s_a * c_a
+        s3a = np.sin(alpha) ** 3
+        x1 = s_hat + c23 * (c_a**2 - s3a - q)
+        x2 = -s_hat + c23 * (s3a - c_a**2)
+        x3 = s_hat + c23 * (-s3a + np.sin(t1) ** 3)
+        x1p = s_hat + c23 * (-s3a + c_a**2)
+        x2p = -x1
+        x3p = s_hat + c23 * (np.sin(t1) ** 3 - s3a - q)
+        return float(p1 * x1 + p2 * x2 + p3 * x3 - p1 * x1p - p2 * x2p - p3 * x3p)
+
+    # x_pz: x_py with P_By -> -P_Bz and theta -> phi, so P_Bz x_pz = -(numerator at phi).
+    return float(n_ypx), float(n_zpx), n_x(theta), -n_x(phi)
 
 
 def test_moment_closed_forms_equal_printed_long_forms(model: ReflexionJointModel) -> None:

@@ -8,30 +8,15 @@ STATE_LAW the clipped law from the state (``contact_mode=None`` of ``acceleratio
 reaches the kernels as one float64 vector (``kernel_constants``), so this module needs the
 model module only for its type names; the model imports this one.
 
-Default ``simulate(method="compiled")``: Hairer's DOP853 (scipy's coefficients
-and step control) in machine code (``kernel``), rtol 1e-10, steps ending on the output grid,
-every stop entry/exit located by regula falsi on the step length to 1e-12 of the step and
-the integration restarted in the new contact mode. The right-hand side is the scalar form of
-the numpy methods below (equal to 1.6e-15 relative, tested), ~0.25 us instead of ~115 us, so
-an explicit method's extra steps on the stiff resting contact (eigenvalues to ~ -2.3e5 1/s,
-DOP853's steps then stability-bound at ~2.5e-5 s) cost far less than an implicit one's
-Jacobians in Python. Measured (2 cores shared with other jobs; references: scipy DOP853 rtol
-1e-12 with the same event handling, atol 1e-13 m, 1e-12 rad, 1e-10 m/s, 1e-9 rad/s; error =
-max over coordinates of max|x - x_ref| / peak|x_ref|, the peak floored at 1e-3 of the largest):
-
-* free response 0-0.5 s: 45-56 ms (9-11x real time), 155k RHS calls, 11k steps, 27 stop
-  switches (impact at 0.0964 s, bounces, rattling on the stop at the ball's ~1 kHz after
-  0.29 s). Error 1.6e-9 over 0-0.15 s (X 7.5e-13 m, x_G 4.8e-11 m, pitch 3.5e-12 rad; the
-  first entry/exit at 0.09641962/0.09696605 s as the reference's); 1.3e-4 over 0-0.5 s (X
-  5.9e-8 m): the rattling is sensitive to every earlier error, Radau rtol 1e-10 differs from
-  the reference by 2.4e-4 there and the previous default, Radau rtol 1e-6 (7.2 s with this
-  RHS), by 8.9e-4.
-* forced F_Z = 1e3 sin(2 pi t) N, 0-2 s (the slider on the stop throughout): 0.6-0.7 s,
-  1.2M RHS calls, error 2.3e-10.
-* forced F_X = 1e4 sin(2 pi t) N, 0-2 s (~150 switches on both stops): ~0.5 s; exact to
-  7e-11 until the first impact, afterwards chaotic: Radau rtol 1e-10 and the reference
-  differ by 15 % of the peaks (x_G 0.76 mm), the compiled run by 10-20 %; compare such runs
-  by statistics (contact pulse rates, force levels), not sample by sample.
+Default ``simulate(method="compiled")``: Hairer's DOP853 (scipy's coefficients and step
+control) in machine code (``kernel``), rtol 1e-10, steps ending on the output grid, every stop
+entry/exit located by regula falsi on the step length to 1e-12 of the step and the integration
+restarted in the new contact mode. The scalar right-hand side costs a small fraction of the
+numpy one, so an explicit method's extra steps on the stiff resting contact (eigenvalues to
+~ -2.3e5 1/s bound DOP853's steps by stability) cost far less than an implicit one's Jacobians
+in Python. After the first impact the runs are chaotic (rattling on the stop is sensitive to
+every earlier error; Radau and a tight reference differ there by percents of the peaks):
+compare such runs by statistics (contact pulse rates, force levels), not sample by sample.
 """
 
 from __future__ import annotations
@@ -518,15 +503,15 @@ def derivative_of(
 
 
 @dataclass(frozen=True)
-class GridRun:
-    """What ``integrate_on_grid`` computed: the state on the output grid and the counts."""
-
-    state: FloatArray  # (n + 1, 14): the state at each output time
-    switch_log: FloatArray  # (time, new mode) of the first SWITCH_LOG stop entries/exits
+class SimulationResult:
+    time: FloatArray  # (N,)
+    state: FloatArray  # (N, 14): [x, x']
     rhs_evaluations: int
-    steps: tuple[int, int]  # accepted, rejected
-    contact_switches: int
-    wall_time: float
+    wall_time: float  # s
+    method: str
+    contact_switches: int = 0  # stop entries and exits located (hybrid contact)
+    switch_log: FloatArray | None = None  # (time s, new contact mode) of each (<= 10000)
+    steps: tuple[int, int] = (0, 0)  # accepted, rejected (method "compiled")
 
 
 def integrate_on_grid(
@@ -538,7 +523,7 @@ def integrate_on_grid(
     rtol: float,
     atol: FloatArray,
     max_step: float,
-) -> GridRun:
+) -> SimulationResult:
     """``_integrate`` from state x0 over the uniform grid ``times`` (two or more, checked by
     the caller); a failed run raises ModelError naming the last time reached."""
     n = times.size - 1
@@ -575,11 +560,13 @@ def integrate_on_grid(
         }[status]
         raise ModelError(f"method 'compiled' failed after t = {times[last]!r} s: {why}")
     switches = int(counts[3])
-    return GridRun(
+    return SimulationResult(
+        time=times,
         state=out,
-        switch_log=log[: min(switches, SWITCH_LOG)],
         rhs_evaluations=int(counts[0]),
-        steps=(int(counts[1]), int(counts[2])),
-        contact_switches=switches,
         wall_time=wall,
+        method="compiled",
+        contact_switches=switches,
+        switch_log=log[: min(switches, SWITCH_LOG)],
+        steps=(int(counts[1]), int(counts[2])),
     )

@@ -39,7 +39,7 @@ Pressure terms (seed appendix), with the corrections found when re-checking them
   (the last from the seed's rule "x_pz = x_py with P_By -> -P_Bz, theta -> phi"). The
   y-/z- sign difference of P1 is as printed; for Table 2 (P2 = P3) it makes the yaw and pitch
   restoring moments equal, as the axisymmetric seal layout (theta2 = phi2) requires, so it is
-  kept. ``_moment_numerators_printed`` evaluates the printed long forms for the test.
+  kept. The tests evaluate the printed long forms against these.
 * A_S = pi (d2^2 - d3^2) is printed; d2, d3 are diameters, so the annulus is
   pi/4 (d2^2 - d3^2). It is zero for Table 2 (pressure-balanced slider, seed section 2) and
   is only ever multiplied, never divided by.
@@ -49,25 +49,10 @@ Pressure terms (seed appendix), with the corrections found when re-checking them
 
 Integrator. Default ``simulate(method="compiled")``: Hairer's DOP853 in machine code with
 every stop entry/exit located and the integration restarted in the new contact mode
-(models/reflexion_compiled.py, which also holds the study behind that choice).
-
-The scipy methods (``method`` "Radau", "DOP853", ...) remain, with the compiled right-hand
-side for ``force`` None or :class:`HarmonicForce`. The study that chose Radau for them
-(numpy right-hand side; nfev = right-hand-side calls; errors at t_end against Radau rtol
-1e-9, which agrees with its hybrid variant to 3.5e-8 rad):
-
-* free response 0-0.2 s (1 kHz ringing, no contact): Radau 1e-6 36k nfev, DOP853 1e-6 16k,
-  LSODA 1e-6 14k, BDF 1e-6 13k; but peak-to-peak X over 0.18-0.20 s is 9.78 um (Radau 1e-9,
-  Radau 1e-6, DOP853 1e-6), 9.16 (LSODA 1e-6), 6.86 (BDF 1e-6): numerical damping of the
-  lightly damped ball mode. LSODA needs rtol 1e-8 (31k) to match.
-* free response 0-1 s (slider hits the outer stop at 0.0964 s and then rests on it):
-  Radau 1e-6 71k nfev / 11.7 s, BDF 62k / 10.5 s, LSODA 58k / 8.7 s, DOP853 341k / 53 s;
-  pitch error <= 5e-6 rad for all.
-* forced F_X = 1e4 sin(2 pi t) N from the equilibrium, 0-1 s, impacts on both stops:
-  Radau 1e-6 78k nfev / 12 s (split: 62k / 10 s), LSODA 1e-6 49k (split 50k), BDF 1e-6 34k
-  (split 29k), DOP853 1e-6 335k / 50 s (split 338k); pitch errors 2e-6 .. 4e-5 rad (0.01-0.2
-  % of the 1.53 deg pitch) for all at rtol 1e-6, LSODA 1e-8 7e-6 .. 1e-5 rad for 74-80k.
-  The explicit method pays ~5x for the stiff resting contact even with event handling.
+(models/reflexion_compiled.py). The scipy methods (``method`` "Radau", "DOP853", ...) remain as
+references, on the compiled right-hand side for ``force`` None or :class:`HarmonicForce`.
+Among them Radau suits the stiff resting contact: BDF and LSODA at rtol 1e-6 damp the lightly
+damped ~1 kHz ball mode numerically, and DOP853 pays several times over for the resting contact.
 
 Seal damping: c_eq = gamma k_eq / omega (hysteretic loss factor turned viscous). The seed
 does not say which omega; its free response shows the ball X vibration at ~975 Hz, the only
@@ -90,6 +75,7 @@ from vib_twin.models.linear import FloatArray
 from vib_twin.models.modes import Mode, state_space_modes
 from vib_twin.models.reflexion_compiled import (
     STATE_LAW,
+    SimulationResult,
     derivative_of,
     force_arguments,
     integrate_on_grid,
@@ -112,9 +98,8 @@ DEG = np.pi / 180.0
 # Force at E: (t, state) -> [F_X, F_Y, F_Z, M_X, M_Y, M_Z] in N and N m (housing frame).
 ForceAtE = Callable[[float, FloatArray], FloatArray]
 
-# simulate(): default tolerances (module docstring, "Integrator"). atol = rtol * ATOL_SCALE:
-# 1 mm, 10 mrad and 1 m/s, 10 rad/s of each coordinate and rate type (at rtol 1e-6 the
-# previous 1e-9 m, 1e-8 rad, 1e-6 m/s, 1e-5 rad/s).
+# simulate(): default tolerances. atol = rtol * ATOL_SCALE: 1 mm, 10 mrad and 1 m/s, 10 rad/s
+# of each coordinate and rate type.
 COMPILED_RTOL = 1e-10
 ATOL_SCALE = np.array([1e-3] * 4 + [1e-2] * 3 + [1.0] * 4 + [10.0] * 3)
 OUTPUT_STEP = 1e-4  # s, the output grid of method "compiled" without t_eval
@@ -265,18 +250,6 @@ def paper_parameters() -> ReflexionJointParameters:
         seal_height=2.2 / MM_PER_M,
         seal_thickness=5.0 / MM_PER_M,
     )
-
-
-@dataclass(frozen=True)
-class SimulationResult:
-    time: FloatArray  # (N,)
-    state: FloatArray  # (N, 14): [x, x']
-    rhs_evaluations: int
-    wall_time: float  # s
-    method: str
-    contact_switches: int = 0  # stop entries and exits located (hybrid contact)
-    switch_log: FloatArray | None = None  # (time s, new contact mode) of each (<= 10000)
-    steps: tuple[int, int] = (0, 0)  # accepted, rejected (method "compiled")
 
 
 @dataclass(frozen=True)
@@ -874,16 +847,7 @@ class ReflexionJointModel:
             self._constants, x0, times, force, split_at_contact, rtol, atol, max_step
         )
         self.rhs_evaluations += run.rhs_evaluations
-        return SimulationResult(
-            time=times,
-            state=run.state,
-            rhs_evaluations=run.rhs_evaluations,
-            wall_time=run.wall_time,
-            method="compiled",
-            contact_switches=run.contact_switches,
-            switch_log=run.switch_log,
-            steps=run.steps,
-        )
+        return run
 
     def compiled_rhs(
         self, force: HarmonicForce | None = None, contact_mode: int | None = None
@@ -920,73 +884,6 @@ class _SwitchEvent:
         p = self.model.parameters
         level = p.d + p.stroke_max if self.side > 0 else p.d + p.stroke_min
         return float(self.side * (q[3] - level))
-
-
-def _moment_numerators_printed(
-    p: ReflexionJointParameters, phi: float, theta: float
-) -> tuple[float, float, float, float]:
-    """The printed long forms of P_Bx y_px, P_Bx z_px, P_By x_py, P_Bz x_pz (for tests).
-
-    Valid for 0 < theta, phi < theta2 (the printed beta = asin sqrt(1 - s gamma1) needs
-    gamma1 >= 0); kept only to show that the closed forms used by the model are the same.
-    """
-    r = p.ball_radius
-    p1, p2, p3 = p.back_pressure_1, p.back_pressure_2, p.internal_pressure
-    t1, t2 = p.flat_face_angle, p.seal_pitch_angle
-    cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    rho = np.sqrt(1 - ct**2 * cf**2)
-    k8 = 8 / 3 * r**3 * np.sin(t2) ** 2 * np.cos(t2)
-    y_c = -r * ct * sf / rho
-    y1 = (
-        -(r**3) / 3 * st**2
-        - cf / 3 * np.sqrt((r**2 - y_c**2) ** 3)
-        + np.sqrt((r**2 * ct**2 - y_c**2) ** 3) / (3 * ct)
-    )
-    y3 = k8 * st * ct * cf
-    y2 = -(y1 + y3)
-    y2p = -y1
-    y1p = k8 * st * ct * cf - y2p
-    n_ypx = p1 * y1 + p2 * y2 + p3 * y3 - p1 * y1p - p2 * y2p
-    z_c = -r * cf * st / rho
-    z1 = (
-        -(r**3) / 3 * sf**2
-        - ct / 3 * np.sqrt((r**2 - z_c**2) ** 3)
-        + np.sqrt((r**2 * cf**2 - z_c**2) ** 3) / (3 * cf)
-    )
-    z3 = k8 * sf * cf * ct
-    z2 = -(z1 + z3)
-    z2p = -z1
-    z1p = -k8 * sf * cf * ct - z2p
-    n_zpx = p1 * z1 + p2 * z2 + p3 * z3 - p1 * z1p - p2 * z2p
-
-    def n_x(angle: float) -> float:
-        s_a, c_a = np.sin(angle), np.cos(angle)
-        alpha = np.arccos(np.cos(t2) / c_a)
-        gamma1 = np.arcsin(np.tan(angle) / np.tan(t2))
-        beta = np.arcsin(np.sqrt(1 - np.sin(gamma1)))
-        c23 = 2 * r**3 / 3
-        s_hat = c23 * (
-            np.sin(t2) ** 3 * s_a**2 * np.cos(gamma1) ** 3
-            + 0.75
-            * np.sin(t2)
-            * np.cos(t2)
-            * (
-                np.sin(t2) * s_a * c_a * (2 * beta + np.sin(2 * beta))
-                - 4 * np.cos(t2) * s_a**2 * np.sin(beta)
-            )
-        )
-        q = 1.5 * np.pi * np.sin(t2) ** 2 * np.cos(t2) * s_a * c_a
-        s3a = np.sin(alpha) ** 3
-        x1 = s_hat + c23 * (c_a**2 - s3a - q)
-        x2 = -s_hat + c23 * (s3a - c_a**2)
-        x3 = s_hat + c23 * (-s3a + np.sin(t1) ** 3)
-        x1p = s_hat + c23 * (-s3a + c_a**2)
-        x2p = -x1
-        x3p = s_hat + c23 * (np.sin(t1) ** 3 - s3a - q)
-        return float(p1 * x1 + p2 * x2 + p3 * x3 - p1 * x1p - p2 * x2p - p3 * x3p)
-
-    # x_pz: x_py with P_By -> -P_Bz and theta -> phi, so P_Bz x_pz = -(numerator at phi).
-    return float(n_ypx), float(n_zpx), n_x(theta), -n_x(phi)
 
 
 def restoring_moments(
