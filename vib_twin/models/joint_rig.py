@@ -27,7 +27,6 @@ from vib_twin.models.reflexion_joint import DOF_NAMES, N_DOF, ReflexionJointMode
 FREE = (0, 3, 4)  # ball_x, slider_x, ball_yaw
 HELD = (1, 2, 5, 6)  # ball_y, ball_z, ball_pitch, ball_roll
 FREE_NAMES = tuple(DOF_NAMES[i] for i in FREE)
-HELD_NAMES = tuple(DOF_NAMES[i] for i in HELD)
 
 
 class JointRig:
@@ -87,60 +86,35 @@ class RigDynamics:
     theta = 0, no 0/0 left), and the held coordinates need
     lambda_Y = (m1 + m2) g, lambda_theta = m1 g x_G, lambda_psi = 0 and a dynamic lambda_Z.
     Pure float arithmetic, compiled (``kernel``): the methods here and the RK4 substeps of
-    :class:`RigIntegrator` run the same machine code (~40 ns per evaluation inside the RK4
-    kernel, ~0.6 us called from Python; 2.7 us in Python before), bit for bit the float
-    operations of the Python version it replaced.
+    :class:`RigIntegrator` run the same machine code, bit for bit the float operations of the
+    Python version it replaced.
     """
 
     def __init__(self, model: ReflexionJointModel) -> None:
         p = model.parameters
-        self.model = model
-        self.m1, self.m2 = p.slider_mass, p.ball_mass
-        self.i_ty = p.slider_inertia_y + p.ball_inertia_y
-        self.k_ax = float(model.stiffness[0, 0])
-        self.c_ax = float(model.damping[0, 0])
         self.e = p.e
         self.weight = (p.slider_mass + p.ball_mass) * p.gravity
         self.slider_weight = p.slider_mass * p.gravity
-        r2 = math.pi * p.ball_radius**2
-        self.r2 = r2
+        self.lo, self.hi = p.d + p.stroke_min, p.d + p.stroke_max
+        p1, p2, p3 = p.back_pressure_1, p.back_pressure_2, p.internal_pressure
+        r2, r3 = math.pi * p.ball_radius**2, p.ball_radius**3
         s2t2 = math.sin(p.seal_pitch_angle) ** 2
-        self.s2t2 = s2t2
-        self.s2t1 = math.sin(p.flat_face_angle) ** 2
-        self.c2t1 = math.cos(p.flat_face_angle) ** 2
-        self.p1, self.p2, self.p3 = p.back_pressure_1, p.back_pressure_2, p.internal_pressure
-        self.pbz_per_sin = (
-            (p.back_pressure_2 - p.back_pressure_1) * math.cos(p.seal_yaw_angle) ** 2
-            + p.internal_pressure * math.sin(p.seal_yaw_angle) ** 2
-        ) * r2
-        r3 = p.ball_radius**3
         kt = s2t2 * math.cos(p.seal_pitch_angle)
         kf = math.sin(p.seal_yaw_angle) ** 2 * math.cos(p.seal_yaw_angle)
+        pbz_per_sin = (
+            (p2 - p1) * math.cos(p.seal_yaw_angle) ** 2 + p3 * math.sin(p.seal_yaw_angle) ** 2
+        ) * r2
         # n_zpx - n_xpz = (moment numerators at theta = 0) / (s c)
-        self.moment_per_sc = (p.internal_pressure + p.back_pressure_1 - p.back_pressure_2) * (
-            8.0 / 3.0
-        ) * r3 * kt + (p.internal_pressure - p.back_pressure_1 - p.back_pressure_2) * (
+        moment_per_sc = (p3 + p1 - p2) * (8.0 / 3.0) * r3 * kt + (p3 - p1 - p2) * (
             math.pi * r3 * kf
         )
-        self.step_force = p.internal_pressure * p.slider_step_area  # p3 A_S
-        self.lo, self.hi = p.d + p.stroke_min, p.d + p.stroke_max
-        self.k_w, self.c_w = p.contact_stiffness, p.contact_damping
-        constants = np.zeros(_N_CONSTANTS)
-        constants[[_M1, _M2, _ITY, _KAX, _CAX, _E]] = (
-            self.m1, self.m2, self.i_ty, self.k_ax, self.c_ax, self.e
-        )  # fmt: skip
-        constants[[_R2, _S2T2, _S2T1, _C2T1, _P1, _P2, _P3]] = (
-            r2, s2t2, self.s2t1, self.c2t1, self.p1, self.p2, self.p3
-        )  # fmt: skip
-        constants[[_PBZ, _MOMENT, _STEP, _LO, _HI, _KW, _CW]] = (
-            self.pbz_per_sin, self.moment_per_sc, self.step_force, self.lo, self.hi,
-            self.k_w, self.c_w,
-        )  # fmt: skip
-        self.constants: FloatArray = constants  # what the kernels read
-
-    def pressure_x_z(self, phi: float) -> tuple[float, float, float]:
-        """(P_Bx, P_Bz, pressure moment numerators about yaw) at theta = 0."""
-        return _pressure_x_z(self.constants, phi)
+        self.constants: FloatArray = np.array([  # what the kernels read, in the _M1.._CW layout
+            p.slider_mass, p.ball_mass, p.slider_inertia_y + p.ball_inertia_y,
+            float(model.stiffness[0, 0]), float(model.damping[0, 0]), p.e,
+            r2, s2t2, math.sin(p.flat_face_angle) ** 2, math.cos(p.flat_face_angle) ** 2,
+            p1, p2, p3, pbz_per_sin, moment_per_sc, p3 * p.slider_step_area,
+            self.lo, self.hi, p.contact_stiffness, p.contact_damping,
+        ])  # fmt: skip
 
     def contact_force(self, xg: float, xgd: float) -> float:
         """The push-only end-stop law of ``ReflexionJointModel.contact_force``."""
@@ -178,7 +152,6 @@ class RigDynamics:
 # Layout of RigDynamics.constants, the one argument that carries the model into the kernels.
 _M1, _M2, _ITY, _KAX, _CAX, _E, _R2, _S2T2, _S2T1, _C2T1 = range(10)
 _P1, _P2, _P3, _PBZ, _MOMENT, _STEP, _LO, _HI, _KW, _CW = range(10, 20)
-_N_CONSTANTS = 20
 
 
 @kernel
@@ -302,11 +275,10 @@ RigState = tuple[float, float, float, float, float, float]  # X, x_G, phi and th
 class RigIntegrator:
     """Classical RK4 over one control period in ``substeps`` equal steps, force held (ZOH).
 
-    Why explicit with substeps (the convergence and cost study in the module docstring):
-    the resting end-stop contact has real eigenvalues down to ~ -2.4e5 1/s on the rig, so
-    RK4 needs steps below 2.78 / 2.4e5 = 1.2e-5 s; at 1e-4 s control periods that is 10
-    substeps, 40 right-hand sides: 1.7 us per period compiled (``kernel``), ~0.1 ms in
-    Python before. Deterministic: a fixed sequence of IEEE operations without fast-math, so
+    Why explicit with substeps: the resting end-stop contact has real eigenvalues down to
+    ~ -2.4e5 1/s on the rig, so RK4 needs steps below 2.78 / 2.4e5 = 1.2e-5 s; at 1e-4 s
+    control periods that is 10 substeps (compiled, ``kernel``). Deterministic: a fixed
+    sequence of IEEE operations without fast-math, so
     one period per call (the live node) and a whole run (offline) give the same bits.
     """
 
