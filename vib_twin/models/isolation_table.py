@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 from vib_twin.models.compiled import kernel
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
-from vib_twin.models.linear import FloatArray
+from vib_twin.models.linear import FloatArray, frequency_response
 from vib_twin.models.modes import Mode, modal_analysis
 
 DOF_NAMES = ("table_x", "table_y", "table_z", "table_roll", "table_pitch", "table_yaw")
@@ -314,13 +314,7 @@ class IsolationTableModel:
     ) -> NDArray[np.complex128]:
         """Table motion per unit floor displacement (x, y, z): shape (F, 6, 3)."""
         m, c, k = self.stopped_matrices(stage_positions)
-        omega = 2 * np.pi * np.asarray(frequency_hz, dtype=float)
-        out = np.empty((omega.size, 6, 3), dtype=complex)
-        for i, w in enumerate(omega):
-            out[i] = np.linalg.solve(
-                k + 1j * w * c - w**2 * m, self.floor_stiffness + 1j * w * self.floor_damping
-            )
-        return out
+        return frequency_response(m, c, k, self.floor_damping, self.floor_stiffness, frequency_hz)
 
     def simulation(
         self, stage: StageEvaluator, dt: float, steps: int, breaks: FloatArray | None = None
@@ -677,14 +671,8 @@ def _table_steps(
     m_, c_, k_ = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
     f_ = np.empty(6)
     acc = np.empty((4, 6))  # k1..k4 of the velocity
-    x2, v2, x3, v3, x4, v4 = (
-        np.empty(6),
-        np.empty(6),
-        np.empty(6),
-        np.empty(6),
-        np.empty(6),
-        np.empty(6),
-    )
+    work = np.empty((6, 6))
+    x2, v2, x3, v3, x4, v4 = work[0], work[1], work[2], work[3], work[4], work[5]
     scratch = np.empty((4, 3, 3))
     rhs = np.empty(6)
     _assemble(*c1, at, first, m_, c_, k_, f_, scratch)
