@@ -56,7 +56,8 @@ def test_modal_history_equals_stepping_light_and_overdamped_modes() -> None:
     by_modes = system.response(x0, q, qdot)
     for name, modal, stepped in zip(("z", "z'", "z''"), by_modes, by_steps, strict=True):
         assert_same_numbers(modal, stepped, f"2-DOF chain {name}", rounding=rounding)
-    np.testing.assert_array_equal(system.run(x0, q)[0], x0)
+    for modal, exact in zip(by_modes, system.outputs(x0, q[0], qdot[0]), strict=True):
+        np.testing.assert_array_equal(modal[0], exact)  # the history starts at x0 exactly
 
 
 def test_defective_system_falls_back_to_stepping() -> None:

@@ -117,8 +117,6 @@ class CabSeatResponse:
     position: FloatArray  # (N, 4) DOF_NAMES order: m, rad, rad, m
     velocity: FloatArray
     acceleration: FloatArray
-    base_displacement: FloatArray  # (N, mounts) m
-    base_velocity: FloatArray
 
 
 @dataclass(frozen=True)
@@ -163,6 +161,13 @@ class CabSeatModel:
         # Generalised forces per unit base displacement / velocity of each mount.
         self.base_stiffness = mount_dirs.T * k
         self.base_damping = mount_dirs.T * c
+        self._equations = (  # M, C, K, C_b, K_b of M z'' + C z' + K z = C_b q' + K_b q
+            self.mass_matrix,
+            self.damping_matrix,
+            self.stiffness_matrix,
+            self.base_damping,
+            self.base_stiffness,
+        )
         self._discrete: dict[float, DiscreteBaseExcitedSystem] = {}
 
     @property
@@ -178,14 +183,7 @@ class CabSeatModel:
     def frf(self, frequency_hz: FloatArray) -> FrequencyResponse:
         """Acceleration response of every DOF to unit base displacement of each mount."""
         f = np.asarray(frequency_hz, dtype=float)
-        receptance = frequency_response(
-            self.mass_matrix,
-            self.damping_matrix,
-            self.stiffness_matrix,
-            self.base_damping,
-            self.base_stiffness,
-            f,
-        )
+        receptance = frequency_response(*self._equations, f)
         omega2 = (2 * np.pi * f) ** 2
         acc = -omega2[:, None, None] * receptance
         return FrequencyResponse(
@@ -201,14 +199,7 @@ class CabSeatModel:
         """
         discrete = self._discrete.get(dt)
         if discrete is None:
-            discrete = discretize_base_excited(
-                self.mass_matrix,
-                self.damping_matrix,
-                self.stiffness_matrix,
-                self.base_damping,
-                self.base_stiffness,
-                dt,
-            )
+            discrete = discretize_base_excited(*self._equations, dt)
             self._discrete[dt] = discrete
         return discrete
 
@@ -229,8 +220,7 @@ class CabSeatModel:
 
         The whole history at once (:meth:`DiscreteBaseExcitedSystem.response`); the live node's
         :class:`CabSeatStepper` advances the same discrete model a sample at a time, and the
-        two agree to rounding (the modal history's bound of
-        :meth:`DiscreteBaseExcitedSystem.run`, tested).
+        two agree to rounding (the bound there, tested).
         """
         time = np.asarray(time, dtype=float)
         q = np.asarray(q, dtype=float)
@@ -249,14 +239,7 @@ class CabSeatModel:
         q0 = q[0]
         x0 = discrete.initial_state(self.static_state(q0), np.zeros(4), q0)
         z, zdot, zddot = discrete.response(x0, q, qdot)
-        return CabSeatResponse(
-            time=time,
-            position=z,
-            velocity=zdot,
-            acceleration=zddot,
-            base_displacement=q,
-            base_velocity=qdot,
-        )
+        return CabSeatResponse(time=time, position=z, velocity=zdot, acceleration=zddot)
 
 
 class CabSeatStepper:

@@ -87,8 +87,12 @@ class DiscreteBaseExcitedSystem:
         self, x0: FloatArray, q: FloatArray, qdot: FloatArray
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """z, z', z'' at every sample of the base history (``q``, ``qdot``: (N, m)) from
-        state ``x0``: :meth:`outputs` of :meth:`run`, with the state-to-output maps folded
-        into the modal back-transform (one product instead of three passes)."""
+        state ``x0``: :meth:`outputs` of the states, computed in the eigen-coordinates of
+        ``phi`` (:class:`ModalRecursion`) with the state-to-output maps folded into the modal
+        back-transform. Equal to stepping :meth:`step` to rounding (the tests bound it by
+        2 n eps cond(V) min(N, 1 / (1 - max|lambda|)) of the response's scale: n terms per
+        step, V the eigenvectors of ``phi``); stepped if ``phi`` is not safely diagonalisable.
+        """
         q = np.asarray(q, dtype=float)
         qdot = np.asarray(qdot, dtype=float)
         recursion = self._recursion
@@ -118,21 +122,6 @@ class DiscreteBaseExcitedSystem:
         back = recursion.out_of  # (2r, 2n): modal -> [z, w]
         of_modal = np.stack([back[:, :n], back[:, n:], back @ acc_of_x])
         return np.ascontiguousarray(of_modal), velocity_of_q, acc_of_q, acc_of_qdot
-
-    def run(self, x0: FloatArray, q: FloatArray) -> FloatArray:
-        """States at every sample of the base displacement history ``q`` (N, m).
-
-        Vectorised in the eigen-coordinates of ``phi`` (:class:`ModalRecursion`); equal to
-        stepping :meth:`step` sample by sample to rounding (the tests bound it by
-        2 n eps cond(V) min(N, 1 / (1 - max|lambda|)) of the response's scale: n terms per
-        step, V the eigenvectors of ``phi``). Falls back to the step loop if ``phi`` is not
-        safely diagonalisable.
-        """
-        q = np.asarray(q, dtype=float)
-        recursion = self._recursion
-        if recursion is None or q.shape[0] < 2:
-            return self.run_stepwise(x0, q)
-        return recursion.run(x0, q)
 
     def run_stepwise(self, x0: FloatArray, q: FloatArray) -> FloatArray:
         """States at every sample by :meth:`step`, one sample at a time (the live path)."""
@@ -192,20 +181,11 @@ class ModalRecursion:
         out_of[0::2], out_of[1::2] = right.real.T, -right.imag.T  # Re(a b) = ar br - ai bi
         return cls(eigenvalues=eigenvalues[keep], into=into, out_of=out_of, left=left)
 
-    def run(self, x0: FloatArray, q: FloatArray) -> FloatArray:
-        """States (N, 2n) from ``x0`` under the base history ``q`` (N, m)."""
-        states = self.modal_history(x0, q) @ self.out_of
-        states[0] = x0
-        return states
-
-    def modal_history(
-        self, x0: FloatArray, q: FloatArray, out: FloatArray | None = None
-    ) -> FloatArray:
+    def modal_history(self, x0: FloatArray, q: FloatArray) -> FloatArray:
         """Modal coordinates (N, 2r) as interleaved (re, im), row 0 from ``x0``; states are
-        ``modal_history @ out_of`` (and any linear output of the state is one more product).
-        ``out``: an (N, 2r) array (a column block of a wider one) to fill instead."""
+        ``modal_history @ out_of`` (and any linear output of the state is one more product)."""
         drive = q @ self.into  # (N, 2 * 2r): the q[k] and q[k+1] parts of u[k]
-        modal = np.empty((q.shape[0], self.into.shape[1] // 2)) if out is None else out
+        modal = np.empty((q.shape[0], self.into.shape[1] // 2))
         modal[0] = (self.left @ x0).view(np.float64)
         _modal_recursion(self.eigenvalues, drive, modal.view(np.complex128))
         return modal
