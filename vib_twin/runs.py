@@ -11,22 +11,54 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from vib_twin.ros_interface import MessageColumns
 
 StampArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
 class TopicBatch:
-    """Messages of one topic: ``raw[k]`` is the CDR of the message logged at ``stamp_ns[k]``
-    (stamps non-decreasing)."""
+    """Messages of one topic, logged at ``stamp_ns`` (non-decreasing): either encoded
+    already (``encoded[k]`` the CDR of message k) or as ``columns``, encoded where they are
+    written (the bag writer fills them straight into its records: one pass, no copy)."""
 
     topic: str
     stamp_ns: StampArray
-    raw: NDArray[np.uint8]  # (n, message size)
+    encoded: NDArray[np.uint8] | None = None  # (n, message size)
+    columns: MessageColumns | None = None
+
+    @cached_property
+    def raw(self) -> NDArray[np.uint8]:
+        """The CDR of every message: row k = message k."""
+        if self.encoded is not None:
+            return self.encoded
+        from vib_twin.bag.encode import encode_bytes
+
+        assert self.columns is not None
+        return encode_bytes(self.columns, self.topic)
+
+    def __len__(self) -> int:
+        """How many messages (encoded rows or columns)."""
+        if self.encoded is not None:
+            return len(self.encoded)
+        assert self.columns is not None
+        return len(self.columns)
+
+    def part(self, start: int, stop: int) -> TopicBatch:
+        """Messages ``start`` .. ``stop - 1``."""
+        stamps = self.stamp_ns[start:stop]
+        if self.columns is not None and self.encoded is None:
+            from vib_twin.ros_interface import rows
+
+            return TopicBatch(self.topic, stamps, columns=rows(self.columns, start, stop))
+        return TopicBatch(self.topic, stamps, self.raw[start:stop])
 
     def datas(self, start: int = 0, stop: int | None = None) -> list[bytes]:
         size = self.raw.shape[1]

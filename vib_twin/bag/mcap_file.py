@@ -64,6 +64,9 @@ from vib_twin.bag.mcap_format import (
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
+    from vib_twin.ros_interface import MessageColumns
+    from vib_twin.runs import TopicBatch
+
 if sys.version_info >= (3, 14):
     from compression import zstd
 else:
@@ -120,22 +123,30 @@ class RecordBlock:
 
 
 class RowRecords:
-    """The message records of messages that share their stamps, a row per stamp: row k is
-    message k of every channel in turn, each a record head and its CDR (``raws[i][k]``)."""
+    """The message records of batches that share their stamps, a row per stamp: row k is
+    message k of every channel in turn, each a record head and its CDR, filled straight
+    from the batch's columns (or copied from its encoded rows)."""
 
-    def __init__(self, channel_ids: Sequence[int], payload_sizes: Sequence[int]) -> None:
-        self.channel_ids = list(channel_ids)
+    def __init__(self, channel_ids: Sequence[int], batches: Sequence[TopicBatch]) -> None:
+        from vib_twin.bag.encode import layout_of, template  # the ROS message modules
+
         names: list[str] = []
         formats: list[object] = []
         offsets: list[int] = []
         records: list[tuple[int, int]] = []
         heads: list[NDArray[np.uint8]] = []
         size = 0
-        for i, (channel_id, payload) in enumerate(zip(channel_ids, payload_sizes, strict=True)):
-            heads.append(np.frombuffer(message_head(channel_id, payload), dtype=np.uint8))
-            heads.append(np.zeros(payload, dtype=np.uint8))
+        for i, (channel_id, batch) in enumerate(zip(channel_ids, batches, strict=True)):
+            if batch.encoded is None and batch.columns is not None:
+                layout = layout_of(batch.columns)
+                payload, body = layout.size, template(batch.columns, layout)
+                kind: object = layout.dtype
+            else:
+                payload = batch.raw.shape[1]
+                body, kind = np.zeros(payload, dtype=np.uint8), (np.uint8, (payload,))
+            heads += [np.frombuffer(message_head(channel_id, payload), dtype=np.uint8), body]
             names += [f"log_{i}", f"publish_{i}", f"message_{i}"]
-            formats += ["<u8", "<u8", (np.uint8, (payload,))]
+            formats += ["<u8", "<u8", kind]
             offsets += [
                 size + LOG_TIME_OFFSET,
                 size + PUBLISH_TIME_OFFSET,
@@ -151,10 +162,24 @@ class RowRecords:
         )
         self._buffer = np.empty((0, size), dtype=np.uint8)
 
+    @staticmethod
+    def key(channel_ids: Sequence[int], batches: Sequence[TopicBatch]) -> tuple[object, ...]:
+        """What makes two segments' rows alike: channels, and per batch its layout (columns:
+        the message type, frame and joint names; encoded rows: their size)."""
+        kinds = tuple(
+            _columns_kind(b.columns)
+            if b.encoded is None and b.columns is not None
+            else b.raw.shape[1]
+            for b in batches
+        )
+        return (*channel_ids, *kinds)
+
     def block(
-        self, raws: Sequence[NDArray[np.uint8]], stamps: NDArray[np.int64], start: int, stop: int
+        self, batches: Sequence[TopicBatch], stamps: NDArray[np.int64], start: int, stop: int
     ) -> RecordBlock:
         """Rows ``start`` to ``stop``, in a buffer reused by the next call."""
+        from vib_twin.bag.encode import fill
+
         n = stop - start
         if len(self._buffer) < n:
             self._buffer = np.empty((n, self.row_size), dtype=np.uint8)
@@ -162,11 +187,26 @@ class RowRecords:
         data[:] = self._template
         table = data.view(self._row).reshape(n)
         part = stamps[start:stop]
-        for i, raw in enumerate(raws):
+        for i, batch in enumerate(batches):
             table[f"log_{i}"] = part
             table[f"publish_{i}"] = part
-            table[f"message_{i}"] = raw[start:stop]
+            if batch.encoded is None and batch.columns is not None:
+                fill(table[f"message_{i}"], batch.columns, batch.topic, slice(start, stop))
+            else:
+                table[f"message_{i}"] = batch.raw[start:stop]
         return RecordBlock(data, part, self.records)
+
+
+def _columns_kind(columns: MessageColumns) -> tuple[object, ...]:
+    names = getattr(columns, "names", ())
+    shapes = tuple(
+        getattr(columns, f).shape[1]
+        for f in ("position", "velocity", "effort")
+        if getattr(columns, f, None) is not None
+    )
+    variances = getattr(columns, "variances", ())
+    frame = getattr(columns, "frame_id", "")
+    return (type(columns).__name__, frame, tuple(names), shapes, variances)
 
 
 @dataclass

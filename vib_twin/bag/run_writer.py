@@ -62,7 +62,7 @@ class _SplitPlan:
                     stop = max(start, end)
                 if stop > start:
                     whole = start == 0 and stop == len(batch.stamp_ns)
-                    part.append(batch if whole else _slice(batch, start, stop))
+                    part.append(batch if whole else batch.part(start, stop))
                     self.lo = min(self.lo, int(batch.stamp_ns[start]))
                     nexts[i] = stop
             with signals.writing():
@@ -116,10 +116,6 @@ def _raise_for(signum: int) -> None:
     raise SystemExit(128 + signum)
 
 
-def _slice(batch: TopicBatch, start: int, stop: int) -> TopicBatch:
-    return TopicBatch(batch.topic, batch.stamp_ns[start:stop], batch.raw[start:stop])
-
-
 def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str]) -> None:
     """Refuse what cannot be written (before the bag directory exists, for the first
     segment): an unknown topic or type, stamps that go backwards or below 0."""
@@ -131,8 +127,8 @@ def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str
             "ROS 2 Jazzy typestore; cannot record it"
         )
     stamps = batch.stamp_ns
-    if len(stamps) != len(batch.raw):
-        raise BagError(f"topic {batch.topic}: {len(stamps)} stamps for {len(batch.raw)} messages")
+    if len(stamps) != len(batch):
+        raise BagError(f"topic {batch.topic}: {len(stamps)} stamps for {len(batch)} messages")
     if len(stamps) and int(stamps[0]) < 0:
         raise BagError(
             f"topic {batch.topic}: stamps from {int(stamps[0])} ns: a bag's log times cannot "

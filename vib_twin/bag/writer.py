@@ -437,7 +437,7 @@ class BagWriter:
         self._typestore = typestore()
         self._topics: dict[str, tuple[str, list[metadata.QosProfile]]] = {}  # added order
         self._channels: dict[str, int] = {}  # topic -> channel id in the current file
-        self._rows: dict[tuple[int, ...], RowRecords] = {}  # by channel ids and row sizes
+        self._rows: dict[tuple[object, ...], RowRecords] = {}  # by channels and layouts
         self._file: StorageFile | None = None
         self._file_messages = 0
         self._last_flush = time.monotonic()
@@ -628,16 +628,15 @@ class BagWriter:
 
     def _write_shared(self, batches: Sequence[TopicBatch]) -> None:
         stamps = batches[0].stamp_ns
-        raws = [b.raw for b in batches]
         n, k = len(stamps), 0
         while k < n:
             file = self._next_file_if_due(int(stamps[k]))
             assert isinstance(file, McapFile)
-            shape = (*(self._channels[b.topic] for b in batches), *(r.shape[1] for r in raws))
+            ids = [self._channels[b.topic] for b in batches]
+            shape = RowRecords.key(ids, batches)
             records = self._rows.get(shape)
             if records is None:  # once per file and set of topics: a dtype and a buffer
-                ids = [self._channels[b.topic] for b in batches]
-                records = self._rows[shape] = RowRecords(ids, [raw.shape[1] for raw in raws])
+                records = self._rows[shape] = RowRecords(ids, batches)
             stop = n
             if self.max_duration_ns is not None:
                 lo = min(file.start_ns, int(stamps[k])) if self._file_messages else int(stamps[k])
@@ -645,7 +644,7 @@ class BagWriter:
                 stop = max(k + 1, min(n, limit))
             while k < stop:  # one chunk's rows at a time through one buffer (stays in cache)
                 take = min(stop - k, file.rows_to_fill_chunk(records.row_size))
-                file.write_block(records.block(raws, stamps, k, k + take))
+                file.write_block(records.block(batches, stamps, k, k + take))
                 self._file_messages += take * len(batches)
                 for batch in batches:
                     self.counts[batch.topic] += take

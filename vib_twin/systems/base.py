@@ -3,24 +3,36 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
+import yaml
 
-from vib_twin.analysis.report_model import ModeRow, TwinReport
-from vib_twin.bag.encode import encode_bytes
-from vib_twin.config import ParameterValue, Schema, config_dir, load_params_file, read_yaml
+from vib_twin import __version__
+from vib_twin.config import (
+    ParameterKind,
+    ParameterSpec,
+    ParameterValue,
+    Schema,
+    as_float,
+    config_dir,
+    load_params_file,
+    read_yaml,
+)
 from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
-from vib_twin.ros_interface import MessageColumns, TopicSpec, rows
+from vib_twin.ros_interface import MessageColumns, TopicSpec, Values, rows
 from vib_twin.runs import Run, Segment, TopicBatch
 from vib_twin.system_names import SystemName
 
 if TYPE_CHECKING:
+    from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,68 @@ class TwinSystem(Protocol):
         ...
 
 
+def spec(
+    name: str,
+    default: ParameterValue,
+    unit: str = "",
+    low: float | None = None,
+    high: float | None = None,
+    strict: bool = False,
+    **extra: Any,
+) -> ParameterSpec:
+    """A parameter of its default's kind; ``strict``: the minimum ``low`` is exclusive."""
+    if isinstance(default, list):
+        numbers = all(isinstance(v, float | int) for v in default)
+        kind = ParameterKind.FLOAT_ARRAY if numbers else ParameterKind.STRING_ARRAY
+    else:
+        kind = {bool: ParameterKind.BOOL, int: ParameterKind.INT, float: ParameterKind.FLOAT,
+                str: ParameterKind.STRING}[type(default)]  # fmt: skip
+    return ParameterSpec(
+        name, kind, default, unit, minimum=low, maximum=high, exclusive_minimum=strict, **extra
+    )
+
+
+def scenarios_path(values: Mapping[str, ParameterValue], packaged: str) -> Path:
+    """``scenarios_file`` if given, else the packaged file ``packaged`` in config/."""
+    given = str(values["scenarios_file"])
+    return Path(given) if given else config_dir() / packaged
+
+
+def scenario_named(scenarios: Mapping[str, T], name: str, path: Path) -> T:
+    if name not in scenarios:
+        raise ConfigError(
+            f"scenario = {name!r} is not defined in {path}; valid: {', '.join(sorted(scenarios))}"
+        )
+    return scenarios[name]
+
+
+def config_text(
+    system: SystemName, scenario: str, values: Mapping[str, ParameterValue], **extra: Any
+) -> str:
+    """What ran, recorded in every bag on /vib_twin/config (YAML)."""
+    doc = {"system": system.value, "scenario": scenario, "vib_twin_version": __version__}
+    return str(yaml.safe_dump(doc | {"parameters": values, **extra}, sort_keys=True))
+
+
+def imu_variances(values: Mapping[str, ParameterValue]) -> tuple[float, float, float]:
+    """The IMU messages' orientation, angular velocity and linear acceleration variances."""
+    return (
+        as_float(values, "imu.orientation_variance"),
+        as_float(values, "imu.angular_velocity_variance"),
+        as_float(values, "imu.linear_acceleration_variance"),
+    )
+
+
+def row_messages(
+    columns: Callable[..., Sequence[tuple[str, MessageColumns]]], ns: int, *row: Values
+) -> list[tuple[str, Any]]:
+    """A live node's messages of one sample stamped ``ns``: message 0 of each topic's
+    ``columns`` (the offline run's layouts) of the one-row arrays ``row``."""
+    stamps = np.array([ns], dtype=np.int64)
+    arrays = (np.asarray(r, dtype=np.float64)[None, :] for r in row)
+    return [(topic, c.message(0)) for topic, c in columns(stamps, *arrays)]
+
+
 DEFAULT_SEGMENT_S = 1.0  # simulated s per segment: a few MB of encoded messages
 
 
@@ -124,8 +198,8 @@ def column_segments(topics: Sequence[tuple[str, MessageColumns]], steps: int) ->
 
 
 def encoded(topics: Sequence[tuple[str, MessageColumns]]) -> tuple[TopicBatch, ...]:
-    """Each topic's columns as CDR rows (``vib_twin.bag.encode``), in the given order."""
-    return tuple(TopicBatch(t, c.stamp_ns, encode_bytes(c, t)) for t, c in topics)
+    """Each topic's columns as a batch, in the given order (encoded where written)."""
+    return tuple(TopicBatch(t, c.stamp_ns, columns=c) for t, c in topics)
 
 
 def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:
