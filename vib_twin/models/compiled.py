@@ -8,7 +8,7 @@ offline run stepping all of them in one call compute the same bits). Compiled co
 on disk (``__pycache__`` beside the module, or ``NUMBA_CACHE_DIR``), so only the first process
 after an install pays the compile time (``scripts/warm_kernels.py`` pays it at set-up).
 
-Loading numba and LLVM costs ~70 MB and ~0.3 s, which a process that only reads bags or
+Loading numba and LLVM costs memory and start-up time that a process that only reads bags or
 lists modes should not pay: a kernel is compiled (or loaded from the cache) on its first call.
 At that moment every kernel of its module is made a numba function and put in place of its
 stand-in in the module's namespace, so kernels calling each other find compiled functions.
@@ -16,7 +16,6 @@ stand-in in the module's namespace, so kernels calling each other find compiled 
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
@@ -52,9 +51,3 @@ def kernel(function: Function) -> Function:
     """Compile ``function`` (numbers and numpy arrays in, no Python objects) to machine code,
     at its module's first kernel call."""
     return cast(Function, _Kernel(function))
-
-
-def compile_all(module_name: str) -> None:
-    """Make every kernel of an imported module a numba function now (e.g. before a timed
-    loop, so the first call does not compile or load inside it)."""
-    _compile_namespace(sys.modules[module_name].__dict__)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -507,7 +506,6 @@ class SimulationResult:
     time: FloatArray  # (N,)
     state: FloatArray  # (N, 14): [x, x']
     rhs_evaluations: int
-    wall_time: float  # s
     method: str
     contact_switches: int = 0  # stop entries and exits located (hybrid contact)
     switch_log: FloatArray | None = None  # (time s, new contact mode) of each (<= 10000)
@@ -531,7 +529,6 @@ def integrate_on_grid(
     out = np.empty((n + 1, 14))
     log = np.zeros((SWITCH_LOG, 2))
     counts = np.zeros(4, dtype=np.int64)
-    started = time.perf_counter()
     status, last = _integrate(
         constants,
         x0,
@@ -550,7 +547,6 @@ def integrate_on_grid(
         log,
         counts,
     )
-    wall = time.perf_counter() - started
     if status != _DONE:
         why = {
             _CHATTER: f"the stop switched more than {MAX_SWITCHES_PER_OUTPUT} times in "
@@ -564,7 +560,6 @@ def integrate_on_grid(
         time=times,
         state=out,
         rhs_evaluations=int(counts[0]),
-        wall_time=wall,
         method="compiled",
         contact_switches=switches,
         switch_log=log[: min(switches, SWITCH_LOG)],

@@ -63,7 +63,6 @@ viscous model exact (loss factor gamma, i.e. damping ratio gamma/2) at that mode
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -105,6 +104,28 @@ ATOL_SCALE = np.array([1e-3] * 4 + [1e-2] * 3 + [1.0] * 4 + [10.0] * 3)
 OUTPUT_STEP = 1e-4  # s, the output grid of method "compiled" without t_eval
 
 
+# Parameters (space-separated) that must be positive, or >= 0, and their unit.
+_POSITIVE = (
+    ("slider_mass ball_mass", "kg"),
+    ("slider_inertia_x slider_inertia_y ball_inertia_x ball_inertia_y", "kg*m^2"),
+    ("ball_radius slider_outer_diameter flange_bore", "m"),
+    ("seal_modulus", "Pa"),
+    ("seal_correction", ""),
+    ("seal_height seal_thickness", "m"),
+    ("damping_frequency", "rad/s"),
+    ("d", "m"),
+)
+_NON_NEGATIVE = (
+    ("slider_bore", "m"),
+    ("loss_factor", ""),
+    ("back_pressure_1 back_pressure_2 internal_pressure", "Pa"),
+    ("e", "m"),
+    ("contact_stiffness", "N/m"),
+    ("contact_damping", "N*s/m"),
+    ("gravity", "m/s^2"),
+)
+
+
 @dataclass(frozen=True)
 class ReflexionJointParameters:
     """Parameters in SI units (kg, m, kg m^2, Pa, rad, N/m, N s/m)."""
@@ -140,42 +161,16 @@ class ReflexionJointParameters:
     gravity: float = STANDARD_GRAVITY
 
     def __post_init__(self) -> None:
-        positive = (
-            ("slider_mass", "kg"),
-            ("ball_mass", "kg"),
-            ("slider_inertia_x", "kg*m^2"),
-            ("slider_inertia_y", "kg*m^2"),
-            ("ball_inertia_x", "kg*m^2"),
-            ("ball_inertia_y", "kg*m^2"),
-            ("ball_radius", "m"),
-            ("slider_outer_diameter", "m"),
-            ("flange_bore", "m"),
-            ("seal_modulus", "Pa"),
-            ("seal_correction", ""),
-            ("seal_height", "m"),
-            ("seal_thickness", "m"),
-            ("damping_frequency", "rad/s"),
-            ("d", "m"),
-        )
-        for name, unit in positive:
-            value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise ModelError(f"{name} = {value!r} {unit}; it must be a positive number")
-        non_negative = (
-            ("slider_bore", "m"),
-            ("loss_factor", ""),
-            ("back_pressure_1", "Pa"),
-            ("back_pressure_2", "Pa"),
-            ("internal_pressure", "Pa"),
-            ("e", "m"),
-            ("contact_stiffness", "N/m"),
-            ("contact_damping", "N*s/m"),
-            ("gravity", "m/s^2"),
-        )
-        for name, unit in non_negative:
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise ModelError(f"{name} = {value!r} {unit}; it must be >= 0")
+        for names, unit in _POSITIVE:
+            for name in names.split():
+                value = getattr(self, name)
+                if not np.isfinite(value) or value <= 0:
+                    raise ModelError(f"{name} = {value!r} {unit}; it must be a positive number")
+        for names, unit in _NON_NEGATIVE:
+            for name in names.split():
+                value = getattr(self, name)
+                if not np.isfinite(value) or value < 0:
+                    raise ModelError(f"{name} = {value!r} {unit}; it must be >= 0")
         for name in ("flat_face_angle", "seal_pitch_angle", "seal_yaw_angle"):
             value = getattr(self, name)
             if not np.isfinite(value) or not 0 < value < np.pi / 2:
@@ -744,7 +739,6 @@ class ReflexionJointModel:
             return self.rhs(t, s, u, mode)
 
         start_count = self.rhs_evaluations
-        t0 = time.perf_counter()
         t_now, x_now, t_end = float(t_span[0]), x0, float(t_span[1])
         mode: int | None = self._contact_mode_of(x0) if split_at_contact else None
         known: tuple[int, bool] | None = None
@@ -795,12 +789,10 @@ class ReflexionJointModel:
                 states.append(x_now[None, :])
             if t_now >= t_end:
                 break
-        wall = time.perf_counter() - t0
         return SimulationResult(
             time=np.concatenate(times),
             state=np.concatenate(states),
             rhs_evaluations=self.rhs_evaluations - start_count,
-            wall_time=wall,
             method=method,
             contact_switches=len(switches),
             switch_log=np.array(switches, dtype=np.float64).reshape(-1, 2),
