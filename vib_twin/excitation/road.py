@@ -341,18 +341,14 @@ class Iso8608Road:
 
     # -- spectrum -------------------------------------------------------------
 
-    @property
-    def gd_n0(self) -> float:
-        """G_d(n0) (m^3) of the class."""
-        return ISO8608_GD_N0[self.road_class]
-
     def psd(self, n: npt.ArrayLike) -> FloatArray:
         """Target one-sided displacement PSD G_d(n) (m^3) at spatial frequencies n
         (cycles/m); zero outside [n_min, n_max], as realised by the generator."""
         n_arr = np.asarray(n, dtype=np.float64)
         inside = (n_arr >= self.n_min) & (n_arr <= self.n_max)
         safe = np.where(inside, n_arr, ISO8608_N0)  # avoid 0 ** -2 outside the band
-        g: FloatArray = np.where(inside, self.gd_n0 * (safe / ISO8608_N0) ** -ISO8608_WAVINESS, 0.0)
+        gd_n0 = ISO8608_GD_N0[self.road_class]
+        g: FloatArray = np.where(inside, gd_n0 * (safe / ISO8608_N0) ** -ISO8608_WAVINESS, 0.0)
         return g
 
     @property
