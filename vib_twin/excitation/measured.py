@@ -276,7 +276,6 @@ def integrate_acceleration_causal(
 class _Table:
     name: str  # file name as given, for messages
     header: tuple[str, ...]
-    header_line: int
     lines: tuple[int, ...]  # file line number of each data row
     values: FloatArray  # (rows, 5)
     time_rounding: FloatArray  # (rows,) s, rounding bound of each printed time stamp
@@ -390,7 +389,6 @@ def _read_table(path: str | os.PathLike[str]) -> _Table:
     return _Table(
         name,
         header,
-        header_line,
         tuple(row_lines),
         np.array(rows, dtype=np.float64),
         np.array(rounding, dtype=np.float64),
