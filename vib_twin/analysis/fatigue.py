@@ -32,19 +32,16 @@ class Cycles:
 
 def turning_points(signal: ArrayLike) -> FloatArray:
     """Peaks and valleys of a history, plateaus collapsed, ends kept (ASTM E1049 §3)."""
-    x = np.asarray(signal, dtype=float)
+    x: FloatArray = np.asarray(signal, dtype=np.float64)
     if x.ndim != 1:
         raise AnalysisError(f"signal must be 1-D, got shape {x.shape}")
     if x.size == 0 or not np.all(np.isfinite(x)):
         raise AnalysisError("signal must be non-empty and finite (NaN/inf found or no samples)")
     x = x[np.concatenate([[True], np.diff(x) != 0])]  # drop repeated values
-    if x.size < 3:
-        short: FloatArray = x
-        return short
-    slope = np.sign(np.diff(x))
-    keep = np.concatenate([[True], slope[1:] != slope[:-1], [True]])
-    result: FloatArray = x[keep]
-    return result
+    if x.size >= 3:
+        slope = np.sign(np.diff(x))
+        x = x[np.concatenate([[True], slope[1:] != slope[:-1], [True]])]
+    return x
 
 
 def rainflow(signal: ArrayLike) -> Cycles:
@@ -61,20 +58,15 @@ def rainflow(signal: ArrayLike) -> Cycles:
             y_range = abs(stack[-2] - stack[-3])
             if x_range < y_range:
                 break
+            ranges.append(y_range)
+            means.append((stack[-2] + stack[-3]) / 2)
             if len(stack) == 3:
                 # Y contains the starting point: count it as a half cycle, drop that point
-                ranges.append(y_range)
-                means.append((stack[-2] + stack[-3]) / 2)
                 counts.append(0.5)
                 stack.pop(0)
             else:
-                ranges.append(y_range)
-                means.append((stack[-2] + stack[-3]) / 2)
                 counts.append(1.0)
-                last = stack.pop()
-                stack.pop()
-                stack.pop()
-                stack.append(last)
+                stack[-3:] = stack[-1:]  # Y's two points go
     for a, b in zip(stack[:-1], stack[1:], strict=False):
         ranges.append(abs(b - a))
         means.append((a + b) / 2)
