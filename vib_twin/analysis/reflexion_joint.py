@@ -38,10 +38,12 @@ def actuator_forces(bag: Bag) -> tuple[np.ndarray, FloatArray]:
     return np.array(stamps, dtype=np.int64), np.array(rows).reshape(-1, 2)
 
 
-def _joint_states(bag: Bag, topic: str) -> JointStateSeries:
+def _joint_states(bag: Bag, topic: str, names: tuple[str, ...] | None = None) -> JointStateSeries:
     series = bag.joint_states(topic)
     if series.stamp_ns.size == 0:
         raise AnalysisError(f"bag {bag.path}: {topic} has no message")
+    if names is not None and series.names != names:
+        raise AnalysisError(f"bag {bag.path}: {topic} joints {series.names}, expected {names}")
     return series
 
 
@@ -69,10 +71,7 @@ def _dominant_frequency(t: FloatArray, x: FloatArray, f_min: float) -> float:
     n = x.size
     spectrum = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n))) ** 2
     freq = np.fft.rfftfreq(n, 1.0 / fs)
-    band = freq >= f_min
-    if not band.any():
-        raise AnalysisError(f"record of {n} samples at {fs:g} Hz has no band above {f_min} Hz")
-    k = int(np.argmax(np.where(band, spectrum, 0.0)))
+    k = int(np.argmax(np.where(freq >= f_min, spectrum, 0.0)))
     if 0 < k < freq.size - 1:  # parabolic interpolation of the peak on a log scale
         a, b, c = np.log(spectrum[k - 1 : k + 2] + 1e-300)
         k_frac = k + 0.5 * (a - c) / (a - 2 * b + c)
@@ -81,12 +80,8 @@ def _dominant_frequency(t: FloatArray, x: FloatArray, f_min: float) -> float:
 
 
 def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
-    joints = _joint_states(bag, JOINTS)
+    joints = _joint_states(bag, JOINTS, JOINT_NAMES)
     j_ns, pos = joints.stamp_ns, joints.position
-    if joints.names != JOINT_NAMES:
-        raise AnalysisError(
-            f"bag {bag.path}: {JOINTS} joints {joints.names}, expected {JOINT_NAMES}"
-        )
     reference = _joint_states(bag, REFERENCE)
     r_ns, ref, ref_rate = reference.stamp_ns, reference.position, reference.velocity
     if reference.names[:1] != ("yaw",):
@@ -113,6 +108,7 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
         )
     error = pos[ji, 4] - ref[ri, 0]
     e_after = error[after]
+    e_rms = float(np.sqrt(np.mean(e_after**2)))
     duration = float((j_ns[-1] - j_ns[0]) * 1e-9)
     n_eq = max(duration / period, 1.0)  # equivalent cycles: one per test period
     w_ns, force = actuator_forces(bag)
@@ -127,9 +123,9 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
         "test_period_s": period,
         "yaw_amplitude_rad": amplitude,
         "tracking": {
-            "rms_rad": float(np.sqrt(np.mean(e_after**2))),
+            "rms_rad": e_rms,
             "max_rad": float(np.max(np.abs(e_after))),
-            "rms_percent_of_amplitude": float(100 * np.sqrt(np.mean(e_after**2)) / amplitude),
+            "rms_percent_of_amplitude": 100 * e_rms / amplitude,
             "max_before_first_period_rad": float(np.max(np.abs(error[~after])))
             if (~after).any()
             else 0.0,
@@ -161,17 +157,15 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
 
 
 def free_metrics(bag: Bag) -> dict[str, Any]:
-    joints = _joint_states(bag, JOINTS)
-    j_ns, names, pos = joints.stamp_ns, joints.names, joints.position
-    if names != JOINT_NAMES:
-        raise AnalysisError(f"bag {bag.path}: {JOINTS} joints {names}, expected {JOINT_NAMES}")
+    joints = _joint_states(bag, JOINTS, JOINT_NAMES)
+    j_ns, pos = joints.stamp_ns, joints.position
     t = (j_ns - j_ns[0]) * 1e-9
     fs = 1.0 / float(np.median(np.diff(t)))
     tail = t >= 0.5 * t[-1]
     result: dict[str, Any] = {
         "sample_rate_hz": fs,
         "ball_x_final_mean_m": float(np.mean(pos[tail, 0])),
-        "peaks": {name: float(np.max(np.abs(pos[:, i]))) for i, name in enumerate(names)},
+        "peaks": {name: float(np.max(np.abs(pos[:, i]))) for i, name in enumerate(JOINT_NAMES)},
     }
     early = t <= min(0.1, t[-1])
     if fs >= 2000.0 and early.sum() > 64:
