@@ -9,7 +9,9 @@ import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.settling import (
+    VC_CRITERIA,
     WORSE_THAN_VC_A,
+    SettlingResult,
     settling_time,
     third_octave_velocity,
     vc_class,
@@ -26,24 +28,25 @@ STAGE_JOINTS = "/xy_stage/joint_states"
 BAND_WIDTH_CYCLES = 4.35  # a 1/3-octave band (0.23 fc wide) needs T >= 4.35 / fc
 
 
-def response_metrics(
-    time: FloatArray,
-    position: FloatArray,
-    move_end: float,
-    translation_tolerance: float = TRANSLATION_TOLERANCE,
-    rotation_tolerance: float = ROTATION_TOLERANCE,
-) -> dict[str, float]:
+def _settling(time: FloatArray, position: FloatArray, move_end: float) -> dict[str, SettlingResult]:
+    """Each DOF's settling into its band (translations 1 um, rotations 1 urad)."""
+    return {
+        name: settling_time(
+            time, position[:, i], move_end, TRANSLATION_TOLERANCE if i < 3 else ROTATION_TOLERANCE
+        )
+        for i, name in enumerate(DOF_NAMES)
+    }
+
+
+def response_metrics(time: FloatArray, position: FloatArray, move_end: float) -> dict[str, float]:
     """Per DOF peak during the move and settling time; ``objective`` = the longest
     settling time (the table is ready when every DOF is)."""
     metrics: dict[str, float] = {}
-    worst = 0.0
-    for i, name in enumerate(DOF_NAMES):
-        tol = translation_tolerance if i < 3 else rotation_tolerance
-        r = settling_time(time, position[:, i], move_end, tol)
+    settling = _settling(time, position, move_end)
+    for name, r in settling.items():
         metrics[f"{name}_peak_during_move"] = r.peak_during_move
         metrics[f"{name}_settling_time"] = r.settling_time
-        worst = max(worst, r.settling_time)
-    metrics["objective"] = worst
+    metrics["objective"] = max(r.settling_time for r in settling.values())
     return metrics
 
 
@@ -53,9 +56,8 @@ def _vc(velocity: FloatArray, fs: float) -> str:
     f_low = max(1.0, BAND_WIDTH_CYCLES / duration)
     if f_low > 80.0:
         return "record too short"
-    order = ["VC-E", "VC-D", "VC-C", "VC-B", "VC-A", WORSE_THAN_VC_A]
     classes = [vc_class(third_octave_velocity(velocity[:, i], fs, f_low=f_low)) for i in range(3)]
-    return max(classes, key=order.index)
+    return min(classes, key=[WORSE_THAN_VC_A, *VC_CRITERIA].index)  # loosest first
 
 
 def move_end_time(bag: Bag) -> float:
@@ -86,21 +88,20 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
             f"bag {bag.path}: the move ends at {move_end:g} s, outside the record "
             f"(0..{time[-1]:g} s)"
         )
-    dofs: dict[str, Any] = {}
-    worst = 0.0
-    for i, name in enumerate(DOF_NAMES):
-        tol = TRANSLATION_TOLERANCE if i < 3 else ROTATION_TOLERANCE
-        r = settling_time(time, table.position[:, i], move_end, tol)
-        dofs[name] = {
+    settling = _settling(time, table.position, move_end)
+    dofs: dict[str, Any] = {
+        name: {
             "unit": "m" if i < 3 else "rad",
-            "tolerance": tol,
+            "tolerance": r.tolerance,
             "peak_during_move": r.peak_during_move,
             "settling_time_s": r.settling_time if r.settled else None,
             "settled": r.settled,
             "residual_amplitude": r.residual_amplitude,
             "final_value": r.final_value,
         }
-        worst = max(worst, r.settling_time)
+        for i, (name, r) in enumerate(settling.items())
+    }
+    worst = max(r.settling_time for r in settling.values())
     peak_h = max(dofs["table_x"]["peak_during_move"], dofs["table_y"]["peak_during_move"])
     peak_v = dofs["table_z"]["peak_during_move"]
     settled_at = move_end + worst
