@@ -19,18 +19,32 @@ from vib_twin.analysis.report_model import (
 from vib_twin.models.linear import FloatArray
 
 
-def restoring_moment_figure(
-    angle_deg: FloatArray, yaw_moment: FloatArray, pitch_moment: FloatArray, path: Path
-) -> None:
-    """Seed 002 Figs. 5-6: pressure moment about yaw and about pitch against the angle."""
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save(fig: Any, path: Path, dpi: int, failed: str) -> None:
+    """Write ``fig`` and close it; AnalysisError ``failed``: reason if it cannot be written."""
+    try:
+        fig.savefig(path, dpi=dpi)
+    except OSError as exc:
+        raise AnalysisError(f"{failed}: {exc}") from None
+    finally:
+        _pyplot().close(fig)
+
+
+def restoring_moment_figure(
+    angle_deg: FloatArray, yaw_moment: FloatArray, pitch_moment: FloatArray, path: Path
+) -> None:
+    """Seed 002 Figs. 5-6: pressure moment about yaw and about pitch against the angle."""
     if path.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise AnalysisError(f"--plot {path}: the file must end in .png, .svg or .pdf")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True, constrained_layout=True)
+    fig, axes = _pyplot().subplots(1, 2, figsize=(10, 4), sharey=True, constrained_layout=True)
     for ax, moment, what, fig_no in (
         (axes[0], yaw_moment, "yaw angle phi", 5),
         (axes[1], pitch_moment, "pitch angle theta", 6),
@@ -42,12 +56,7 @@ def restoring_moment_figure(
         ax.set_title(f"pressure restoring moment (seed 002 Fig. {fig_no})")
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("moment (kN m)")
-    try:
-        fig.savefig(path, dpi=120)
-    except OSError as exc:
-        raise AnalysisError(f"--plot {path}: cannot write the figure: {exc}") from None
-    finally:
-        plt.close(fig)
+    _save(fig, path, 120, f"--plot {path}: cannot write the figure")
 
 
 # --------------------------------------------------------------------------- report figures
@@ -67,31 +76,17 @@ def render_figure(
 ) -> None:
     """Draw one figure to ``path`` (PNG): ``specs`` holds the same figure of one or more runs,
     overlaid panel by panel (run k in line style RUN_STYLES[k]); markers drawn once each."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not specs or len(specs) != len(run_labels):
-        raise AnalysisError(f"{path}: {len(specs)} figure specs for {len(run_labels)} runs")
     n_panels = len(specs[0].panels)
     if any(len(s.panels) != n_panels for s in specs):
         raise AnalysisError(f"{path}: the runs' '{specs[0].name}' figures differ in panels")
     overlay = len(specs) > 1
-    fig, axes = plt.subplots(
+    fig, axes = _pyplot().subplots(
         n_panels, 1, figsize=(10.0, 1.2 + 2.9 * n_panels), squeeze=False, layout="constrained"
     )
     for p in range(n_panels):
-        ax = axes[p, 0]
-        panels = [s.panels[p] for s in specs]
-        _draw_panel(ax, panels, run_labels, overlay)
+        _draw_panel(axes[p, 0], [s.panels[p] for s in specs], run_labels, overlay)
     fig.suptitle(specs[0].title, fontsize=13)
-    try:
-        fig.savefig(path, dpi=dpi)
-    except OSError as exc:
-        raise AnalysisError(f"cannot write the figure {path}: {exc}") from None
-    finally:
-        plt.close(fig)
+    _save(fig, path, dpi, f"cannot write the figure {path}")
 
 
 def envelope(
@@ -133,20 +128,11 @@ def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], ove
             width = min(0.5, 0.8 / len(panels))
             for i, line in enumerate(panel.lines):
                 pos = i - 0.4 + width * (k + 0.5) if overlay else float(i)
+                value = float(line.y[0])
                 ax.bar(
-                    [pos],
-                    [float(line.y[0])],
-                    width=width * 0.9,
-                    color=f"C{k}",
-                    label=(run if overlay else None),
+                    [pos], [value], width=width * 0.9, color=f"C{k}", label=run if overlay else None
                 )
-                ax.annotate(
-                    f"{float(line.y[0]):.3g}",
-                    (pos, float(line.y[0])),
-                    ha="center",
-                    va="bottom",
-                    fontsize=9,
-                )
+                ax.annotate(f"{value:.3g}", (pos, value), ha="center", va="bottom", fontsize=9)
             ax.set_xticks(range(len(panel.lines)), [ln.label for ln in panel.lines])
             ax.set_xlim(-0.8, len(panel.lines) - 0.2)
         else:
@@ -201,28 +187,15 @@ def _draw_marker(ax: Any, marker: Marker) -> None:
         lo, hi = ax.get_ylim()
     if not lo <= marker.value <= hi:
         return
+    label = {"ha": "right", "fontsize": 7, "color": style["color"]}
     if marker.axis == "x":
         ax.axvline(marker.value, **style)
         # paper values labelled from the top, the model's from the bottom: no overlap
         top = marker.kind != MarkerKind.MODEL
-        ax.annotate(
-            marker.label,
-            (marker.value, 0.99 if top else 0.01),
-            xycoords=("data", "axes fraction"),
-            rotation=90,
-            ha="right",
-            va="top" if top else "bottom",
-            fontsize=7,
-            color=style["color"],
-        )
+        xy, xycoords = (marker.value, 0.99 if top else 0.01), ("data", "axes fraction")
+        label |= {"rotation": 90, "va": "top" if top else "bottom"}
     else:
         ax.axhline(marker.value, **style)
-        ax.annotate(
-            marker.label,
-            (1.0, marker.value),
-            xycoords=("axes fraction", "data"),
-            ha="right",
-            va="bottom",
-            fontsize=7,
-            color=style["color"],
-        )
+        xy, xycoords = (1.0, marker.value), ("axes fraction", "data")
+        label["va"] = "bottom"
+    ax.annotate(marker.label, xy, xycoords=xycoords, **label)
