@@ -275,9 +275,7 @@ def _check_exposure(exposure_hours: float, axis_factor: float) -> None:
 
 
 def daily_exposure(
-    a_w: float,
-    exposure_hours: float = REFERENCE_DURATION_H,
-    axis_factor: float = 1.0,
+    a_w: float, exposure_hours: float = REFERENCE_DURATION_H, axis_factor: float = 1.0
 ) -> float:
     """A(8) = k a_w sqrt(T / 8 h), m/s^2 (Directive 2002/44/EC, Annex B; k = 1.4 x/y, 1 z)."""
     if not (math.isfinite(a_w) and a_w >= 0.0):
@@ -306,10 +304,9 @@ def weighted_blocks(
     fs: float,
     weighting: Weighting | str,
     start_at_rest: bool = False,
-    block: int | None = None,
+    block: int = BLOCK_SAMPLES,
 ) -> Iterator[FloatArray]:
-    """``apply_weighting(signal - mean, ...)`` block by block, ``block`` samples each
-    (default ``BLOCK_SAMPLES``).
+    """``apply_weighting(signal - mean, ...)`` block by block, ``block`` samples each.
 
     The filter state is carried from one block to the next (``sosfilt``'s ``zi``), so the
     blocks joined are the whole-record output bit for bit, while only one block of it
@@ -317,13 +314,13 @@ def weighted_blocks(
     """
     sos = weighting_sos(weighting, fs)
     x = as_signal(signal)
-    size = BLOCK_SAMPLES if block is None else block
-    if int(size) != size or size < 1:
+    if int(block) != block or block < 1:
         raise AnalysisError(f"block must be a whole number of samples >= 1, got block={block!r}")
+    size = int(block)
     mean = x.mean()
     zi = scipy.signal.sosfilt_zi(sos) * ((x[0] - mean) if start_at_rest else 0.0)
-    for start in range(0, x.size, int(size)):
-        out, zi = scipy.signal.sosfilt(sos, x[start : start + int(size)] - mean, zi=zi)
+    for start in range(0, x.size, size):
+        out, zi = scipy.signal.sosfilt(sos, x[start : start + size] - mean, zi=zi)
         yield np.asarray(out, dtype=np.float64)
 
 

@@ -9,13 +9,7 @@ from typing import Any
 import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
-from vib_twin.analysis.report_model import (
-    FigureSpec,
-    Marker,
-    MarkerKind,
-    Panel,
-    PanelKind,
-)
+from vib_twin.analysis.report_model import FigureSpec, Marker, MarkerKind, Panel, PanelKind
 from vib_twin.models.linear import FloatArray
 
 
