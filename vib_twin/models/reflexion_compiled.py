@@ -45,11 +45,15 @@ _C_NXPY, _C_NXPZ, _C_AS, _C_E, _C_LO, _C_HI, _C_KW, _C_CW, _C_M2 = range(20, 29)
 _N_CONSTANTS = 29
 
 
-def force_arguments(force: HarmonicForce | None) -> tuple[FloatArray, float]:
-    """(amplitude (6,), omega) of a harmonic force at E for the kernels; zeros for None."""
+# What the kernels know of the force at E: amplitude (6,), omega (rad/s), whether it acts.
+Drive = tuple[FloatArray, float, bool]
+
+
+def force_arguments(force: HarmonicForce | None) -> Drive:
+    """The kernels' drive of a harmonic force at E (None: no force)."""
     if force is None:
-        return np.zeros(6), 0.0
-    return np.array(force.amplitude, dtype=np.float64), force.omega
+        return np.zeros(6), 0.0, False
+    return np.array(force.amplitude, dtype=np.float64), force.omega, True
 
 
 def kernel_constants(model: ReflexionJointModel) -> FloatArray:
@@ -118,15 +122,13 @@ def _joint_derivative(
     k: FloatArray,
     t: float,
     y: FloatArray,
-    amplitude: FloatArray,
-    omega: float,
-    forced: bool,
+    drive: Drive,
     mode: int,
     m: FloatArray,
     dydt: FloatArray,
 ) -> None:
-    """dydt = [x', x''] of eq. 1 at state y (14), contact ``mode``; with ``forced`` the
-    force/moment at E is amplitude sin(omega t). ``m`` is 7x7 work space."""
+    """dydt = [x', x''] of eq. 1 at state y (14), contact ``mode``, the force/moment at E
+    amplitude sin(omega t) if the ``drive`` acts. ``m`` is 7x7 work space."""
     x, yy, z, xg, phi, th, psi = y[0], y[1], y[2], y[3], y[4], y[5], y[6]
     xd, yd, zd, xgd, phid, thd, psid = y[7], y[8], y[9], y[10], y[11], y[12], y[13]
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
@@ -220,6 +222,7 @@ def _joint_derivative(
             r_[3] -= min(k[_C_KW] * (xg - k[_C_LO]) + k[_C_CW] * xgd, 0.0)
     elif mode != 0:
         r_[3] -= mode * _stop_push(k, y, mode)
+    amplitude, omega, forced = drive
     if forced:
         sn = math.sin(omega * t)
         u0, u1, u2 = amplitude[0] * sn, amplitude[1] * sn, amplitude[2] * sn
@@ -273,9 +276,7 @@ def _dop853_step(
     t: float,
     y: FloatArray,
     h: float,
-    amplitude: FloatArray,
-    omega: float,
-    forced: bool,
+    drive: Drive,
     mode: int,
     tableau: FloatArray,
     stages: FloatArray,
@@ -293,16 +294,14 @@ def _dop853_step(
             for j in range(s):
                 acc += tableau[s, j] * stages[j, i]
             tmp[i] = y[i] + h * acc
-        _joint_derivative(
-            k, t + tableau[13, s] * h, tmp, amplitude, omega, forced, mode, m, stages[s]
-        )
+        _joint_derivative(k, t + tableau[13, s] * h, tmp, drive, mode, m, stages[s])
     for i in range(14):
         acc = 0.0
         for j in range(12):
             acc += tableau[12, j] * stages[j, i]
         y_new[i] = y[i] + h * acc
     if final:
-        _joint_derivative(k, t + h, y_new, amplitude, omega, forced, mode, m, stages[12])
+        _joint_derivative(k, t + h, y_new, drive, mode, m, stages[12])
 
 
 @kernel
@@ -355,9 +354,7 @@ def _integrate(
     y0: FloatArray,
     t0: float,
     dt_out: float,
-    amplitude: FloatArray,
-    omega: float,
-    forced: bool,
+    drive: Drive,
     hybrid: bool,
     rtol: float,
     atol: FloatArray,
@@ -388,7 +385,7 @@ def _integrate(
     m = np.zeros((7, 7))
     exponent = -1.0 / 8.0
     mode = _contact_mode(k, y) if hybrid else STATE_LAW
-    _joint_derivative(k, t0, y, amplitude, omega, forced, mode, m, f)
+    _joint_derivative(k, t0, y, drive, mode, m, f)
     counts[0] += 1
     out[0] = y
     t = t0
@@ -411,9 +408,7 @@ def _integrate(
             if step < 1e-15 * max(abs(t), 1e-3):
                 return _STEP_TOO_SMALL, i
             stages[0] = f
-            _dop853_step(
-                k, t, y, step, amplitude, omega, forced, mode, tableau, stages, m, trial, True
-            )
+            _dop853_step(k, t, y, step, drive, mode, tableau, stages, m, trial, True)
             counts[0] += 12
             error = _dop853_error(stages, errors, y, trial, step, rtol, atol)
             if not error < 1.0:  # also NaN: shrink
@@ -450,9 +445,7 @@ def _integrate(
                 if not a < s < b:
                     s = 0.5 * (a + b)
                 stages[0] = f0
-                _dop853_step(
-                    k, t, y, s, amplitude, omega, forced, mode, tableau, stages, m, trial, False
-                )
+                _dop853_step(k, t, y, s, drive, mode, tableau, stages, m, trial, False)
                 counts[0] += 11
                 gs = _stop_switch(k, trial, side)
                 if (gs > 0.0) == entering:  # on the new side: s is the new b
@@ -469,7 +462,7 @@ def _integrate(
             y[:] = best
             t = target if landing and b == step else t + b
             mode = side if entering else 0
-            _joint_derivative(k, t, y, amplitude, omega, forced, mode, m, f)
+            _joint_derivative(k, t, y, drive, mode, m, f)
             counts[0] += 1
             if counts[3] < log.shape[0]:
                 log[counts[3], 0], log[counts[3], 1] = t, mode
@@ -489,15 +482,13 @@ def derivative_of(
     k: FloatArray,
     t: float,
     y: FloatArray,
-    amplitude: FloatArray,
-    omega: float,
-    forced: bool,
+    drive: Drive,
     mode: int,
 ) -> FloatArray:
     """A new array d/dt [x, x'] (the kernel route of ``rhs``, callable from Python)."""
     dydt = np.empty(14)
     m = np.empty((7, 7))
-    _joint_derivative(k, t, y, amplitude, omega, forced, mode, m, dydt)
+    _joint_derivative(k, t, y, drive, mode, m, dydt)
     return dydt
 
 
@@ -525,7 +516,6 @@ def integrate_on_grid(
     """``_integrate`` from state x0 over the uniform grid ``times`` (two or more, checked by
     the caller); a failed run raises ModelError naming the last time reached."""
     n = times.size - 1
-    amplitude, omega = force_arguments(force)
     out = np.empty((n + 1, 14))
     log = np.zeros((SWITCH_LOG, 2))
     counts = np.zeros(4, dtype=np.int64)
@@ -534,9 +524,7 @@ def integrate_on_grid(
         x0,
         float(times[0]),
         float(times[-1] - times[0]) / n,
-        amplitude,
-        omega,
-        force is not None,
+        force_arguments(force),
         hybrid,
         float(rtol),
         np.broadcast_to(np.asarray(atol, dtype=np.float64), (14,)).copy(),

@@ -728,13 +728,13 @@ class ReflexionJointModel:
 
         compiled = force is None or isinstance(force, HarmonicForce)
         k = self._constants
-        amplitude, omega = force_arguments(force if isinstance(force, HarmonicForce) else None)
+        drive = force_arguments(force if isinstance(force, HarmonicForce) else None)
 
         def fun(t: float, s: FloatArray, mode: int | None) -> FloatArray:
             if compiled:  # the same equations as ``rhs``, ~100x cheaper (tested to 1e-15)
                 self.rhs_evaluations += 1
                 code = STATE_LAW if mode is None else mode
-                return derivative_of(k, t, s, amplitude, omega, force is not None, code)
+                return derivative_of(k, t, s, drive, code)
             u = None if force is None else force(t, s)
             return self.rhs(t, s, u, mode)
 
@@ -849,13 +849,12 @@ class ReflexionJointModel:
         ``contact_mode`` as in :meth:`accelerations` (None: the clipped law from the state).
         """
         k = self._constants
-        amplitude, omega = force_arguments(force)
-        forced = force is not None
+        drive = force_arguments(force)
         mode = STATE_LAW if contact_mode is None else int(contact_mode)
 
         def rhs(t: float, state: FloatArray) -> FloatArray:
             y = np.asarray(state, dtype=np.float64)
-            return derivative_of(k, float(t), y, amplitude, omega, forced, mode)
+            return derivative_of(k, float(t), y, drive, mode)
 
         return rhs
 
