@@ -11,12 +11,28 @@ from vib_twin.models.errors import ModelError
 from vib_twin.models.yaw_test import (
     PdPositionLaw,
     YawReference,
-    point_e_position,
     sampled_pd_spectral_radius,
 )
 
 SLIDER = 189.6  # kg, Table 2's m1
 KP, KD = 1e5 * 1e3, 10 * 1e3  # 1e5 N/mm, 10 N s/mm in SI
+
+
+def point_e_position(x: np.ndarray, arm: float) -> np.ndarray:
+    """r_E of eq. 3 (m) for x = [X, Y, Z, x_G, phi, theta, psi], rows stacked on the last axis.
+
+    The roll psi does not move E: E lies on the slider's axis, about which psi turns."""
+    x = np.asarray(x, dtype=float)
+    reach = x[..., 3] + arm
+    phi, theta = x[..., 4], x[..., 5]
+    return np.stack(
+        [
+            x[..., 0] + reach * np.cos(theta) * np.cos(phi),
+            x[..., 1] + reach * np.sin(theta),
+            x[..., 2] - reach * np.cos(theta) * np.sin(phi),
+        ],
+        axis=-1,
+    )
 
 
 def test_reference_path_is_the_arc_of_eq5_and_rates_are_derivatives() -> None:

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from vib_twin.models.errors import ModelError
-from vib_twin.models.linear import FloatArray
 
 
 @dataclass(frozen=True)
@@ -59,24 +58,6 @@ class YawReference:
             -r * math.sin(phi) * rate,
             -r * math.cos(phi) * rate,
         )
-
-
-def point_e_position(x: FloatArray, arm: float) -> FloatArray:
-    """r_E of eq. 3 (m) for x = [X, Y, Z, x_G, phi, theta, psi], rows stacked on the last axis.
-
-    The roll psi does not move E: E lies on the slider's axis, about which psi turns."""
-    x = np.asarray(x, dtype=float)
-    reach = x[..., 3] + arm
-    phi, theta = x[..., 4], x[..., 5]
-    result: FloatArray = np.stack(
-        [
-            x[..., 0] + reach * np.cos(theta) * np.cos(phi),
-            x[..., 1] + reach * np.sin(theta),
-            x[..., 2] - reach * np.cos(theta) * np.sin(phi),
-        ],
-        axis=-1,
-    )
-    return result
 
 
 @dataclass(frozen=True)
