@@ -23,7 +23,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
 from vib_twin.errors import VibTwinError
-from vib_twin.models.linear import FloatArray
+
+FloatArray = NDArray[np.float64]  # as vib_twin.models.linear's, without importing the models
 
 # Sensor streams: reliable so a recorder loses nothing; 1 s of history at 1 kHz absorbs
 # a subscriber's hiccup without blocking the simulation. (A 10 s history was tried: Fast

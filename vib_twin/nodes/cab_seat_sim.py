@@ -30,26 +30,16 @@ from vib_twin.errors import ConfigError
 from vib_twin.nodes.common import (
     LiveNode,
     StopFlag,
+    TwinNode,
     all_acked,
-    declare_schema,
     log,
     prefer_asynchronous_publication,
     ros_parameter,
     run_node,
-    run_on_deadlines,
-    run_paced,
-    wait_for_subscribers,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.nodes.take import Inbox
-from vib_twin.ros_interface import (
-    CONFIG_TOPIC,
-    INPUT_QOS,
-    checked_acceleration,
-    config_message,
-    message_class,
-    stamp_ns,
-)
+from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp_ns
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
 
@@ -69,22 +59,14 @@ INTERFACE = NodeInterface(
 )
 
 
-class _CabSeatNode(LiveNode):
+class _CabSeatNode(TwinNode):
     """What both modes share: parameters, the twin, its publishers, the run description."""
 
     def __init__(self) -> None:
-        super().__init__("cab_seat_sim")
         system = get_system(SystemName.CAB_SEAT)
-        self.values = declare_schema(self, system.schema)
+        super().__init__("cab_seat_sim", system.schema)
         self.twin = CabSeatTwin(self.values)
-        self.publishers_by_topic: dict[str, Any] = {
-            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
-            for spec in system.topics()
-        }
-        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
-
-    def data_publishers(self) -> list[Any]:
-        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+        self.advertise(system.topics(), self.twin.config_text())
 
 
 class MountImuNode(_CabSeatNode):
@@ -106,7 +88,6 @@ class MountImuNode(_CabSeatNode):
         self.pending: dict[int, dict[int, float]] = {}
         self.order: deque[int] = deque()
         self.first_seen: dict[int, float] = {}
-        self.complete = 0  # pending sets with every mount
         self.last_input_wall = 0.0
         self.samples = 0
         self.rejected = 0  # mount messages ignored (malformed, off the grid, too late)
@@ -144,10 +125,7 @@ class MountImuNode(_CabSeatNode):
                 self.order.append(ns)
             else:  # rare: an older stamp first seen late
                 self.order = deque(sorted([*self.order, ns]))
-        if mount not in row:
-            row[mount] = value
-            if len(row) == self.stream.n:
-                self.complete += 1
+        row.setdefault(mount, value)
         self.last_input_wall = time.monotonic()
 
     def process(self, now: float) -> None:
@@ -173,7 +151,6 @@ class MountImuNode(_CabSeatNode):
                 self._forget(stamp)
                 continue
             self._forget(stamp)
-            self.complete -= 1
             try:
                 values = np.array([row[i] for i in range(self.stream.n)])
                 messages = self.stream.push(stamp, values)
@@ -191,14 +168,7 @@ class MountImuNode(_CabSeatNode):
 
     def run(self, executor: Any, stop: StopFlag) -> int:
         idle = as_float(self.values, "idle_timeout")
-        wait_for_subscribers(
-            self,
-            [t for t in self.publishers_by_topic if t != CONFIG_TOPIC],
-            int(as_float(self.values, "wait_for_subscribers")),
-            as_float(self.values, "wait_timeout"),
-            executor,
-            stop,
-        )
+        self.wait_for_recorders(executor, stop)
         self.listen()
         assert self.inputs is not None
         last_spin = 0.0
@@ -235,19 +205,14 @@ class CabSeatSimNode(_CabSeatNode):
             )
         self.motion = self.twin.base_motion()
         self.stepper = self.twin.model.stepper(self.motion.dt, self.motion.displacement[0])
-        self.next_sample = 0
+        self.sample_count = int(self.motion.time.size)
         log(self).info(
             f"scenario {self.twin.run_name}: {self.sample_count} samples at "
             f"{as_float(self.values, 'rate_hz'):g} Hz, real-time factor "
             f"{as_float(self.values, 'real_time_factor'):g}"
         )
 
-    @property
-    def sample_count(self) -> int:
-        return int(self.motion.time.size)
-
     def prepare(self, k: int) -> list[tuple[Any, Any]]:
-        """Step the model to sample ``k`` (in order) and build its messages."""
         q, qdot = self.motion.displacement, self.motion.velocity
         if k > 0:
             self.stepper.advance(q[k])
@@ -257,42 +222,9 @@ class CabSeatSimNode(_CabSeatNode):
             for topic, msg in self.twin.live_messages(k, z, zdot, zddot, q[k], qdot[k])
         ]
 
-    def publish_until(self, k_end: int) -> None:
-        """Publish samples up to (not including) ``k_end``, stepping the model."""
-        for k in range(self.next_sample, min(k_end, self.sample_count)):
-            for publisher, msg in self.prepare(k):
-                publisher.publish(msg)
-            self.next_sample = k + 1
-
     def run(self, executor: Any, stop: StopFlag) -> int:
-        wait_for_subscribers(
-            self,
-            [t for t in self.publishers_by_topic if t != CONFIG_TOPIC],
-            int(as_float(self.values, "wait_for_subscribers")),
-            as_float(self.values, "wait_timeout"),
-            executor,
-            stop,
-        )
-        rtf = as_float(self.values, "real_time_factor")
-        timing = None
-        if rtf > 0.0:
-            timing = run_on_deadlines(self, executor, stop, self.motion.dt, rtf)
-        else:
-            run_paced(self, executor, stop, self.motion.dt, rtf)
-        # On a signal, exit within a second; at a scenario's end, make sure it all arrived.
-        delivered = all_acked(self.data_publishers(), 0.3 if stop.requested else 5.0)
-        if stop.requested:
-            log(self).info(
-                f"{stop.signal_name}: stopped at sample {self.next_sample}/{self.sample_count}"
-            )
-        else:
-            log(self).info(
-                f"scenario done: {self.sample_count} samples"
-                + ("" if delivered else " (some subscribers did not acknowledge all samples)")
-            )
-        if timing is not None:
-            log(self).info(timing.summary())
-        return 0
+        self.wait_for_recorders(executor, stop)
+        return self.run_samples(executor, stop, self.motion.dt)
 
 
 def _build(argv: list[str]) -> LiveNode:

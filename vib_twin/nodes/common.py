@@ -8,7 +8,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn, Protocol
@@ -23,9 +23,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
-from vib_twin.config import ParameterValue, Schema, flatten, parse_overrides, read_yaml
+from vib_twin.config import ParameterValue, Schema, as_float, flatten, parse_overrides, read_yaml
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.node_help import NodeInterface, help_text, wants_help
+from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
 
 
 class StopFlag:
@@ -93,7 +94,7 @@ def _refuse_changes(parameters: list[Parameter]) -> SetParametersResult:
 
 
 class PacedSimulation(Protocol):
-    """What :func:`run_paced` drives: a node that publishes samples in order."""
+    """What :func:`run_paced` and :func:`run_on_deadlines` drive (a :class:`TwinNode`)."""
 
     next_sample: int
 
@@ -101,6 +102,8 @@ class PacedSimulation(Protocol):
     def sample_count(self) -> int: ...
 
     def publish_until(self, k_end: int) -> None: ...
+
+    def prepare(self, k: int) -> list[tuple[Any, Any]]: ...
 
 
 BURST = 100  # samples published between executor turns when running as fast as possible
@@ -207,14 +210,6 @@ def run_paced(
         else:
             sim.publish_until(sim.next_sample + BURST)
             executor.spin_once(timeout_sec=0.0)
-
-
-class DeadlineSimulation(PacedSimulation, Protocol):
-    """What :func:`run_on_deadlines` drives: sample k's messages can be built ahead."""
-
-    def prepare(self, k: int) -> list[tuple[Any, Any]]:
-        """Step the model to sample ``k`` and return its (publisher, message) pairs."""
-        ...
 
 
 class PublishTiming:
@@ -354,7 +349,7 @@ def release_realtime() -> None:
 
 
 def run_on_deadlines(
-    sim: DeadlineSimulation, executor: Any, stop: StopFlag, dt: float, real_time_factor: float
+    sim: PacedSimulation, executor: Any, stop: StopFlag, dt: float, real_time_factor: float
 ) -> PublishTiming:
     """Publish sample k at its deadline, start + k dt / ``real_time_factor`` (monotonic).
 
@@ -487,6 +482,81 @@ class LiveNode(Node):
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> int:
         """The node's work; its exit status (0 after a signal too)."""
         raise NotImplementedError
+
+
+class TwinNode(LiveNode):
+    """A twin's node: its checked parameters, a publisher per topic it publishes and the
+    run description, sent once on ``CONFIG_TOPIC``. A sim that publishes samples in order
+    (:meth:`run_samples`) builds sample k's (publisher, message) pairs in :meth:`prepare`."""
+
+    def __init__(self, name: str, schema: Schema) -> None:
+        super().__init__(name)
+        self.values = declare_schema(self, schema)
+        self.publishers_by_topic: dict[str, Any] = {}
+        self.next_sample = 0
+        self.sample_count = 0
+
+    def advertise(
+        self, topics: Iterable[TopicSpec], config: str, own: Collection[str] | None = None
+    ) -> None:
+        """Publishers of ``topics`` (those in ``own``, if given); ``config`` goes out."""
+        for spec in topics:
+            if own is None or spec.name in own:
+                self.publishers_by_topic[spec.name] = self.create_publisher(
+                    message_class(spec.msgtype), spec.name, spec.qos
+                )
+        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(config))
+
+    def data_publishers(self) -> list[Any]:
+        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+
+    def wait_for_recorders(self, executor: Any, stop: StopFlag, *also: str) -> None:
+        """:func:`wait_for_subscribers` on the data topics (and ``also``) as the
+        parameters ``wait_for_subscribers`` and ``wait_timeout`` ask."""
+        wait_for_subscribers(
+            self,
+            [t for t in self.publishers_by_topic if t != CONFIG_TOPIC] + list(also),
+            int(as_float(self.values, "wait_for_subscribers")),
+            as_float(self.values, "wait_timeout"),
+            executor,
+            stop,
+        )
+
+    def prepare(self, k: int) -> list[tuple[Any, Any]]:
+        """Step the model to sample ``k`` (in order) and return its (publisher, message) pairs."""
+        raise NotImplementedError
+
+    def publish_until(self, k_end: int) -> None:
+        """Publish samples up to (not including) ``k_end``, stepping the model."""
+        for k in range(self.next_sample, min(k_end, self.sample_count)):
+            for publisher, msg in self.prepare(k):
+                publisher.publish(msg)
+            self.next_sample = k + 1
+
+    def done_text(self, delivered: bool) -> str:
+        return f"scenario done: {self.sample_count} samples" + (
+            "" if delivered else " (some subscribers did not acknowledge all samples)"
+        )
+
+    def run_samples(self, executor: Any, stop: StopFlag, dt: float) -> int:
+        """Publish every sample at ``real_time_factor``: on deadlines (> 0) or as fast as
+        possible (0); then wait for the acknowledgements and say how the run ended."""
+        rtf = as_float(self.values, "real_time_factor")
+        timing = None
+        if rtf > 0.0:
+            timing = run_on_deadlines(self, executor, stop, dt, rtf)
+        else:
+            run_paced(self, executor, stop, dt, rtf)
+        # On a signal, exit within a second; at a scenario's end, make sure it all arrived.
+        delivered = all_acked(self.data_publishers(), 0.3 if stop.requested else 5.0)
+        log(self).info(
+            f"{stop.signal_name}: stopped at sample {self.next_sample}/{self.sample_count}"
+            if stop.requested
+            else self.done_text(delivered)
+        )
+        if timing is not None:
+            log(self).info(timing.summary())
+        return 0
 
 
 def run_node(

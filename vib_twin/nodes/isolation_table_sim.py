@@ -17,20 +17,9 @@ from trajectory_msgs.msg import JointTrajectory
 
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
-from vib_twin.nodes.common import (
-    LiveNode,
-    StopFlag,
-    all_acked,
-    declare_schema,
-    log,
-    prefer_asynchronous_publication,
-    run_node,
-    run_on_deadlines,
-    run_paced,
-    wait_for_subscribers,
-)
+from vib_twin.nodes.common import StopFlag, TwinNode, log, prefer_asynchronous_publication, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
-from vib_twin.ros_interface import CONFIG_TOPIC, LATCHED_QOS, config_message, message_class
+from vib_twin.ros_interface import CONFIG_TOPIC, LATCHED_QOS
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.isolation_table import (
     STAGE_JOINT_TOPIC,
@@ -60,25 +49,17 @@ INTERFACE = NodeInterface(
 )
 
 
-class IsolationTableSimNode(LiveNode):
+class IsolationTableSimNode(TwinNode):
     def __init__(self) -> None:
-        super().__init__("isolation_table_sim")
         system = get_system(SystemName.ISOLATION_TABLE)
-        self.values = declare_schema(self, system.schema)
+        super().__init__("isolation_table_sim", system.schema)
         self.twin = IsolationTableTwin(self.values)  # scenario: which masses ride the stage
-        self.publishers_by_topic: dict[str, Any] = {
-            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
-            for spec in system.topics()
-            if spec.name in OWN_TOPICS
-        }
-        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+        self.advertise(system.topics(), self.twin.config_text(), OWN_TOPICS)
         self.trajectory_msg: Any = None
         self.rejected = ""
         self.rejected_count = 0
         self.create_subscription(JointTrajectory, TRAJECTORY_TOPIC, self.on_trajectory, LATCHED_QOS)
         self.sim: Any = None
-        self.next_sample = 0
-        self.sample_count = 0
 
     def on_trajectory(self, msg: Any) -> None:
         if self.sim is not None:
@@ -124,7 +105,6 @@ class IsolationTableSimNode(LiveNode):
         )
 
     def prepare(self, k: int) -> list[tuple[Any, Any]]:
-        """Integrate to sample ``k`` (in order) and build its messages."""
         if k > 0:
             self.sim.advance()
         x, v, a = self.sim.outputs()
@@ -133,46 +113,19 @@ class IsolationTableSimNode(LiveNode):
             for topic, msg in self.twin.live_messages(k, x, v, a)
         ]
 
-    def publish_until(self, k_end: int) -> None:
-        for k in range(self.next_sample, min(k_end, self.sample_count)):
-            for publisher, msg in self.prepare(k):
-                publisher.publish(msg)
-            self.next_sample = k + 1
-
-    def data_publishers(self) -> list[Any]:
-        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
+    def done_text(self, delivered: bool) -> str:
+        return (
+            f"scenario done: {self.sample_count} samples ({STAGE_JOINT_TOPIC} comes from "
+            "stage_trajectory)"
+        )
 
     def run(self, executor: Any, stop: StopFlag) -> int:
         _wait_for_trajectory(self, executor, stop)
         if stop.requested:
             return 0
         self.start()
-        # the stage's setpoint stream too: it starts with our /clock
-        topics = [t for t in self.publishers_by_topic if t != CONFIG_TOPIC]
-        wait_for_subscribers(
-            self,
-            [*topics, STAGE_JOINT_TOPIC],
-            int(as_float(self.values, "wait_for_subscribers")),
-            as_float(self.values, "wait_timeout"),
-            executor,
-            stop,
-        )
-        rtf = as_float(self.values, "real_time_factor")
-        timing = None
-        if rtf > 0.0:
-            timing = run_on_deadlines(self, executor, stop, self.sim.dt, rtf)
-        else:
-            run_paced(self, executor, stop, self.sim.dt, rtf)
-        all_acked(self.data_publishers(), 0.3 if stop.requested else 5.0)
-        log(self).info(
-            f"{stop.signal_name}: stopped at sample {self.next_sample}/{self.sample_count}"
-            if stop.requested
-            else f"scenario done: {self.sample_count} samples ({STAGE_JOINT_TOPIC} comes from "
-            "stage_trajectory)"
-        )
-        if timing is not None:
-            log(self).info(timing.summary())
-        return 0
+        self.wait_for_recorders(executor, stop, STAGE_JOINT_TOPIC)  # it starts with our /clock
+        return self.run_samples(executor, stop, self.sim.dt)
 
 
 def _wait_for_trajectory(node: IsolationTableSimNode, executor: Any, stop: StopFlag) -> None:

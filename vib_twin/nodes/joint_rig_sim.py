@@ -26,17 +26,10 @@ from geometry_msgs.msg import WrenchStamped
 from vib_twin.config import as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.models.joint_rig import RigOutputs
-from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
+from vib_twin.nodes.common import StopFlag, TwinNode, all_acked, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.nodes.take import Inbox
-from vib_twin.ros_interface import (
-    CONFIG_TOPIC,
-    SENSOR_QOS,
-    clock_message,
-    config_message,
-    message_class,
-    stamp_ns,
-)
+from vib_twin.ros_interface import CONFIG_TOPIC, SENSOR_QOS, clock_message, stamp_ns
 from vib_twin.systems import SystemName, get_system
 from vib_twin.systems.reflexion_joint import (
     ACTUATOR_STATE_TOPIC,
@@ -71,10 +64,9 @@ INTERFACE = NodeInterface(
 )
 
 
-class JointRigNode(LiveNode):
+class JointRigNode(TwinNode):
     def __init__(self) -> None:
-        super().__init__("joint_rig_sim")
-        self.values = declare_schema(self, RIG_SCHEMA)
+        super().__init__("joint_rig_sim", RIG_SCHEMA)
         self.twin = ReflexionJointTwin(self.values)
         if self.twin.scenario.kind != "yaw_test":
             raise VibTwinError(
@@ -86,13 +78,8 @@ class JointRigNode(LiveNode):
         # the compiled step loads from numba's cache at its first call: paid here, at
         # start-up, not inside the test between its first two steps
         self.rig.integrator.advance(self.rig.state, 0.0, 0.0)
-        system = get_system(SystemName.REFLEXION_JOINT)
-        self.publishers_by_topic: dict[str, Any] = {
-            spec.name: self.create_publisher(message_class(spec.msgtype), spec.name, spec.qos)
-            for spec in system.topics()
-            if spec.name in OWN_TOPICS
-        }
-        self.publishers_by_topic[CONFIG_TOPIC].publish(config_message(self.twin.config_text()))
+        topics = get_system(SystemName.REFLEXION_JOINT).topics()
+        self.advertise(topics, self.twin.config_text(), OWN_TOPICS)
         self.state_publisher = self.publishers_by_topic[ACTUATOR_STATE_TOPIC]
         self.clock_publisher = self.publishers_by_topic[CLOCK_TOPIC]
         self.state_message = ActuatorStateMessage()
@@ -144,9 +131,6 @@ class JointRigNode(LiveNode):
             publisher = self.publishers_by_topic[topic]
             if publisher.get_subscription_count():
                 publisher.publish(msg)
-
-    def data_publishers(self) -> list[Any]:
-        return [p for t, p in self.publishers_by_topic.items() if t != CONFIG_TOPIC]
 
     def run(self, executor: Any, stop: StopFlag) -> int:
         failed = False
