@@ -184,7 +184,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from vib_twin.nodes.bag_recorder import message_class
+from vib_twin.ros_interface import message_class
 
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
 stopped = []

@@ -212,7 +212,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from vib_twin.nodes.bag_recorder import message_class
+from vib_twin.ros_interface import message_class
 runs = json.loads(sys.argv[1])  # {domain: {topic: type}}
 nodes, executors = {}, {}
 clocks = {domain: 0 for domain in runs}

@@ -35,7 +35,6 @@ two milliseconds of messages gather, so the fixed cost of a pass is shared by ma
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
 from pathlib import Path
@@ -52,6 +51,7 @@ from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, split_ros_args
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
 from vib_twin.nodes.take import Inbox
+from vib_twin.ros_interface import message_class
 
 DISCOVERY_PERIOD = 0.1  # s between graph scans for new topics
 EXCLUDED_FROM_ALL = ("/rosout", "/parameter_events")
@@ -78,18 +78,6 @@ GATHER_BELOW = 256
 GATHER_S = 0.002
 
 
-def message_class(msgtype: str) -> Any:
-    """The Python class of ``pkg/msg/Name`` (here, not from :mod:`vib_twin.ros_interface`,
-    which imports the models: the recorder starts ~0.3 s sooner without them)."""
-    package, _, name = msgtype.replace("/msg/", "/").partition("/")
-    try:
-        return getattr(importlib.import_module(f"{package}.msg"), name)
-    except (ImportError, AttributeError):
-        raise VibTwinError(
-            f"message type '{msgtype}' is not available in this ROS 2 installation"
-        ) from None
-
-
 class BagRecorderNode(LiveNode):
     """Subscribes to the requested topics and writes every message to the bag."""
 
@@ -100,7 +88,6 @@ class BagRecorderNode(LiveNode):
         self.cache = cache
         self.wanted = set(args.topics)
         self.record_all = args.all
-        self.received = 0
         self._recording: dict[str, Any] = {}
         self.inbox = Inbox(self)
         self._taken_topics: list[str] = []  # in the inbox's order
@@ -134,7 +121,6 @@ class BagRecorderNode(LiveNode):
         def on_message(data: bytes, info: Any) -> None:
             # an executor turn took it (services are spun now and then): same path
             self.cache.put([(topic, [int(info["received_timestamp"])], [data])])
-            self.received += 1
 
         sub = self.create_subscription(
             message_class(msgtype), topic, cast(Any, on_message), qos, raw=True
@@ -162,7 +148,6 @@ class BagRecorderNode(LiveNode):
                 taken += len(stamps)
         if batch:
             self.cache.put(batch)
-            self.received += taken
         return taken
 
     @property
