@@ -43,10 +43,10 @@ from vib_twin.nodes.bag_recorder import (
     IDLE_WAIT,
     QUEUE_DEPTH,
     TAKE_BATCH,
-    message_class,
 )
 from vib_twin.nodes.common import StopFlag, all_acked, make_executor, run_main
 from vib_twin.nodes.take import Inbox
+from vib_twin.ros_interface import message_class
 
 PUBLISH_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
