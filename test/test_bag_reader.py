@@ -16,13 +16,13 @@ from vib_twin.bag import reader
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import Bag
 from vib_twin.bag.writer import BagWriter
-from vib_twin.ros_interface import imu_message, joint_state_message
+from vib_twin.ros_interface import ImuColumns, JointStateColumns
 
 
 def _imu(ns: int, frame: str, k: float) -> bytes:
     quat = np.array([0.0, np.sin(k / 10), 0.0, np.cos(k / 10)])
-    msg = imu_message(ns, frame, quat, np.array([k, -k, 2 * k]), np.array([0.1, 0.2, 9.8 + k]),
-                      (1e-6, 1e-6, 1e-4))  # fmt: skip
+    msg = ImuColumns(np.array([ns]), frame, quat[None], np.array([[k, -k, 2 * k]]),
+                     np.array([[0.1, 0.2, 9.8 + k]]), (1e-6, 1e-6, 1e-4)).message(0)  # fmt: skip
     return bytes(serialize_message(msg))
 
 
@@ -56,7 +56,8 @@ def test_joint_names_changing_mid_topic_are_refused_with_the_message_index(
     msgs = []
     for i in range(6):
         names = ("a", "b") if i < 4 else ("a", "c")
-        msg = joint_state_message(i, names, np.array([i, -i], float), np.array([0.0, 1.0]))
+        msg = JointStateColumns(np.array([i]), names, np.array([[i, -i]], float),
+                                np.array([[0.0, 1.0]])).message(0)  # fmt: skip
         msgs.append(("/js", reader.JOINT_STATE, i, bytes(serialize_message(msg))))
     bag = tmp_path / "js"
     _write(bag, msgs)

@@ -19,7 +19,7 @@ from test_live_cab_seat import imu_rows, ns, read_bag
 
 from vib_twin.bag.writer import BagWriter
 from vib_twin.models.cab_seat import STANDARD_GRAVITY
-from vib_twin.ros_interface import imu_message
+from vib_twin.ros_interface import ImuColumns
 
 RATE = 1000.0
 DURATION = 6.0  # s: the file route needs >= 1 / 0.2 Hz
@@ -51,10 +51,11 @@ def field_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for k in range(acc.shape[0]):
             ns = start + k * 1_000_000
             for i, topic in enumerate(MOUNTS):
-                msg = imu_message(
-                    ns, f"mount_{i + 1}_link", np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3),
-                    np.array([0.0, 0.0, STANDARD_GRAVITY + acc[k, i]]), (1e-6, 1e-6, 1e-4),
-                )  # fmt: skip
+                msg = ImuColumns(
+                    np.array([ns]), f"mount_{i + 1}_link", np.array([[0.0, 0.0, 0.0, 1.0]]),
+                    np.zeros((1, 3)), np.array([[0.0, 0.0, STANDARD_GRAVITY + acc[k, i]]]),
+                    (1e-6, 1e-6, 1e-4),
+                ).message(0)  # fmt: skip
                 writer.write(topic, ns, serialize_message(msg))
     return bag
 

@@ -25,6 +25,7 @@ from std_msgs.msg import String
 from vib_twin.errors import VibTwinError
 
 FloatArray = NDArray[np.float64]  # as vib_twin.models.linear's, without importing the models
+Values = Sequence[float] | FloatArray
 
 # Sensor streams: reliable so a recorder loses nothing; 1 s of history at 1 kHz absorbs
 # a subscriber's hiccup without blocking the simulation. (A 10 s history was tried: Fast
@@ -114,69 +115,6 @@ def config_message(text: str) -> String:
     return String(data=text)
 
 
-def imu_message(
-    ns: int,
-    frame_id: str,
-    orientation_xyzw: FloatArray,
-    angular_velocity: FloatArray,
-    linear_acceleration: FloatArray,
-    variances: tuple[float, float, float],
-) -> Imu:
-    """sensor_msgs/Imu per REP-145: specific force incl. gravity, rates, orientation.
-
-    ``variances`` = (orientation, angular velocity, linear acceleration), put on the
-    diagonals of the covariances.
-    """
-    msg = Imu()
-    msg.header.stamp = stamp(ns)
-    msg.header.frame_id = frame_id
-    o = msg.orientation
-    o.x, o.y, o.z, o.w = (float(v) for v in orientation_xyzw)
-    w = msg.angular_velocity
-    w.x, w.y, w.z = (float(v) for v in angular_velocity)
-    a = msg.linear_acceleration
-    a.x, a.y, a.z = (float(v) for v in linear_acceleration)
-    var_o, var_w, var_a = variances
-    msg.orientation_covariance = np.diag([var_o] * 3).ravel()
-    msg.angular_velocity_covariance = np.diag([var_w] * 3).ravel()
-    msg.linear_acceleration_covariance = np.diag([var_a] * 3).ravel()
-    return msg
-
-
-Values = Sequence[float] | FloatArray
-
-
-def joint_state_message(
-    ns: int,
-    names: tuple[str, ...],
-    position: Values,
-    velocity: Values,
-    effort: Values | None = None,
-    frame_id: str = "",
-) -> JointState:
-    msg = JointState()
-    msg.header.stamp = stamp(ns)
-    msg.header.frame_id = frame_id
-    msg.name = list(names)
-    msg.position = [float(v) for v in position]
-    msg.velocity = [float(v) for v in velocity]
-    if effort is not None:
-        msg.effort = [float(v) for v in effort]
-    return msg
-
-
-def wrench_stamped_message(
-    ns: int, frame_id: str, force: Values, torque: Values = (0.0, 0.0, 0.0)
-) -> WrenchStamped:
-    msg = WrenchStamped()
-    msg.header.stamp = stamp(ns)
-    msg.header.frame_id = frame_id
-    f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z = (float(v) for v in force)
-    m.x, m.y, m.z = (float(v) for v in torque)
-    return msg
-
-
 def message_to_dict(msg: Any) -> Any:
     """A message as plain Python data (the YAML form ``ros2 topic pub`` takes)."""
     if hasattr(msg, "get_fields_and_field_types"):
@@ -227,7 +165,7 @@ class ClockColumns:
 
 @dataclass(frozen=True)
 class ImuColumns:
-    """sensor_msgs/Imu of one frame: row k of each array is message k (see ``imu_message``)."""
+    """sensor_msgs/Imu of one frame: row k of each array is message k."""
 
     msgtype: ClassVar[str] = "sensor_msgs/msg/Imu"
     stamp_ns: StampArray
@@ -261,20 +199,28 @@ class ImuColumns:
         return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> Imu:
-        return imu_message(
-            int(self.stamp_ns[k]),
-            self.frame_id,
-            self.orientation_xyzw[k],
-            self.angular_velocity[k],
-            self.linear_acceleration[k],
-            self.variances,
-        )
+        """Per REP-145: specific force incl. gravity, rates, orientation; the variances on
+        the covariances' diagonals."""
+        msg = Imu()
+        msg.header.stamp = stamp(int(self.stamp_ns[k]))
+        msg.header.frame_id = self.frame_id
+        o = msg.orientation
+        o.x, o.y, o.z, o.w = (float(v) for v in self.orientation_xyzw[k])
+        w = msg.angular_velocity
+        w.x, w.y, w.z = (float(v) for v in self.angular_velocity[k])
+        a = msg.linear_acceleration
+        a.x, a.y, a.z = (float(v) for v in self.linear_acceleration[k])
+        var_o, var_w, var_a = self.variances
+        msg.orientation_covariance = np.diag([var_o] * 3).ravel()
+        msg.angular_velocity_covariance = np.diag([var_w] * 3).ravel()
+        msg.linear_acceleration_covariance = np.diag([var_a] * 3).ravel()
+        return msg
 
 
 @dataclass(frozen=True)
 class JointStateColumns:
-    """sensor_msgs/JointState of fixed joints: row k of each array is message k (see
-    ``joint_state_message``); no ``effort`` means messages without effort."""
+    """sensor_msgs/JointState of fixed joints: row k of each array is message k; no
+    ``effort`` means messages without effort."""
 
     msgtype: ClassVar[str] = "sensor_msgs/msg/JointState"
     stamp_ns: StampArray
@@ -297,20 +243,20 @@ class JointStateColumns:
         return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> JointState:
-        return joint_state_message(
-            int(self.stamp_ns[k]),
-            self.names,
-            self.position[k],
-            self.velocity[k],
-            None if self.effort is None else self.effort[k],
-            self.frame_id,
-        )
+        msg = JointState()
+        msg.header.stamp = stamp(int(self.stamp_ns[k]))
+        msg.header.frame_id = self.frame_id
+        msg.name = list(self.names)
+        msg.position = [float(v) for v in self.position[k]]
+        msg.velocity = [float(v) for v in self.velocity[k]]
+        if self.effort is not None:
+            msg.effort = [float(v) for v in self.effort[k]]
+        return msg
 
 
 @dataclass(frozen=True)
 class WrenchColumns:
-    """geometry_msgs/WrenchStamped of one frame: row k of each array is message k (see
-    ``wrench_stamped_message``)."""
+    """geometry_msgs/WrenchStamped of one frame: row k of each array is message k."""
 
     msgtype: ClassVar[str] = "geometry_msgs/msg/WrenchStamped"
     stamp_ns: StampArray
@@ -330,9 +276,13 @@ class WrenchColumns:
         return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> WrenchStamped:
-        return wrench_stamped_message(
-            int(self.stamp_ns[k]), self.frame_id, self.force[k], self.torque[k]
-        )
+        msg = WrenchStamped()
+        msg.header.stamp = stamp(int(self.stamp_ns[k]))
+        msg.header.frame_id = self.frame_id
+        f, m = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z = (float(v) for v in self.force[k])
+        m.x, m.y, m.z = (float(v) for v in self.torque[k])
+        return msg
 
 
 MessageColumns = ClockColumns | ImuColumns | JointStateColumns | WrenchColumns

@@ -42,7 +42,7 @@ def layout_of(columns: MessageColumns) -> CdrLayout:
 
 
 def _diagonal(variance: float) -> NDArray[np.float64]:
-    """A 3x3 covariance with ``variance`` on the diagonal, row-major (as ``imu_message``)."""
+    """A 3x3 covariance with ``variance`` on the diagonal, row-major (as ``ImuColumns.message``)."""
     return np.diag([float(variance)] * 3).ravel()
 
 
