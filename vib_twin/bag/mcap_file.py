@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
 from vib_twin import __version__
@@ -73,7 +72,6 @@ else:
     from backports import zstd
 
 LIBRARY = f"vib_twin-{__version__}"
-_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: the same text, faster
 _NO_TIME = 2**64 - 1
 _NO_LIMIT = 2**64
 # what ends a file that has no summary: DataEnd (crc 0), a footer pointing to no summary
@@ -244,15 +242,6 @@ class _ChunkMark:
     end_ns: int
 
 
-@dataclass(frozen=True)
-class Channel:
-    id: int
-    topic: str
-    msgtype: str
-    type_description_hash: str
-    qos: list[dict[str, object]]
-
-
 class McapFile:
     """Writes one MCAP file; :meth:`close` returns its description for ``metadata.yaml``."""
 
@@ -270,7 +259,7 @@ class McapFile:
         self.header_end = self.kept_end = self._file.tell()
         self._typestore = store
         self._schemas: dict[str, tuple[int, bytes]] = {}  # msgtype -> (id, schema record)
-        self.channels: list[Channel] = []
+        self.channels: list[metadata.TopicMeta] = []  # channel id - 1
         self._channel_records: list[bytes] = []
         self.counts: dict[int, int] = {}
         self.start_ns = _NO_TIME
@@ -283,29 +272,27 @@ class McapFile:
         """Bytes in the file so far plus the pending (uncompressed) chunk."""
         return self._file.tell() + self._chunk.size
 
-    def add_channel(self, topic: str, msgtype: str, qos: list[dict[str, object]]) -> int:
+    def add_channel(self, topic: str, msgtype: str, qos: list[metadata.QosProfile]) -> int:
         """A channel for ``topic`` (its schema from the ROS 2 Jazzy typestore, the QoS its
         publishers offer); its id."""
         if msgtype not in self._schemas:
-            text, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
-            encoding = "ros2idl" if text.startswith("=" * 80 + "\nIDL: ") else "ros2msg"
+            encoding, text = metadata.message_definition(self._typestore, msgtype)
             schema_id = len(self._schemas) + 1
             body = struct.pack("<H", schema_id) + _string(msgtype) + _string(encoding)
             record = _record(OP_SCHEMA, body + _string(text))
             self._schemas[msgtype] = (schema_id, record)
             self._chunk.add(record)
-        channel = Channel(
-            len(self.channels) + 1, topic, msgtype, self._typestore.hash_rihs01(msgtype), qos
-        )
-        body = struct.pack("<HH", channel.id, self._schemas[msgtype][0])
+        channel_id = len(self.channels) + 1
+        body = struct.pack("<HH", channel_id, self._schemas[msgtype][0])
         body += _string(topic) + _string("cdr")
         body += _string_map({"offered_qos_profiles": metadata.qos_text(qos)})
         record = _record(OP_CHANNEL, body)
-        self.channels.append(channel)
+        digest = self._typestore.hash_rihs01(msgtype)
+        self.channels.append(metadata.TopicMeta(topic, msgtype, 0, "cdr", qos, digest))
         self._channel_records.append(record)
-        self.counts[channel.id] = 0
+        self.counts[channel_id] = 0
         self._chunk.add(record)
-        return channel.id
+        return channel_id
 
     def write_topic(
         self,
@@ -462,19 +449,7 @@ class McapFile:
 
     def describe(self) -> metadata.FileMeta:
         """The file as ``metadata.yaml`` lists it (topics in channel order)."""
-        topics = [
-            metadata.TopicMeta(
-                c.topic,
-                c.msgtype,
-                self.counts[c.id],
-                offered_qos_profiles=c.qos,
-                type_description_hash=c.type_description_hash,
-            )
-            for c in self.channels
-        ]
-        timed = sum(self.counts.values()) > 0
-        start = self.start_ns if timed else 0
-        return metadata.FileMeta(self.path, start, self.end_ns if timed else 0, topics)
+        return metadata.file_meta(self.path, self.channels, self.counts, self.start_ns, self.end_ns)
 
     def close(self, custom_data: dict[str, str] | None = None) -> metadata.FileMeta:
         """Write the last chunk, the metadata record, the summary and the footer."""
@@ -484,9 +459,7 @@ class McapFile:
         return meta
 
     def _end(self, meta: metadata.FileMeta, custom_data: dict[str, str] | None) -> None:
-        doc = metadata.document([meta], "mcap", custom_data=custom_data)
-        # rosbag2 keeps the bag's metadata in the file too (a reader without metadata.yaml)
-        text = yaml.dump(doc["rosbag2_bagfile_information"], Dumper=_DUMPER, sort_keys=False)
+        text = metadata.in_file(meta, "mcap", custom_data)
         write = self._file.write
         metadata_start = self._file.tell()
         write(_record(OP_METADATA, _string("rosbag2") + _string_map({"serialized_metadata": text})))
@@ -496,7 +469,7 @@ class McapFile:
         groups: list[tuple[int, bytes]] = [
             (OP_SCHEMA, b"".join(record for _, record in self._schemas.values())),
             (OP_CHANNEL, b"".join(self._channel_records)),
-            (OP_STATISTICS, _record(OP_STATISTICS, self._statistics())),
+            (OP_STATISTICS, _record(OP_STATISTICS, self._statistics(meta))),
             (OP_CHUNK_INDEX, b"".join(mark.chunk_index for mark in self._marks)),
             (OP_METADATA_INDEX, _record(OP_METADATA_INDEX, metadata_index + _string("rosbag2"))),
         ]
@@ -513,20 +486,19 @@ class McapFile:
         write(MAGIC)
         self._file.close()
 
-    def _statistics(self) -> bytes:
+    def _statistics(self, meta: metadata.FileMeta) -> bytes:
         counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self.counts.items()))
-        timed = sum(self.counts.values()) > 0
         return (
             struct.pack(
                 "<QHIIIIQQI",
-                sum(self.counts.values()),
+                meta.message_count,
                 len(self._schemas),
                 len(self.channels),
                 0,  # attachments
                 1,  # metadata records: rosbag2
                 len(self._marks),
-                self.start_ns if timed else 0,
-                self.end_ns if timed else 0,
+                meta.start_ns,
+                meta.end_ns,
                 len(counts),
             )
             + counts

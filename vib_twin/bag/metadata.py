@@ -7,13 +7,16 @@ split and at the end) and ``vib-twin bag reindex`` both write it through :func:`
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from vib_twin.bag.errors import BagError
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 METADATA_FILE = "metadata.yaml"
 VERSION = 9
@@ -87,6 +90,29 @@ class FileMeta:
         return sum(t.count for t in self.topics)
 
 
+def file_meta(
+    path: Path, channels: list[TopicMeta], counts: dict[int, int], start_ns: int, end_ns: int
+) -> FileMeta:
+    """A storage file whose channels 1, 2 ... are ``channels`` (in order), holding
+    ``counts`` messages per channel id between ``start_ns`` and ``end_ns``."""
+    timed = sum(counts.values()) > 0
+    topics = [replace(t, count=counts[i]) for i, t in enumerate(channels, 1)]
+    return FileMeta(path, start_ns if timed else 0, end_ns if timed else 0, topics)
+
+
+def message_definition(store: Typestore, msgtype: str) -> tuple[str, str]:
+    """(encoding, text) of a message type's definition as rosbag2 stores it."""
+    text, _ = store.generate_msgdef(msgtype, ros_version=2)
+    return ("ros2idl" if text.startswith("=" * 80 + "\nIDL: ") else "ros2msg"), text
+
+
+def in_file(meta: FileMeta, storage: str, custom_data: dict[str, str] | None) -> str:
+    """The bag's metadata as rosbag2 keeps it inside a storage file too (a reader without
+    ``metadata.yaml``): the YAML of its ``rosbag2_bagfile_information``."""
+    doc = document([meta], storage, custom_data=custom_data)
+    return yaml.dump(doc["rosbag2_bagfile_information"], Dumper=_DUMPER, sort_keys=False)
+
+
 def document(
     files: list[FileMeta],
     storage: str,
@@ -105,14 +131,7 @@ def document(
             if t.name in merged:
                 merged[t.name].count += t.count
             else:
-                merged[t.name] = TopicMeta(
-                    t.name,
-                    t.msgtype,
-                    t.count,
-                    t.serialization_format,
-                    t.offered_qos_profiles,
-                    t.type_description_hash,
-                )
+                merged[t.name] = replace(t)
     timed = [f for f in files if f.message_count > 0]
     start = min((f.start_ns for f in timed), default=0)
     end = max((f.end_ns for f in timed), default=0)

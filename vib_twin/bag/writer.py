@@ -50,13 +50,6 @@ from types import TracebackType
 from typing import Protocol
 
 import numpy as np
-import yaml
-from rosbags.interfaces import (
-    Connection,
-    ConnectionExtRosbag2,
-    MessageDefinition,
-    MessageDefinitionFormat,
-)
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
@@ -259,8 +252,7 @@ class Sqlite3File(Sqlite3Writer):
             raise
         self.cursor = self.conn.cursor()
         self._typestore = store
-        self._connections: list[Connection] = []
-        self._qos: list[list[metadata.QosProfile]] = []
+        self.channels: list[metadata.TopicMeta] = []  # topic id - 1
         self._types: set[str] = set()
         self.counts: dict[int, int] = {}
         self.start_ns, self.end_ns = 2**63 - 1, 0
@@ -273,29 +265,24 @@ class Sqlite3File(Sqlite3Writer):
         return self._payload
 
     def add_channel(self, topic: str, msgtype: str, qos: list[metadata.QosProfile]) -> int:
-        text, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
-        idl = text.startswith("=" * 80 + "\nIDL: ")
-        connection = Connection(
-            id=len(self._connections) + 1,
-            topic=topic,
-            msgtype=msgtype,
-            msgdef=MessageDefinition(
-                MessageDefinitionFormat.IDL if idl else MessageDefinitionFormat.MSG, text
-            ),
-            digest=self._typestore.hash_rihs01(msgtype),
-            msgcount=0,
-            ext=ConnectionExtRosbag2(serialization_format="cdr", offered_qos_profiles=[]),
-            owner=self,
-        )
+        digest = self._typestore.hash_rihs01(msgtype)
         if msgtype not in self._types:
-            self.add_msgtype(connection)
+            encoding, text = metadata.message_definition(self._typestore, msgtype)
+            self.cursor.execute(
+                "INSERT INTO message_definitions (topic_type, encoding, "
+                "encoded_message_definition, type_description_hash) VALUES(?, ?, ?, ?)",
+                (msgtype, encoding, text, digest),
+            )
             self._types.add(msgtype)
-        self.add_connection(connection, metadata.qos_text(qos))
-        self._connections.append(connection)
-        self._qos.append(qos)
-        self.counts[connection.id] = 0
+        channel_id = len(self.channels) + 1
+        self.cursor.execute(
+            "INSERT INTO topics VALUES(?, ?, ?, ?, ?, ?)",
+            (channel_id, topic, msgtype, "cdr", metadata.qos_text(qos), digest),
+        )
+        self.channels.append(metadata.TopicMeta(topic, msgtype, 0, "cdr", qos, digest))
+        self.counts[channel_id] = 0
         self.flush()  # a failed write later rolls back to a database that has the topic
-        return connection.id
+        return channel_id
 
     def write_topic(
         self,
@@ -342,25 +329,11 @@ class Sqlite3File(Sqlite3Writer):
         self._committed_payload = self._payload
 
     def describe(self) -> metadata.FileMeta:
-        topics = [
-            metadata.TopicMeta(
-                c.topic,
-                c.msgtype,
-                self.counts[c.id],
-                offered_qos_profiles=qos,
-                type_description_hash=c.digest,
-            )
-            for c, qos in zip(self._connections, self._qos, strict=True)
-        ]
-        timed = sum(self.counts.values()) > 0
-        start = self.start_ns if timed else 0
-        return metadata.FileMeta(self.path, start, self.end_ns if timed else 0, topics)
+        return metadata.file_meta(self.path, self.channels, self.counts, self.start_ns, self.end_ns)
 
     def close(self, custom_data: dict[str, str] | None) -> metadata.FileMeta:  # type: ignore[override]
         meta = self.describe()
-        doc = metadata.document([meta], Storage.SQLITE3.value, custom_data=custom_data)
-        text = yaml.safe_dump(doc["rosbag2_bagfile_information"], sort_keys=False)
-        super().close(metadata.VERSION, text)
+        super().close(metadata.VERSION, metadata.in_file(meta, Storage.SQLITE3.value, custom_data))
         return meta
 
     def keep_complete_chunks(self) -> metadata.FileMeta:
