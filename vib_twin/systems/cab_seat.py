@@ -3,24 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
-import yaml
 
-from vib_twin import __version__
-from vib_twin.analysis.report_model import ModeRow, TwinReport
-from vib_twin.config import (
-    ParameterKind,
-    ParameterSpec,
-    ParameterValue,
-    Schema,
-    as_float,
-    config_dir,
-    read_yaml,
-)
+from vib_twin.config import ParameterValue, Schema, as_float, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.excitation.broadband import BroadbandBaseAcceleration
 from vib_twin.excitation.measured import (
@@ -62,82 +51,75 @@ from vib_twin.systems.base import (
     SweepPoint,
     check_supports_span_a_plane,
     column_segments,
+    config_text,
+    imu_variances,
     refuse_options,
+    row_messages,
+    scenario_named,
+    scenarios_path,
     segment_steps,
+    spec,
 )
 
 if TYPE_CHECKING:
+    from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
-F = ParameterKind.FLOAT
-A = ParameterKind.FLOAT_ARRAY
+SPAN_M = 100.0  # bound of every position coordinate, m
 
-
-def _positive(name: str, default: ParameterValue, unit: str) -> ParameterSpec:
-    kind = A if isinstance(default, list) else F
-    return ParameterSpec(name, kind, default, unit, minimum=0.0, exclusive_minimum=True)
-
-
-def _non_negative(name: str, default: ParameterValue, unit: str) -> ParameterSpec:
-    kind = A if isinstance(default, list) else F
-    return ParameterSpec(name, kind, default, unit, minimum=0.0)
-
-
-_SPECS = [
-    ParameterSpec("scenario", ParameterKind.STRING, "bumps_both_sides_4p4kmh"),
-    ParameterSpec("scenarios_file", ParameterKind.STRING, "", description="path or ''"),
-    ParameterSpec("excitation_file", ParameterKind.STRING, "", description="CSV path or ''"),
-    ParameterSpec("drift_removal", ParameterKind.STRING, "zero_phase", choices=DRIFT_REMOVAL),
-    ParameterSpec("excitation_highpass", F, 0.2, "Hz", minimum=0.0, exclusive_minimum=True),
-    ParameterSpec(
-        "base_excitation", ParameterKind.STRING, "scenario", choices=("scenario", "mount_imu")
-    ),
-    ParameterSpec(
-        "mount_imu_topics",
-        ParameterKind.STRING_ARRAY,
-        [f"/cab/mount_{i}/imu" for i in range(1, 5)],
-        description="one sensor_msgs/Imu topic per mount, in mount order",
-    ),
-    _positive("idle_timeout", 2.0, "s"),
-    _non_negative("duration", 0.0, "s"),
-    ParameterSpec("rate_hz", F, 1000.0, "Hz", minimum=10.0, maximum=100000.0),
-    ParameterSpec("real_time_factor", F, 1.0, "", minimum=0.0, maximum=1000.0),
-    ParameterSpec("wait_for_subscribers", ParameterKind.INT, 0, "", minimum=0),
-    _positive("wait_timeout", 10.0, "s"),
-    ParameterSpec("cab_frame", ParameterKind.STRING, "cab_link"),
-    ParameterSpec("seat_frame", ParameterKind.STRING, "seat_link"),
-    _positive("cab_mass", 325.5, "kg"),
-    _positive("cab_roll_inertia", 171.7, "kg*m^2"),
-    _positive("cab_pitch_inertia", 174.5, "kg*m^2"),
-    ParameterSpec("cab_cg_x", F, -0.968, "m", minimum=-100.0, maximum=100.0),
-    ParameterSpec("cab_cg_y", F, 0.0, "m", minimum=-100.0, maximum=100.0),
-    _positive("seat_mass", 18.0, "kg"),
-    ParameterSpec("operator_mass", F, 0.0, "kg", minimum=0.0, maximum=500.0),
-    ParameterSpec("seat_x", F, -1.178, "m", minimum=-100.0, maximum=100.0),
-    ParameterSpec("seat_y", F, 0.0, "m", minimum=-100.0, maximum=100.0),
-    _positive("seat_stiffness", 12900.0, "N/m"),
-    _non_negative("seat_damping", 677.0, "N*s/m"),
-    ParameterSpec("mount_x", A, [-0.25, -0.25, -1.288, -1.288], "m", minimum=-100.0, maximum=100.0),
-    ParameterSpec("mount_y", A, [0.348, -0.348, 0.396, -0.396], "m", minimum=-100.0, maximum=100.0),
-    _positive("mount_stiffness", [3693500.0] * 4, "N/m"),
-    _non_negative("mount_damping", [1558.7] * 4, "N*s/m"),
-    _non_negative("imu.linear_acceleration_variance", 1e-4, "(m/s^2)^2"),
-    _non_negative("imu.angular_velocity_variance", 1e-6, "(rad/s)^2"),
-    _non_negative("imu.orientation_variance", 1e-6, "rad^2"),
-    _positive("tractor.wheelbase", 2.0, "m"),
-    ParameterSpec("tractor.front_axle_x", F, 0.75, "m", minimum=-100.0, maximum=100.0),
-    _positive("tractor.front_track", 1.25, "m"),
-    _positive("tractor.rear_track", 1.30, "m"),
-    _positive("tractor.body_mass", 1800.0, "kg"),
-    _positive("tractor.body_roll_inertia", 550.0, "kg*m^2"),
-    _positive("tractor.body_pitch_inertia", 1800.0, "kg*m^2"),
-    ParameterSpec("tractor.body_cg_x", F, -0.45, "m", minimum=-100.0, maximum=100.0),
-    _positive("tractor.front_tyre_stiffness", 180000.0, "N/m"),
-    _positive("tractor.front_tyre_damping", 1500.0, "N*s/m"),
-    _positive("tractor.rear_tyre_stiffness", 300000.0, "N/m"),
-    _positive("tractor.rear_tyre_damping", 2500.0, "N*s/m"),
-]
-SCHEMA = Schema(_SPECS)
+SCHEMA = Schema(
+    [
+        spec("scenario", "bumps_both_sides_4p4kmh"),
+        spec("scenarios_file", "", description="path or ''"),
+        spec("excitation_file", "", description="CSV path or ''"),
+        spec("drift_removal", "zero_phase", choices=DRIFT_REMOVAL),
+        spec("excitation_highpass", 0.2, "Hz", 0.0, strict=True),
+        spec("base_excitation", "scenario", choices=("scenario", "mount_imu")),
+        spec(
+            "mount_imu_topics",
+            [f"/cab/mount_{i}/imu" for i in range(1, 5)],
+            description="one sensor_msgs/Imu topic per mount, in mount order",
+        ),
+        spec("idle_timeout", 2.0, "s", 0.0, strict=True),
+        spec("duration", 0.0, "s", 0.0),
+        spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
+        spec("real_time_factor", 1.0, "", 0.0, 1000.0),
+        spec("wait_for_subscribers", 0, "", 0),
+        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        spec("cab_frame", "cab_link"),
+        spec("seat_frame", "seat_link"),
+        spec("cab_mass", 325.5, "kg", 0.0, strict=True),
+        spec("cab_roll_inertia", 171.7, "kg*m^2", 0.0, strict=True),
+        spec("cab_pitch_inertia", 174.5, "kg*m^2", 0.0, strict=True),
+        spec("cab_cg_x", -0.968, "m", -SPAN_M, SPAN_M),
+        spec("cab_cg_y", 0.0, "m", -SPAN_M, SPAN_M),
+        spec("seat_mass", 18.0, "kg", 0.0, strict=True),
+        spec("operator_mass", 0.0, "kg", 0.0, 500.0),
+        spec("seat_x", -1.178, "m", -SPAN_M, SPAN_M),
+        spec("seat_y", 0.0, "m", -SPAN_M, SPAN_M),
+        spec("seat_stiffness", 12900.0, "N/m", 0.0, strict=True),
+        spec("seat_damping", 677.0, "N*s/m", 0.0),
+        spec("mount_x", [-0.25, -0.25, -1.288, -1.288], "m", -SPAN_M, SPAN_M),
+        spec("mount_y", [0.348, -0.348, 0.396, -0.396], "m", -SPAN_M, SPAN_M),
+        spec("mount_stiffness", [3693500.0] * 4, "N/m", 0.0, strict=True),
+        spec("mount_damping", [1558.7] * 4, "N*s/m", 0.0),
+        spec("imu.linear_acceleration_variance", 1e-4, "(m/s^2)^2", 0.0),
+        spec("imu.angular_velocity_variance", 1e-6, "(rad/s)^2", 0.0),
+        spec("imu.orientation_variance", 1e-6, "rad^2", 0.0),
+        spec("tractor.wheelbase", 2.0, "m", 0.0, strict=True),
+        spec("tractor.front_axle_x", 0.75, "m", -SPAN_M, SPAN_M),
+        spec("tractor.front_track", 1.25, "m", 0.0, strict=True),
+        spec("tractor.rear_track", 1.30, "m", 0.0, strict=True),
+        spec("tractor.body_mass", 1800.0, "kg", 0.0, strict=True),
+        spec("tractor.body_roll_inertia", 550.0, "kg*m^2", 0.0, strict=True),
+        spec("tractor.body_pitch_inertia", 1800.0, "kg*m^2", 0.0, strict=True),
+        spec("tractor.body_cg_x", -0.45, "m", -SPAN_M, SPAN_M),
+        spec("tractor.front_tyre_stiffness", 180000.0, "N/m", 0.0, strict=True),
+        spec("tractor.front_tyre_damping", 1500.0, "N*s/m", 0.0, strict=True),
+        spec("tractor.rear_tyre_stiffness", 300000.0, "N/m", 0.0, strict=True),
+        spec("tractor.rear_tyre_damping", 2500.0, "N*s/m", 0.0, strict=True),
+    ]
+)
 
 JOINT_TOPIC = "/cab/joint_states"
 MOUNT_TOPIC = "/cab/mounts"
@@ -206,23 +188,9 @@ def _broadcast(values: Mapping[str, ParameterValue], key: str, n: int) -> list[f
 
 
 def parameters_from(values: Mapping[str, ParameterValue]) -> CabSeatParameters:
-    def f(key: str) -> float:
-        return as_float(values, key)
-
-    return CabSeatParameters(
-        cab_mass=f("cab_mass"),
-        cab_roll_inertia=f("cab_roll_inertia"),
-        cab_pitch_inertia=f("cab_pitch_inertia"),
-        cab_cg_x=f("cab_cg_x"),
-        cab_cg_y=f("cab_cg_y"),
-        seat_mass=f("seat_mass"),
-        seat_x=f("seat_x"),
-        seat_y=f("seat_y"),
-        seat_stiffness=f("seat_stiffness"),
-        seat_damping=f("seat_damping"),
-        mounts=mounts_from(values),
-        operator_mass=f("operator_mass"),
-    )
+    """The model's parameters: each the key of its name, the mounts from the arrays."""
+    names = [f.name for f in fields(CabSeatParameters) if f.name != "mounts"]
+    return CabSeatParameters(mounts=mounts_from(values), **{k: as_float(values, k) for k in names})
 
 
 def tractor_from(values: Mapping[str, ParameterValue]) -> TractorBody:
@@ -297,6 +265,7 @@ class CabSeatTwin:
 
     def __init__(self, values: Mapping[str, ParameterValue]) -> None:
         self.values = dict(values)
+        self.scenarios_path = scenarios_path(self.values, "cab_seat_scenarios.yaml")
         self.scenarios, self.bumps = load_scenarios(self.scenarios_path)
         self.scenario = self._scenario()
         if self.scenario is not None and self.scenario.overrides:
@@ -308,21 +277,10 @@ class CabSeatTwin:
         self.dt = 1.0 / as_float(self.values, "rate_hz")
         self.dt_ns = 1e9 / as_float(self.values, "rate_hz")
 
-    @property
-    def scenarios_path(self) -> Path:
-        custom = str(self.values["scenarios_file"])
-        return Path(custom) if custom else config_dir() / "cab_seat_scenarios.yaml"
-
     def _scenario(self) -> Scenario | None:
         if self.values["excitation_file"] or self.values["base_excitation"] == "mount_imu":
             return None
-        name = str(self.values["scenario"])
-        if name not in self.scenarios:
-            raise ConfigError(
-                f"scenario = {name!r} is not defined in {self.scenarios_path}; valid: "
-                + ", ".join(sorted(self.scenarios))
-            )
-        return self.scenarios[name]
+        return scenario_named(self.scenarios, str(self.values["scenario"]), self.scenarios_path)
 
     @property
     def run_name(self) -> str:
@@ -397,18 +355,7 @@ class CabSeatTwin:
         return int(round(k * self.dt_ns))
 
     def config_text(self) -> str:
-        """What ran, recorded in every bag on /vib_twin/config (YAML)."""
-        return str(
-            yaml.safe_dump(
-                {
-                    "system": SystemName.CAB_SEAT.value,
-                    "scenario": self.run_name,
-                    "vib_twin_version": __version__,
-                    "parameters": self.values,
-                },
-                sort_keys=True,
-            )
-        )
+        return config_text(SystemName.CAB_SEAT, self.run_name, self.values)
 
     def sample_columns(
         self,
@@ -422,11 +369,7 @@ class CabSeatTwin:
         """The messages of samples stamped ``stamps`` (rows of coordinates and their rates,
         base displacement and velocity), per topic in the order the node publishes them."""
         roll, pitch = z[:, 1], z[:, 2]
-        variances = (
-            as_float(self.values, "imu.orientation_variance"),
-            as_float(self.values, "imu.angular_velocity_variance"),
-            as_float(self.values, "imu.linear_acceleration_variance"),
-        )
+        variances = imu_variances(self.values)
         quat = orientation_quaternion(roll, pitch)
         gyro = body_angular_velocity(roll, zdot[:, 2], zdot[:, 1])
         cab_f = imu_specific_force(zddot[:, 0], roll, pitch)
@@ -453,9 +396,9 @@ class CabSeatTwin:
     ) -> list[tuple[str, Any]]:
         """The messages of sample ``k`` (one row of each), stamped k / rate_hz after
         ``start_ns``: message 0 of :meth:`sample_columns` of that row."""
-        stamps = np.array([start_ns + self.stamp_ns(k)], dtype=np.int64)
-        rows = (np.asarray(r, dtype=np.float64)[None, :] for r in (z, zdot, zddot, q, qdot))
-        return [(topic, c.message(0)) for topic, c in self.sample_columns(stamps, *rows)]
+        return row_messages(
+            self.sample_columns, start_ns + self.stamp_ns(k), z, zdot, zddot, q, qdot
+        )
 
     def simulate(self) -> tuple[BaseMotion, CabSeatResponse]:
         motion = self.base_motion()

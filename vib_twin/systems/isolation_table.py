@@ -8,22 +8,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vib_twin import __version__
-from vib_twin.analysis.report_model import ModeRow, TwinReport
-from vib_twin.config import (
-    ParameterKind,
-    ParameterSpec,
-    ParameterValue,
-    Schema,
-    as_float,
-    as_floats,
-    config_dir,
-    read_yaml,
-)
+from vib_twin.config import ParameterValue, Schema, as_float, as_floats, read_yaml
 from vib_twin.errors import ConfigError, VibTwinError
 from vib_twin.excitation.stage import (
     STAGE_JOINTS,
@@ -64,65 +52,47 @@ from vib_twin.systems.base import (
     SweepPoint,
     check_supports_span_a_plane,
     column_segments,
+    config_text,
+    imu_variances,
     refuse_options,
+    row_messages,
+    scenario_named,
+    scenarios_path,
     segment_steps,
+    spec,
 )
 
 if TYPE_CHECKING:
+    from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
-
-F = ParameterKind.FLOAT
-A = ParameterKind.FLOAT_ARRAY
-S = ParameterKind.STRING
-
-
-def _spec(
-    name: str,
-    kind: ParameterKind,
-    default: ParameterValue,
-    unit: str = "",
-    low: float | None = None,
-    high: float | None = None,
-    strict: bool = False,
-) -> ParameterSpec:
-    return ParameterSpec(
-        name, kind, default, unit, minimum=low, maximum=high, exclusive_minimum=strict
-    )
-
 
 SCHEMA = Schema(
     [
-        _spec("scenario", S, "lcd_inspection_diagonal"),
-        _spec("scenarios_file", S, ""),
-        _spec("duration", F, 0.0, "s", 0.0),
-        _spec("rate_hz", F, 1000.0, "Hz", 10.0, 100000.0),
-        _spec("real_time_factor", F, 1.0, "", 0.0, 1000.0),
-        ParameterSpec("wait_for_subscribers", ParameterKind.INT, 0, minimum=0),
-        _spec("wait_timeout", F, 10.0, "s", 0.0, strict=True),
-        _spec("table_frame", S, "table_link"),
-        _spec("table_mass", F, 4400.0, "kg", 0.0, strict=True),
-        _spec("table_length", F, 2.0, "m", 0.0, strict=True),
-        _spec("table_width", F, 1.0, "m", 0.0, strict=True),
-        _spec("table_thickness", F, 0.3, "m", 0.0, strict=True),
-        _spec("table_inertia", A, [0.0, 0.0, 0.0], "kg*m^2", 0.0),
-        _spec("isolator_x", A, [1.0, 1.0, -1.0, -1.0], "m", -100.0, 100.0),
-        _spec("isolator_y", A, [0.5, -0.5, 0.5, -0.5], "m", -100.0, 100.0),
-        _spec("isolator_z", A, [-0.15, -0.15, -0.15, -0.15], "m", -100.0, 100.0),
-        _spec("isolator_stiffness", F, 570000.0, "N/m", 0.0, strict=True),
-        _spec("isolator_damping", F, 5700.0, "N*s/m", 0.0),
-        ParameterSpec("preload_stiffness", ParameterKind.BOOL, True),
-        _spec("imu.linear_acceleration_variance", F, 1e-8, "(m/s^2)^2", 0.0),
-        _spec("imu.angular_velocity_variance", F, 1e-10, "(rad/s)^2", 0.0),
-        _spec("imu.orientation_variance", F, 1e-10, "rad^2", 0.0),
+        spec("scenario", "lcd_inspection_diagonal"),
+        spec("scenarios_file", ""),
+        spec("duration", 0.0, "s", 0.0),
+        spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
+        spec("real_time_factor", 1.0, "", 0.0, 1000.0),
+        spec("wait_for_subscribers", 0, low=0),
+        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        spec("table_frame", "table_link"),
+        spec("table_mass", 4400.0, "kg", 0.0, strict=True),
+        spec("table_length", 2.0, "m", 0.0, strict=True),
+        spec("table_width", 1.0, "m", 0.0, strict=True),
+        spec("table_thickness", 0.3, "m", 0.0, strict=True),
+        spec("table_inertia", [0.0, 0.0, 0.0], "kg*m^2", 0.0),
+        spec("isolator_x", [1.0, 1.0, -1.0, -1.0], "m", -100.0, 100.0),
+        spec("isolator_y", [0.5, -0.5, 0.5, -0.5], "m", -100.0, 100.0),
+        spec("isolator_z", [-0.15, -0.15, -0.15, -0.15], "m", -100.0, 100.0),
+        spec("isolator_stiffness", 570000.0, "N/m", 0.0, strict=True),
+        spec("isolator_damping", 5700.0, "N*s/m", 0.0),
+        spec("preload_stiffness", True),
+        spec("imu.linear_acceleration_variance", 1e-8, "(m/s^2)^2", 0.0),
+        spec("imu.angular_velocity_variance", 1e-10, "(rad/s)^2", 0.0),
+        spec("imu.orientation_variance", 1e-10, "rad^2", 0.0),
     ]
 )
-STAGE_SCHEMA = Schema(
-    [
-        _spec("scenario", S, "lcd_inspection_diagonal"),
-        _spec("scenarios_file", S, ""),
-        _spec("rate_hz", F, 1000.0, "Hz", 10.0, 100000.0),
-    ]
-)
+STAGE_SCHEMA = Schema(SCHEMA.specs[k] for k in ("scenario", "scenarios_file", "rate_hz"))
 
 CLOCK_TOPIC = "/clock"
 TABLE_IMU_TOPIC = "/table/imu"
@@ -236,51 +206,33 @@ def load_scenarios(path: Path) -> dict[str, TableScenario]:
     return scenarios
 
 
-def scenarios_path(values: Mapping[str, ParameterValue]) -> Path:
-    custom = str(values["scenarios_file"])
-    return Path(custom) if custom else config_dir() / "isolation_table_scenarios.yaml"
+SCENARIOS_FILE = "isolation_table_scenarios.yaml"
 
 
 def scenario_from(values: Mapping[str, ParameterValue]) -> TableScenario:
-    path = scenarios_path(values)
-    scenarios = load_scenarios(path)
-    name = str(values["scenario"])
-    if name not in scenarios:
-        raise ConfigError(
-            f"scenario = {name!r} is not defined in {path}; valid: {', '.join(sorted(scenarios))}"
-        )
-    return scenarios[name]
+    path = scenarios_path(values, SCENARIOS_FILE)
+    return scenario_named(load_scenarios(path), str(values["scenario"]), path)
 
 
 def parameters_from(
     values: Mapping[str, ParameterValue], masses: tuple[MovingMass, ...]
 ) -> IsolationTableParameters:
-    def f(key: str) -> float:
-        return as_float(values, key)
-
-    def arr(key: str) -> list[float]:
-        return as_floats(values, key)
-
-    xs, ys, zs = arr("isolator_x"), arr("isolator_y"), arr("isolator_z")
+    xs, ys, zs = (as_floats(values, f"isolator_{axis}") for axis in "xyz")
     if not len(xs) == len(ys) == len(zs):
         raise ConfigError(
             f"isolator_x, isolator_y, isolator_z have {len(xs)}, {len(ys)}, {len(zs)} values; "
             "one per isolator in each"
         )
     check_supports_span_a_plane("isolator_x/isolator_y", "isolators", xs, ys, "the table")
-    k, c = f("isolator_stiffness"), f("isolator_damping")
+    k, c = as_float(values, "isolator_stiffness"), as_float(values, "isolator_damping")
     isolators = tuple(Isolator(x, y, z, k, c, k, c) for x, y, z in zip(xs, ys, zs, strict=True))
-    inertia = arr("table_inertia")
+    inertia = as_floats(values, "table_inertia")
     if len(inertia) != 3:
         raise ConfigError(f"table_inertia has {len(inertia)} values; give 3 (x, y, z) or zeros")
-    if all(i == 0.0 for i in inertia):
-        principal = box_inertia(
-            f("table_mass"), f("table_length"), f("table_width"), f("table_thickness")
-        )
-    else:
-        principal = tuple(inertia)
+    box = (as_float(values, f"table_{d}") for d in ("mass", "length", "width", "thickness"))
+    principal = box_inertia(*box) if all(i == 0.0 for i in inertia) else tuple(inertia)
     return IsolationTableParameters(
-        table_mass=f("table_mass"),
+        table_mass=as_float(values, "table_mass"),
         table_inertia=(principal[0], principal[1], principal[2]),
         isolators=isolators,
         masses=masses,
@@ -425,17 +377,7 @@ class IsolationTableTwin:
         return int(round(k * self.dt_ns))
 
     def config_text(self) -> str:
-        return str(
-            yaml.safe_dump(
-                {
-                    "system": SystemName.ISOLATION_TABLE.value,
-                    "scenario": self.scenario.name,
-                    "vib_twin_version": __version__,
-                    "parameters": self.values,
-                },
-                sort_keys=True,
-            )
-        )
+        return config_text(SystemName.ISOLATION_TABLE, self.scenario.name, self.values)
 
     def table_columns(
         self, stamps: StampArray, x: FloatArray, v: FloatArray, a: FloatArray
@@ -445,12 +387,7 @@ class IsolationTableTwin:
         gravity = a[:, :3] + np.array([0.0, 0.0, STANDARD_GRAVITY])
         rotation_t = rpy_matrices(x[:, 3:]).transpose(0, 2, 1)
         specific_force = np.matmul(rotation_t, gravity[:, :, None])[:, :, 0]
-        variances = (
-            as_float(self.values, "imu.orientation_variance"),
-            as_float(self.values, "imu.angular_velocity_variance"),
-            as_float(self.values, "imu.linear_acceleration_variance"),
-        )
-        frame = str(self.values["table_frame"])
+        frame, variances = str(self.values["table_frame"]), imu_variances(self.values)
         # rates of the small rotation vector are the body rates to first order
         imu = ImuColumns(
             stamps, frame, rpy_quaternions(x[:, 3:]), v[:, 3:], specific_force, variances
@@ -465,9 +402,7 @@ class IsolationTableTwin:
         self, k: int, x: FloatArray, v: FloatArray, a: FloatArray
     ) -> list[tuple[str, Any]]:
         """The node's messages of sample ``k``: message 0 of :meth:`table_columns` of its row."""
-        stamps = np.array([self.stamp_ns(k)], dtype=np.int64)
-        rows = (np.asarray(r, dtype=np.float64)[None, :] for r in (x, v, a))
-        return [(topic, c.message(0)) for topic, c in self.table_columns(stamps, *rows)]
+        return row_messages(self.table_columns, self.stamp_ns(k), x, v, a)
 
     def run_columns(self, trajectory: StageTrajectory) -> tuple[tuple[str, MessageColumns], ...]:
         """Every message of the offline run (the run simulated whole first): the table's,
@@ -489,7 +424,7 @@ class IsolationTableSystem:
     sweep_parameters: tuple[str, ...] = SWEEP_PARAMETERS
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
-        return sorted(load_scenarios(scenarios_path(values)))
+        return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
 
     def modes(self, values: Mapping[str, ParameterValue]) -> list[Mode]:
         """Modes with the stage stopped at the end of the scenario's move."""

@@ -17,26 +17,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from vib_twin import __version__
-from vib_twin.analysis.report_model import ModeRow, TwinReport
-from vib_twin.config import (
-    ParameterKind,
-    ParameterSpec,
-    ParameterValue,
-    Schema,
-    as_float,
-    config_dir,
-    read_yaml,
-)
+from vib_twin.config import ParameterValue, Schema, as_float, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
 from vib_twin.models.linear import FloatArray
@@ -67,14 +56,18 @@ from vib_twin.systems.base import (
     ReferenceMode,
     SweepPoint,
     column_segments,
+    config_text,
     encoded,
+    row_messages,
+    scenarios_path,
     segment_steps,
+    spec,
 )
 
 if TYPE_CHECKING:
+    from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
-F = ParameterKind.FLOAT
 CLOCK_TOPIC = "/clock"
 ACTUATOR_STATE_TOPIC = "/rig/actuator_state"
 ACTUATOR_WRENCH_TOPIC = "/rig/actuator_wrench"
@@ -105,72 +98,48 @@ _UNITS = {
 }  # fmt: skip
 
 
-def _spec(
-    name: str,
-    kind: ParameterKind,
-    default: ParameterValue,
-    unit: str = "",
-    low: float | None = None,
-    high: float | None = None,
-    strict: bool = False,
-) -> ParameterSpec:
-    return ParameterSpec(
-        name, kind, default, unit, minimum=low, maximum=high, exclusive_minimum=strict
-    )
-
-
-def _model_specs() -> list[ParameterSpec]:
-    paper = paper_parameters()
-    specs = []
-    for f in fields(ReflexionJointParameters):
-        low: float | None = 0.0
-        if f.name in ("stroke_min", "stroke_max"):
-            low = None  # the model checks stroke_min < 0 < stroke_max
-        specs.append(
-            ParameterSpec(
-                f.name,
-                F,
-                float(getattr(paper, f.name)),
-                _UNITS.get(f.name, "m"),
-                minimum=low,
-                exclusive_minimum=f.name in _POSITIVE,
-            )
-        )
-    return specs
-
-
 CONTROLLER_SCHEMA = Schema(
     [
-        _spec("yaw_amplitude", F, math.pi / 18, "rad", 0.0, 1.0, True),
-        _spec("yaw_frequency", F, math.pi, "rad/s", 0.0, 1000.0, True),
-        _spec("ball_x_target", F, 2.326347256e-4, "m", -0.01, 0.01),
-        _spec("slider_target", F, 0.221, "m", 0.0, 1.0, True),
-        _spec("arm", F, 0.137, "m", 0.0, 1.0, True),
-        _spec("proportional_gain", F, 1e8, "N/m", 0.0),
-        _spec("derivative_gain", F, 1e4, "N*s/m", 0.0),
-        _spec("force_limit", F, 0.0, "N (0 = none)", 0.0),
-        _spec("reference_rate", F, 1000.0, "Hz", 0.0, 1e6, True),
-        _spec("idle_timeout", F, 5.0, "s", 0.0, strict=True),
+        spec("yaw_amplitude", math.pi / 18, "rad", 0.0, 1.0, True),
+        spec("yaw_frequency", math.pi, "rad/s", 0.0, 1000.0, True),
+        spec("ball_x_target", 2.326347256e-4, "m", -0.01, 0.01),
+        spec("slider_target", 0.221, "m", 0.0, 1.0, True),
+        spec("arm", 0.137, "m", 0.0, 1.0, True),
+        spec("proportional_gain", 1e8, "N/m", 0.0),
+        spec("derivative_gain", 1e4, "N*s/m", 0.0),
+        spec("force_limit", 0.0, "N (0 = none)", 0.0),
+        spec("reference_rate", 1000.0, "Hz", 0.0, 1e6, True),
+        spec("idle_timeout", 5.0, "s", 0.0, strict=True),
     ]
 )
 
 RIG_SCHEMA = Schema(
     [
-        _spec("scenario", ParameterKind.STRING, "yaw_test"),
-        _spec("scenarios_file", ParameterKind.STRING, ""),
-        _spec("duration", F, 0.0, "s", 0.0),
-        _spec("lockstep", ParameterKind.BOOL, True),
-        _spec("control_period", F, 1e-4, "s", 1e-6, 0.1),
-        _spec("substeps", ParameterKind.INT, 10, "", 1, 1000),
-        _spec("command_timeout", F, 5.0, "s", 0.0, strict=True),
-        _spec("joint_state_rate", F, 1000.0, "Hz", 0.0, 1e6, True),
-        _spec("output_rate", F, 10000.0, "Hz", 0.0, 1e6, True),
-        _spec("real_time_factor", F, 1.0, "", 0.0, 1000.0, True),
-        _spec("max_yaw", F, 0.7854, "rad", 0.0, math.pi, True),
-        _spec("max_ball_x", F, 0.005, "m", 0.0, strict=True),
-        _spec("wait_for_subscribers", ParameterKind.INT, 0, "", 0),
-        _spec("wait_timeout", F, 10.0, "s", 0.0, strict=True),
-        *_model_specs(),
+        spec("scenario", "yaw_test"),
+        spec("scenarios_file", ""),
+        spec("duration", 0.0, "s", 0.0),
+        spec("lockstep", True),
+        spec("control_period", 1e-4, "s", 1e-6, 0.1),
+        spec("substeps", 10, "", 1, 1000),
+        spec("command_timeout", 5.0, "s", 0.0, strict=True),
+        spec("joint_state_rate", 1000.0, "Hz", 0.0, 1e6, True),
+        spec("output_rate", 10000.0, "Hz", 0.0, 1e6, True),
+        spec("real_time_factor", 1.0, "", 0.0, 1000.0, True),
+        spec("max_yaw", 0.7854, "rad", 0.0, math.pi, True),
+        spec("max_ball_x", 0.005, "m", 0.0, strict=True),
+        spec("wait_for_subscribers", 0, "", 0),
+        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        *(
+            spec(
+                name,
+                float(value),
+                _UNITS.get(name, "m"),
+                # the model checks stroke_min < 0 < stroke_max
+                None if name in ("stroke_min", "stroke_max") else 0.0,
+                strict=name in _POSITIVE,
+            )
+            for name, value in asdict(paper_parameters()).items()
+        ),
     ]
 )
 
@@ -178,19 +147,7 @@ RIG_SCHEMA = Schema(
 SCHEMA = Schema(
     [
         *RIG_SCHEMA.specs.values(),
-        *(
-            ParameterSpec(
-                f"{CONTROLLER_NODE}.{s.name}",
-                s.kind,
-                s.default,
-                s.unit,
-                s.description,
-                s.minimum,
-                s.maximum,
-                s.exclusive_minimum,
-            )
-            for s in CONTROLLER_SCHEMA.specs.values()
-        ),
+        *(replace(s, name=f"{CONTROLLER_NODE}.{s.name}") for s in CONTROLLER_SCHEMA.specs.values()),
     ]
 )
 
@@ -211,20 +168,20 @@ def load_scenarios(path: Path) -> dict[str, JointScenario]:
     if not isinstance(document, Mapping) or not document:
         raise ConfigError(f"{path}: expected a mapping of scenario names")
     result = {}
-    for name, spec in document.items():
+    for name, raw in document.items():
         where = f"{path}: scenario '{name}'"
-        if not isinstance(spec, Mapping):
+        if not isinstance(raw, Mapping):
             raise ConfigError(f"{where} must be a mapping")
-        kind = spec.get("kind")
+        kind = raw.get("kind")
         if kind not in SCENARIO_KINDS:
             raise ConfigError(f"{where}: kind = {kind!r}; valid: {', '.join(SCENARIO_KINDS)}")
-        initial = spec.get("initial", "equilibrium")
+        initial = raw.get("initial", "equilibrium")
         if initial not in INITIAL_STATES:
             raise ConfigError(f"{where}: initial = {initial!r}; valid: {', '.join(INITIAL_STATES)}")
-        duration = spec.get("duration")
+        duration = raw.get("duration")
         if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
             raise ConfigError(f"{where}: duration = {duration!r}; it must be a number > 0 (s)")
-        force = spec.get("force_at_e", [0.0] * 6)
+        force = raw.get("force_at_e", [0.0] * 6)
         if (
             not isinstance(force, list)
             or len(force) != 6
@@ -234,12 +191,12 @@ def load_scenarios(path: Path) -> dict[str, JointScenario]:
                 f"{where}: force_at_e = {force!r}; need 6 finite numbers "
                 "[F_X, F_Y, F_Z, M_X, M_Y, M_Z] (N, N m)"
             )
-        frequency = spec.get("force_frequency", 1.0)
+        frequency = raw.get("force_frequency", 1.0)
         if not isinstance(frequency, int | float) or not frequency > 0:
             raise ConfigError(f"{where}: force_frequency = {frequency!r}; it must be > 0 (Hz)")
         result[str(name)] = JointScenario(
             str(name),
-            str(spec.get("description", "")),
+            str(raw.get("description", "")),
             str(kind),
             str(initial),
             float(duration),
@@ -249,18 +206,16 @@ def load_scenarios(path: Path) -> dict[str, JointScenario]:
     return result
 
 
-def scenarios_path(values: Mapping[str, ParameterValue]) -> Path:
-    given = str(values["scenarios_file"])
-    return Path(given) if given else config_dir() / "reflexion_joint_scenarios.yaml"
+SCENARIOS_FILE = "reflexion_joint_scenarios.yaml"
 
 
 def scenario_from(values: Mapping[str, ParameterValue]) -> JointScenario:
-    scenarios = load_scenarios(scenarios_path(values))
+    path = scenarios_path(values, SCENARIOS_FILE)
+    scenarios = load_scenarios(path)
     name = str(values["scenario"])
     if name not in scenarios:
         raise ConfigError(
-            f"scenario = {name!r} is not in {scenarios_path(values)}; "
-            f"valid: {', '.join(sorted(scenarios))}"
+            f"scenario = {name!r} is not in {path}; valid: {', '.join(sorted(scenarios))}"
         )
     return scenarios[name]
 
@@ -456,9 +411,7 @@ def output_columns(
 
 def rig_messages(ns: int, out: RigOutputs) -> list[tuple[str, Any]]:
     """The live rig's outputs at ``ns``: message 0 of :func:`output_columns` of one row."""
-    stamps = np.array([ns], dtype=np.int64)
-    rows = (np.array([v], dtype=np.float64) for v in (out.position, out.velocity, out.constraint))
-    return [(topic, c.message(0)) for topic, c in output_columns(stamps, *rows)]
+    return row_messages(output_columns, ns, out.position, out.velocity, out.constraint)
 
 
 def _one(columns: Callable[[StampArray, FloatArray], MessageColumns], ns: int, row: Values) -> Any:
@@ -505,16 +458,11 @@ class ReflexionJointTwin:
         return k * self.control_ns
 
     def config_text(self, controller: Mapping[str, ParameterValue] | None = None) -> str:
-        doc: dict[str, Any] = {
-            "system": SystemName.REFLEXION_JOINT.value,
-            "scenario": self.scenario.name,
-            "scenario_kind": self.scenario.kind,
-            "vib_twin_version": __version__,
-            "parameters": self.values,
-        }
-        if controller is not None:
-            doc["controller"] = dict(controller)
-        return str(yaml.safe_dump(doc, sort_keys=True))
+        extra = {} if controller is None else {"controller": dict(controller)}
+        return config_text(
+            SystemName.REFLEXION_JOINT, self.scenario.name, self.values,
+            scenario_kind=self.scenario.kind, **extra,
+        )  # fmt: skip
 
 
 def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator[Segment]:
@@ -668,7 +616,7 @@ class ReflexionJointSystem:
     sweep_parameters: tuple[str, ...] = ()
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
-        return sorted(load_scenarios(scenarios_path(values)))
+        return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
 
     def modes(self, values: Mapping[str, ParameterValue]) -> list[Mode]:
         """Small motion about the static equilibrium, the slider off the stop (seed §4)."""
