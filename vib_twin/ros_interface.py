@@ -138,65 +138,45 @@ def message_to_dict(msg: Any) -> Any:
 StampArray = NDArray[np.int64]
 
 
-def _check_rows(what: str, n: int, **arrays: FloatArray | None) -> None:
-    """Every array has one row per message (and 2-D ones a fixed width)."""
-    for name, values in arrays.items():
-        if values is None:
-            continue
-        if values.ndim != 2 or values.shape[0] != n:
-            raise VibTwinError(
-                f"{what}: {name} has shape {values.shape}; expected ({n}, width), one row per stamp"
-            )
-
-
 @dataclass(frozen=True)
-class ClockColumns:
-    """rosgraph_msgs/Clock at every stamp (message k = ``clock_message(stamp_ns[k])``)."""
+class _Columns:
+    """Row k of each array is message k, stamped ``stamp_ns[k]``."""
 
-    msgtype: ClassVar[str] = "rosgraph_msgs/msg/Clock"
     stamp_ns: StampArray
+
+    def __post_init__(self) -> None:
+        for f in fields(self)[1:]:
+            values = getattr(self, f.name)
+            if isinstance(values, np.ndarray) and (values.ndim != 2 or len(values) != len(self)):
+                raise VibTwinError(
+                    f"{type(self).__name__}: {f.name} has shape {values.shape}; expected "
+                    f"({len(self)}, width), one row per stamp"
+                )
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
+
+
+@dataclass(frozen=True)
+class ClockColumns(_Columns):
+    """rosgraph_msgs/Clock at every stamp (message k = ``clock_message(stamp_ns[k])``)."""
+
+    msgtype: ClassVar[str] = "rosgraph_msgs/msg/Clock"
 
     def message(self, k: int) -> Clock:
         return clock_message(int(self.stamp_ns[k]))
 
 
 @dataclass(frozen=True)
-class ImuColumns:
+class ImuColumns(_Columns):
     """sensor_msgs/Imu of one frame: row k of each array is message k."""
 
     msgtype: ClassVar[str] = "sensor_msgs/msg/Imu"
-    stamp_ns: StampArray
     frame_id: str
     orientation_xyzw: FloatArray  # (N, 4)
     angular_velocity: FloatArray  # (N, 3)
     linear_acceleration: FloatArray  # (N, 3)
     variances: tuple[float, float, float]  # orientation, angular velocity, linear acceleration
-
-    def __post_init__(self) -> None:
-        n = len(self)
-        _check_rows(
-            f"Imu columns of frame {self.frame_id!r}",
-            n,
-            orientation_xyzw=self.orientation_xyzw,
-            angular_velocity=self.angular_velocity,
-            linear_acceleration=self.linear_acceleration,
-        )
-        widths = (
-            self.orientation_xyzw.shape[1],
-            self.angular_velocity.shape[1],
-            self.linear_acceleration.shape[1],
-        )
-        if widths != (4, 3, 3):
-            raise VibTwinError(
-                f"Imu columns of frame {self.frame_id!r}: orientation, angular velocity and "
-                f"linear acceleration have {widths} columns; expected (4, 3, 3)"
-            )
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> Imu:
         """Per REP-145: specific force incl. gravity, rates, orientation; the variances on
@@ -218,29 +198,16 @@ class ImuColumns:
 
 
 @dataclass(frozen=True)
-class JointStateColumns:
+class JointStateColumns(_Columns):
     """sensor_msgs/JointState of fixed joints: row k of each array is message k; no
     ``effort`` means messages without effort."""
 
     msgtype: ClassVar[str] = "sensor_msgs/msg/JointState"
-    stamp_ns: StampArray
     names: tuple[str, ...]
     position: FloatArray  # (N, joints)
     velocity: FloatArray  # (N, joints)
     effort: FloatArray | None = None  # (N, joints)
     frame_id: str = ""
-
-    def __post_init__(self) -> None:
-        _check_rows(
-            f"JointState columns of {list(self.names)}",
-            len(self),
-            position=self.position,
-            velocity=self.velocity,
-            effort=self.effort,
-        )
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> JointState:
         msg = JointState()
@@ -255,25 +222,13 @@ class JointStateColumns:
 
 
 @dataclass(frozen=True)
-class WrenchColumns:
+class WrenchColumns(_Columns):
     """geometry_msgs/WrenchStamped of one frame: row k of each array is message k."""
 
     msgtype: ClassVar[str] = "geometry_msgs/msg/WrenchStamped"
-    stamp_ns: StampArray
     frame_id: str
     force: FloatArray  # (N, 3)
     torque: FloatArray  # (N, 3)
-
-    def __post_init__(self) -> None:
-        _check_rows(
-            f"WrenchStamped columns of frame {self.frame_id!r}",
-            len(self),
-            force=self.force,
-            torque=self.torque,
-        )
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
 
     def message(self, k: int) -> WrenchStamped:
         msg = WrenchStamped()
