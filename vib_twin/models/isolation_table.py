@@ -174,6 +174,13 @@ class MassMotion:
     acceleration: FloatArray
 
 
+# The kernels' model: inertia, isolator damping and stiffness (6, 6), the moving masses (J,),
+# [table weight, g, preload moment about z, 1 if preload stiffness else 0]
+Table = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+# Steps split at knots: first piece and piece count of each step, then each piece's length
+# and the mass motion at its start, middle and left limit at its end
+Pieces = tuple[NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray]
+
 # Stage motion source: times -> joint positions, velocities, accelerations (N, joints)
 StageEvaluator = Callable[[FloatArray], tuple[FloatArray, FloatArray, FloatArray]]
 
@@ -382,7 +389,7 @@ class TableSimulation:
         self.x = np.zeros(6)  # relative to the equilibrium
         self.v = np.zeros(6)
         p = model.parameters
-        self._constants = (
+        self._table: Table = (
             model.inertia,
             model.isolator_damping,
             model.isolator_stiffness,
@@ -395,7 +402,6 @@ class TableSimulation:
                     1.0 if p.preload_stiffness else 0.0,
                 ]
             ),
-            self.equilibrium,
         )
         self._block = -1
         self._load(0)
@@ -448,9 +454,7 @@ class TableSimulation:
         pieces = np.array(piece_times, dtype=np.float64).reshape(-1, 2)
         starts, ends = pieces[:, 0], pieces[:, 1]
         self._motion: tuple[FloatArray, FloatArray] = (at, half)
-        self._pieces: tuple[
-            NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray
-        ] = (
+        self._pieces: Pieces = (
             piece_first,
             piece_count,
             ends - starts,
@@ -473,23 +477,10 @@ class TableSimulation:
         [x, v, a] of the samples passed (count + 1, 18), the first the current one."""
         out = np.empty((count + 1, 18))
         local = self._local(self.k)  # first: it may load the block whose motion is passed
-        piece_first, piece_count, length, start, mid, end = self._pieces
         _table_steps(
-            *self._constants,
-            *self._motion,
-            piece_first,
-            piece_count,
-            length,
-            start,
-            mid,
-            end,
-            local,
-            count,
-            self.dt,
-            self.x,
-            self.v,
-            out,
-        )
+            self._table, self.equilibrium, *self._motion, self._pieces, local, count, self.dt,
+            self.x, self.v, out,
+        )  # fmt: skip
         self.k += count
         return out
 
@@ -520,11 +511,7 @@ class TableSimulation:
 
 @kernel
 def _assemble(
-    inertia: FloatArray,
-    isolator_damping: FloatArray,
-    isolator_stiffness: FloatArray,
-    masses: FloatArray,
-    scalars: FloatArray,
+    table: Table,
     motion: FloatArray,
     index: int,
     mass: FloatArray,
@@ -536,6 +523,7 @@ def _assemble(
     """M, C, K, F at one time from the masses' d, d', d'' (``motion[index]``: (3, J, 3)): the
     terms of :meth:`IsolationTableModel.matrices`, written out, then M factored (Cholesky, in
     place: lower triangle). ``scratch`` (4, 3, 3) holds S(d), S(d'), S(d''), S(d'' + g z)."""
+    inertia, isolator_damping, isolator_stiffness, masses, scalars = table
     table_weight, g, preload_moment_z, preload = scalars[0], scalars[1], scalars[2], scalars[3]
     mass[:, :] = inertia
     damping[:, :] = isolator_damping
@@ -640,20 +628,11 @@ def _acceleration(
 
 @kernel
 def _table_steps(
-    inertia: FloatArray,
-    isolator_damping: FloatArray,
-    isolator_stiffness: FloatArray,
-    masses: FloatArray,
-    scalars: FloatArray,
+    table: Table,
     equilibrium: FloatArray,
     at: FloatArray,
     half: FloatArray,
-    piece_first: NDArray[np.int64],
-    piece_count: NDArray[np.int64],
-    piece_length: FloatArray,
-    piece_start: FloatArray,
-    piece_mid: FloatArray,
-    piece_end: FloatArray,
+    pieces: Pieces,
     first: int,
     count: int,
     h: float,
@@ -664,10 +643,10 @@ def _table_steps(
     """``count`` RK4 steps of x'' = M^-1 (F - K (x + x0) - C x') from local sample
     ``first``; x, x' are updated in place and out[i] = [x, x', x''] at sample first + i.
     Motion arrays are (N, 3, masses, 3): d, d', d'' at the samples (``at``), the mid-steps
-    (``half``) and the pieces of the steps split at a knot (``piece_*``): a step is one RK4
+    (``half``) and the pieces of the steps split at a knot (``pieces``): a step is one RK4
     step on [t_k, t_k+1], or one per piece, each from the motion after the jump at its start
     to the left limit at its end."""
-    c1 = (inertia, isolator_damping, isolator_stiffness, masses, scalars)
+    piece_first, piece_count, piece_length, piece_start, piece_mid, piece_end = pieces
     m_, c_, k_ = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
     f_ = np.empty(6)
     acc = np.empty((4, 6))  # k1..k4 of the velocity
@@ -675,23 +654,23 @@ def _table_steps(
     x2, v2, x3, v3, x4, v4 = work[0], work[1], work[2], work[3], work[4], work[5]
     scratch = np.empty((4, 3, 3))
     rhs = np.empty(6)
-    _assemble(*c1, at, first, m_, c_, k_, f_, scratch)
+    _assemble(table, at, first, m_, c_, k_, f_, scratch)
     _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
     for c in range(6):
         out[0, c], out[0, 6 + c], out[0, 12 + c] = x[c], xdot[c], acc[0, c]
     for step in range(count):
         i = first + step
-        pieces = max(piece_count[i], 1)
-        for p in range(pieces):
+        n_pieces = max(piece_count[i], 1)
+        for p in range(n_pieces):
             if piece_count[i] == 0:
                 length, mids, mid, ends, end = h, half, i, at, i + 1
             else:
                 j = piece_first[i] + p
                 length, mids, mid, ends, end = piece_length[j], piece_mid, j, piece_end, j
                 if p > 0:  # x'' at the piece's start, after the jump
-                    _assemble(*c1, piece_start, j, m_, c_, k_, f_, scratch)
+                    _assemble(table, piece_start, j, m_, c_, k_, f_, scratch)
                     _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
-            _assemble(*c1, mids, mid, m_, c_, k_, f_, scratch)
+            _assemble(table, mids, mid, m_, c_, k_, f_, scratch)
             for c in range(6):
                 x2[c] = x[c] + 0.5 * length * xdot[c]
                 v2[c] = xdot[c] + 0.5 * length * acc[0, c]
@@ -703,7 +682,7 @@ def _table_steps(
             for c in range(6):
                 x4[c] = x[c] + length * v3[c]
                 v4[c] = xdot[c] + length * acc[2, c]
-            _assemble(*c1, ends, end, m_, c_, k_, f_, scratch)
+            _assemble(table, ends, end, m_, c_, k_, f_, scratch)
             _acceleration(m_, c_, k_, f_, equilibrium, x4, v4, acc, 3, rhs)
             for c in range(6):
                 x[c] = x[c] + length / 6 * (xdot[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
@@ -711,7 +690,7 @@ def _table_steps(
                     acc[0, c] + 2 * acc[1, c] + 2 * acc[2, c] + acc[3, c]
                 )
         if piece_count[i] != 0:  # the step ended on a left limit: x'' after the jump
-            _assemble(*c1, at, i + 1, m_, c_, k_, f_, scratch)
+            _assemble(table, at, i + 1, m_, c_, k_, f_, scratch)
         _acceleration(m_, c_, k_, f_, equilibrium, x, xdot, acc, 0, rhs)
         for c in range(6):
             out[step + 1, c], out[step + 1, 6 + c], out[step + 1, 12 + c] = (
