@@ -37,11 +37,8 @@ class CacheStats:
 
 
 class BatchCache:
-    """The bounded write cache: passes (a batch of messages per topic) from the taking
-    thread to one writer thread, which writes each with :meth:`BagWriter.write_pass` (and
-    flushes chunks when idle). A message that would take the cache past ``max_messages``
-    or ``max_bytes`` is dropped and counted per topic (rosbag2 drops too when its cache is full);
-    :meth:`close` writes everything still queued and returns."""
+    """The bounded write cache (see the module); passes are written with
+    :meth:`BagWriter.write_pass`."""
 
     def __init__(
         self,

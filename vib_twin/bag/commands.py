@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 
@@ -15,7 +16,7 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
     from vib_twin.bag.info import bag_info, format_info
 
     info = bag_info(args.bag, check=args.check)
-    print(json.dumps(info.as_dict(), indent=2) if args.json else format_info(info))
+    print(json.dumps(asdict(info), indent=2) if args.json else format_info(info))
     return 0
 
 

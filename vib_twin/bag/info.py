@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
 
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.metadata import METADATA_FILE
@@ -35,9 +34,6 @@ class BagInfo:
     topics: list[TopicInfo]
     chunks: tuple[int, int] | None = None  # checked: MCAP chunks, of them with a CRC
     cut_short: str = ""  # why its writing stopped before the run ended ('' if it did not)
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 def bag_info(path: Path, check: bool = False) -> BagInfo:

@@ -184,6 +184,12 @@ def write(
     return target
 
 
+def cut_short(info: dict[str, Any]) -> str:
+    """The cut-short mark in a ``rosbag2_bagfile_information`` mapping ('' if none)."""
+    custom = info.get("custom_data")
+    return str(custom.get(CUT_SHORT) or "") if isinstance(custom, dict) else ""
+
+
 def read(bag: Path) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` mapping of ``bag/metadata.yaml``."""
     path = Path(bag) / METADATA_FILE

@@ -32,7 +32,7 @@ from rosbags.rosbag2 import Reader as StorageFileReader
 from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
 from vib_twin.bag.chunk_crc import ChunkTally, check_files
 from vib_twin.bag.errors import BagError
-from vib_twin.bag.metadata import CUT_SHORT, METADATA_FILE
+from vib_twin.bag.metadata import METADATA_FILE, cut_short
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import FloatArray
@@ -303,8 +303,7 @@ class Bag:
     def cut_short(self) -> str:
         """Why the bag's writing stopped before its run or recording ended, as its writer
         marked it in ``custom_data``; '' for a bag written to its end."""
-        custom = self.metadata.get("custom_data")
-        return str(custom.get(CUT_SHORT) or "") if isinstance(custom, dict) else ""
+        return cut_short(self.metadata)
 
     def count(self, topic: str) -> int:
         return sum(f.counts.get(topic, 0) for f in self.files)

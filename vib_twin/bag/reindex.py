@@ -17,6 +17,7 @@ and written again, valid and indexed, by the bag writer; intact files are kept a
 from __future__ import annotations
 
 import io
+import shutil
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
@@ -233,7 +234,7 @@ def _rewrite(
         (written,) = writer.closed_files
         written.path.rename(target)
     finally:
-        _remove_tree(tmp_bag)
+        shutil.rmtree(tmp_bag, ignore_errors=True)  # ours
     return result, replace(written, path=target), dict(writer.counts)
 
 
@@ -250,15 +251,6 @@ def _summary_records(summary: Summary | None) -> list[Schema | Channel]:
     """The schemas and channels of a file's summary: a chunk left out may have held the
     records of channels whose messages are in other chunks."""
     return [] if summary is None else [*summary.schemas.values(), *summary.channels.values()]
-
-
-def _remove_tree(path: Path) -> None:
-    """Remove our own temporary bag directory (its files were written by us)."""
-    if not path.exists():
-        return
-    for child in path.iterdir():
-        child.unlink()
-    path.rmdir()
 
 
 def _split_index(path: Path) -> tuple[int, str]:
@@ -291,7 +283,8 @@ def reindex(bag: Path) -> ReindexReport:
     for path in files:
         meta, intact = _describe(path, ScanResult())
         if intact:
-            reports.append(FileReport(path, False, meta.message_count, counts=_counts(meta)))
+            counts = {t.name: t.count for t in meta.topics}
+            reports.append(FileReport(path, False, meta.message_count, counts=counts))
             metas.append(meta)
             continue
         damaged = path.with_name(path.name + ".damaged")
@@ -343,10 +336,9 @@ def reindex(bag: Path) -> ReindexReport:
 def _cut_short_mark(bag: Path) -> str:
     """The cut-short mark of the bag's metadata.yaml, if it has one that can be read."""
     try:
-        custom = metadata.read(bag).get("custom_data")
+        return metadata.cut_short(metadata.read(bag))
     except BagError:
         return ""
-    return str(custom.get(metadata.CUT_SHORT) or "") if isinstance(custom, dict) else ""
 
 
 def _free_name(path: Path) -> Path:
@@ -356,7 +348,3 @@ def _free_name(path: Path) -> Path:
         n += 1
         candidate = path.with_name(f"{path.name}.{n}")
     return candidate
-
-
-def _counts(meta: metadata.FileMeta) -> dict[str, int]:
-    return {t.name: t.count for t in meta.topics}

@@ -52,14 +52,11 @@ class _SplitPlan:
         while remaining := left():
             if self.lo is None:
                 self.lo = min(int(batches[i].stamp_ns[nexts[i]]) for i in remaining)
-            span = self.max_duration_ns
             part: list[TopicBatch] = []
             for i in remaining:
                 batch, start = batches[i], nexts[i]
-                stop = len(batch.stamp_ns)
-                if span is not None:
-                    end = int(np.searchsorted(batch.stamp_ns, self.lo + span, side="left"))
-                    stop = max(start, end)
+                end = np.searchsorted(batch.stamp_ns, self.lo + self.max_duration_ns, side="left")
+                stop = max(start, int(end))
                 if stop > start:
                     whole = start == 0 and stop == len(batch.stamp_ns)
                     part.append(batch if whole else batch.part(start, stop))
