@@ -17,7 +17,6 @@ from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.plots import render_figure
 from vib_twin.analysis.report_content import load_run, run_slug
 from vib_twin.analysis.report_html import compare_page, index_page, png_name, run_page
-from vib_twin.analysis.report_model import RunContent
 
 INDEX = "index.html"
 COMPARE = "compare.html"
@@ -64,17 +63,6 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def write_run(run: RunContent, out: Path, index_link: str | None = None) -> list[Path]:
-    """The run's figures and page; returns [page, figures...]."""
-    figures = []
-    for fig in run.figures:
-        path = out / png_name(run.slug, fig)
-        render_figure([fig], [run.slug], path)
-        figures.append(path)
-    page = _write(out / f"{run.slug}.html", run_page(run, index_link))
-    return [page, *figures]
-
-
 def report(bags: Sequence[Path], out: Path) -> ReportOutput:
     """One page per bag (plus an index if several) in ``out``."""
     if not bags:
@@ -85,9 +73,10 @@ def report(bags: Sequence[Path], out: Path) -> ReportOutput:
     pages: list[Path] = []
     figures: list[Path] = []
     for run in runs:
-        written = write_run(run, out, INDEX if several else None)
-        pages.append(written[0])
-        figures += written[1:]
+        for fig in run.figures:
+            figures.append(out / png_name(run.slug, fig))
+            render_figure([fig], [run.slug], figures[-1])
+        pages.append(_write(out / f"{run.slug}.html", run_page(run, INDEX if several else None)))
     main = pages[0]
     if several:
         main = _write(out / INDEX, index_page(runs))

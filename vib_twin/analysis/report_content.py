@@ -90,38 +90,33 @@ def recorded_values(system: TwinSystem, bag: Path, parameters: dict[str, Any]) -
 def load_run(path: Path, slug: str | None = None) -> RunContent:
     """Read, analyse and prepare one bag for its page."""
     with Bag(Path(path)) as bag:
-        return _run_content(bag, slug)
-
-
-def _run_content(bag: Bag, slug: str | None) -> RunContent:
-    config = load_config(bag)
-    system = get_system(str(config["system"]))
-    values = recorded_values(system, bag.path, config["parameters"])
-    try:
-        modes = system.modes(values)
-    except VibTwinError as exc:
-        raise AnalysisError(f"bag {bag.path}: modes of the recorded parameters: {exc}") from None
-    rows = mode_rows(modes, system.reference_modes())
-    result = system.analyze(bag)
-    parts = system.report(bag, result, rows)
-    extra = {
-        k: v
-        for k, v in config.items()
-        if k not in ("system", "scenario", "parameters", "vib_twin_version")
-    }
-    cut = (f"This run was cut short ({bag.cut_short}): what it shows is what was recorded.",)
-    return RunContent(
-        bag=bag.path,
-        slug=slug or run_slug(bag.path),
-        system=system.name.value,
-        scenario=str(config.get("scenario", "unknown")),
-        version=str(config.get("vib_twin_version", "unknown")),
-        parameters=dict(config["parameters"]),
-        config_extra=extra,
-        headlines=parts.headlines,
-        modes=rows,
-        figures=parts.figures,
-        tables=parts.tables,
-        notes=(cut if bag.cut_short else ()) + tuple(parts.notes),
-        analysis=result,
-    )
+        config = load_config(bag)
+        system = get_system(str(config["system"]))
+        values = recorded_values(system, bag.path, config["parameters"])
+        try:
+            modes = system.modes(values)
+        except VibTwinError as exc:
+            raise AnalysisError(
+                f"bag {bag.path}: modes of the recorded parameters: {exc}"
+            ) from None
+        rows = mode_rows(modes, system.reference_modes())
+        result = system.analyze(bag)
+        parts = system.report(bag, result, rows)
+        shown = ("system", "scenario", "parameters", "vib_twin_version")
+        extra = {k: v for k, v in config.items() if k not in shown}
+        cut = (f"This run was cut short ({bag.cut_short}): what it shows is what was recorded.",)
+        return RunContent(
+            bag=bag.path,
+            slug=slug or run_slug(bag.path),
+            system=system.name.value,
+            scenario=str(config.get("scenario", "unknown")),
+            version=str(config.get("vib_twin_version", "unknown")),
+            parameters=dict(config["parameters"]),
+            config_extra=extra,
+            headlines=parts.headlines,
+            modes=rows,
+            figures=parts.figures,
+            tables=parts.tables,
+            notes=(cut if bag.cut_short else ()) + tuple(parts.notes),
+            analysis=result,
+        )

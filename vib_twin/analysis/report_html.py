@@ -19,7 +19,6 @@ from vib_twin.analysis.report_model import (
     ModeRow,
     RunContent,
     Table,
-    delta,
     format_headline_value,
     format_number,
 )
@@ -39,6 +38,13 @@ figcaption { font-size: 0.9em; color: #555; }
 .above { color: #b00000; font-weight: bold; } .below { color: #006000; }
 details summary { cursor: pointer; }
 """
+
+
+MODE_COLUMNS = ("mode", "dominant DOF", "kind", "model (Hz)", "damped (Hz)", "ζ",
+                "time constant (s)", "paper mode", "paper (Hz)", "model − paper",
+                "source")  # fmt: skip
+COMPARE_MODE_COLUMNS = ("mode", "dominant DOF", "A (Hz)", "B (Hz)", "Δ (Hz)", "Δ %",
+                        "paper mode", "paper (Hz)")  # fmt: skip
 
 
 def esc(value: Any) -> str:
@@ -128,23 +134,7 @@ def mode_table(rows: Sequence[ModeRow]) -> str:
         )
         for r in rows
     ]
-    return table(
-        (
-            "mode",
-            "dominant DOF",
-            "kind",
-            "model (Hz)",
-            "damped (Hz)",
-            "ζ",
-            "time constant (s)",
-            "paper mode",
-            "paper (Hz)",
-            "model − paper",
-            "source",
-        ),
-        body,
-        css_class="modes",
-    )
+    return table(MODE_COLUMNS, body, css_class="modes")
 
 
 def figure_html(src: str, fig: FigureSpec) -> str:
@@ -246,21 +236,19 @@ def index_page(runs: Sequence[RunContent]) -> str:
 
 
 def _delta_cells(a: Headline | None, b: Headline | None) -> tuple[str, str]:
+    """B − A of one headline (SI in data-si, shown in the display unit) and its % of |A|."""
+    dash = f"<td>{NOT_AVAILABLE}</td>"
     if a is None or b is None:
-        return f"<td>{NOT_AVAILABLE}</td>", f"<td>{NOT_AVAILABLE}</td>"
-    d = delta(a, b)
-    if d is None:
-        same = "same" if a.value == b.value else "changed"
-        return f"<td>{same}</td>", f"<td>{NOT_AVAILABLE}</td>"
-    absolute = (
-        f'<td class="num" data-key="{esc(a.key)}" data-si="{d.absolute!r}">'
-        f"{esc(format_number(d.absolute * a.scale))}</td>"
-    )
-    if d.percent is None:
-        return absolute, f"<td>{NOT_AVAILABLE}</td>"
-    return absolute, (
-        f'<td class="num" data-key="{esc(a.key)}" data-si="{d.percent!r}">{d.percent:+.2f} %</td>'
-    )
+        return dash, dash
+    if isinstance(a.value, str | None) or isinstance(b.value, str | None):
+        return f"<td>{'same' if a.value == b.value else 'changed'}</td>", dash
+    diff = float(b.value) - float(a.value)
+    cell = f'<td class="num" data-key="{esc(a.key)}" data-si='
+    absolute = f'{cell}"{diff!r}">{esc(format_number(diff * a.scale))}</td>'
+    if a.value == 0:
+        return absolute, dash
+    percent = 100.0 * diff / abs(float(a.value))
+    return absolute, f'{cell}"{percent!r}">{percent:+.2f} %</td>'
 
 
 def compare_page(
@@ -340,20 +328,7 @@ def compare_page(
             css_class="deltas",
         ),
         "<h2>Modes</h2>",
-        table(
-            (
-                "mode",
-                "dominant DOF",
-                "A (Hz)",
-                "B (Hz)",
-                "Δ (Hz)",
-                "Δ %",
-                "paper mode",
-                "paper (Hz)",
-            ),
-            mode_rows,
-            css_class="modes",
-        ),
+        table(COMPARE_MODE_COLUMNS, mode_rows, css_class="modes"),
         "<h2>Plots (A solid, B dashed)</h2>",
     ]
     body += [figure_html(src, fig) for src, fig in figure_names]

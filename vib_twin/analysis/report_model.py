@@ -172,20 +172,3 @@ def format_headline_value(h: Headline) -> str:
     if isinstance(h.value, str):
         return h.value
     return format_number(h.value * h.scale)
-
-
-@dataclass(frozen=True)
-class Delta:
-    """B - A of one headline number, in SI and as a percentage of A (None if A is 0)."""
-
-    absolute: float
-    percent: float | None
-
-
-def delta(a: Headline, b: Headline) -> Delta | None:
-    """The change from ``a`` to ``b``; None if either is not a number."""
-    if isinstance(a.value, str | None) or isinstance(b.value, str | None):
-        return None
-    diff = float(b.value) - float(a.value)
-    percent = 100.0 * diff / abs(float(a.value)) if a.value != 0 else None
-    return Delta(diff, percent)
