@@ -25,7 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
@@ -124,10 +124,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _parse(argv: list[str]) -> argparse.Namespace:
-    return build_parser().parse_args(argv)
-
-
 def _number(name: str, text: str, valid: str, ok: Any, kind: type = float) -> Any:
     try:
         value = kind(text)
@@ -176,22 +172,13 @@ def playback_qos(connection: Connection) -> QoSProfile:
 class BagPlayerNode(LiveNode):
     """Publishes the plan's messages and /clock on schedule; ``~/pause`` holds it."""
 
-    def __init__(
-        self,
-        bag: Bag,
-        plan: PlayPlan,
-        args: argparse.Namespace,
-        rate: float,
-        clock_hz: float,
-        waits: tuple[float, int, float],  # the checked (settle, wanted, timeout)
-    ) -> None:
+    def __init__(self, bag: Bag, plan: PlayPlan, args: argparse.Namespace) -> None:
         super().__init__("bag_player")
         self.bag = bag
         self.plan = plan
-        self.args = args
-        self.waits = waits
-        self.rate = rate
-        self.tick_ns = max(1, round(1e9 / clock_hz))
+        self.args = args  # its numbers checked (_build)
+        self.played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
+        self.tick_ns = max(1, round(1e9 / args.clock_rate))
         # the clock offset per repetition; never 0, so a one-instant bag cannot loop hot
         self.loop_span_ns = max(plan.span_ns, self.tick_ns)
         self.publishers_by_topic: dict[str, Any] = {}
@@ -233,7 +220,7 @@ class BagPlayerNode(LiveNode):
 
     def _wait_until(self, bag_ns: int, executor: Any, stop: StopFlag) -> bool:
         """Sleep until bag time ``bag_ns`` (of this repetition) is due; False on stop."""
-        due = (bag_ns - self.plan.first_ns) * 1e-9 / self.rate
+        due = (bag_ns - self.plan.first_ns) * 1e-9 / self.args.rate
         while not stop.requested:
             now = time.monotonic()
             if self.paused:
@@ -277,23 +264,84 @@ class BagPlayerNode(LiveNode):
                 self.published += 1
         return True
 
+    def wait_before_play(self, executor: Any, stop: StopFlag) -> None:
+        """Discovery for ``--discovery-settle`` s, then ``--wait-for-subscribers``
+        subscribers per played topic, then until every publisher (``/clock`` too) has
+        matched each subscriber found; says so in a line."""
+        args = self.args
+        settle, wanted, timeout = (
+            args.discovery_settle,
+            args.wait_for_subscribers,
+            args.wait_timeout,
+        )
+        start = time.monotonic()
+        while not stop.requested and time.monotonic() - start < settle:
+            executor.spin_once(timeout_sec=0.02)
+        settled = time.monotonic()
+        clock_played = CLOCK_TOPIC in self.bag.topics and (
+            args.topics is None or CLOCK_TOPIC in args.topics
+        )
+        waited = self.played + ([CLOCK_TOPIC] if clock_played else [])
+        wait_for_subscribers(self, waited, wanted, timeout, executor, stop)
+        counted = time.monotonic()
+        publishers = [*self.publishers_by_topic.values(), self.clock_pub]
+        counts = wait_for_matches(self, publishers, timeout, executor, stop)
+        end = time.monotonic()
+        if stop.requested:
+            return
+        steps = [f"{settled - start:.2f} s of discovery (--discovery-settle {settle:g})"]
+        if wanted:
+            steps.append(
+                f"{counted - settled:.2f} s for {wanted} subscriber(s) per played topic "
+                f"(--wait-for-subscribers {wanted})"
+            )
+        unmatched = {t: c for t, c in counts.items() if c[0] < c[1]}
+        if unmatched:
+            short = ", ".join(f"{t} {m} of {f}" for t, (m, f) in sorted(unmatched.items()))
+            log(self).warning(
+                "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s "
+                f"(--wait-timeout {timeout:g}) for the matching, which did not finish: matched "
+                f"{short}; playing anyway (those subscribers may miss the first messages)"
+            )
+            return
+        log(self).info(
+            "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s until every "
+            f"subscriber found was matched: {_per_count(counts)}"
+        )
+
+    def play(self, executor: Any, stop: StopFlag) -> int:
+        plan, args = self.plan, self.args
+        if CLOCK_TOPIC in self.bag.topics:
+            log(self).info(
+                "the bag's recorded /clock is not replayed; /clock comes from the player"
+            )
+        log(self).info(
+            f"playing {args.bag}: {self.played}, {plan.span_ns * 1e-9:g} s from bag time "
+            f"{plan.first_ns * 1e-9:.9f} at rate {args.rate:g}" + (", looping" if args.loop else "")
+        )
+        repetition = 0
+        self.start_wall = time.monotonic()
+        while self.play_once(repetition, executor, stop) and args.loop:
+            repetition += 1
+        delivered = _delivered([*self.publishers_by_topic.values(), self.clock_pub], stop)
+        if stop.requested:
+            log(self).info(f"{stop.signal_name}: stopped after {self.published} messages")
+        else:
+            log(self).info(
+                f"done: {self.published} messages"
+                + ("" if delivered else " (some subscribers did not acknowledge all messages)")
+            )
+        return 0
+
     def run(self, executor: Any, stop: StopFlag) -> int:
         try:
-            _wait_before_play(self, self.args, executor, stop, *self.waits)
-            return _play(self, self.args, executor, stop)
+            self.wait_before_play(executor, stop)
+            return self.play(executor, stop)
         finally:
             self.bag.close()
 
 
-def _open(path: Path) -> Bag:
-    """The bag, checked as ``analyze`` checks it (its metadata against its files, every
-    chunk's CRC) before the first message goes out: rosbags would stop mid-play."""
-    if not path.exists():
-        raise PlayError(f"bag {str(path)!r} does not exist: give a rosbag2 bag directory")
-    return Bag(path)
-
-
-def _plan(bag: Bag, args: argparse.Namespace, offset_s: float) -> PlayPlan:
+def _plan(bag: Bag, args: argparse.Namespace) -> PlayPlan:
     bag_topics = sorted(bag.topics)
     selected = args.topics if args.topics is not None else bag_topics
     unknown = [t for t in selected if t not in bag_topics]
@@ -302,6 +350,7 @@ def _plan(bag: Bag, args: argparse.Namespace, offset_s: float) -> PlayPlan:
     remaps = _remaps(args.remap, bag_topics)
     conns = [c for c in bag.connections if c.topic in selected and c.topic != CLOCK_TOPIC]
     t0, last = bag.start_ns, bag.end_ns
+    offset_s = args.start_offset
     offset_ns = round(offset_s * 1e9)
     if t0 + offset_ns > last and offset_ns > 0:
         raise PlayError(
@@ -316,80 +365,32 @@ def _plan(bag: Bag, args: argparse.Namespace, offset_s: float) -> PlayPlan:
     )
 
 
+# option, what it must be, the test, its type; checked in this order
+NUMBERS: tuple[tuple[str, str, Callable[[float], bool], type], ...] = (
+    ("rate", "a number > 0 (1 = recorded speed)", lambda v: v > 0, float),
+    ("start_offset", "a number >= 0 (s)", lambda v: v >= 0, float),
+    ("clock_rate", "a number > 0 (Hz)", lambda v: v > 0, float),
+    ("wait_for_subscribers", "an integer >= 0", lambda v: v >= 0, int),
+    ("wait_timeout", "a number > 0 (s)", lambda v: v > 0, float),
+    ("discovery_settle", "a number >= 0 (s)", lambda v: v >= 0, float),
+)
+
+
 def _build(argv: list[str]) -> BagPlayerNode:
-    args = _parse(split_ros_args(argv)[0])
-    rate = _number("--rate", args.rate, "a number > 0 (1 = recorded speed)", lambda v: v > 0)
-    offset = _number("--start-offset", args.start_offset, "a number >= 0 (s)", lambda v: v >= 0)
-    clock_hz = _number("--clock-rate", args.clock_rate, "a number > 0 (Hz)", lambda v: v > 0)
-    wanted = _number(
-        "--wait-for-subscribers",
-        args.wait_for_subscribers,
-        "an integer >= 0",
-        lambda v: v >= 0,
-        int,
-    )
-    timeout = _number("--wait-timeout", args.wait_timeout, "a number > 0 (s)", lambda v: v > 0)
-    settle = _number(
-        "--discovery-settle", args.discovery_settle, "a number >= 0 (s)", lambda v: v >= 0
-    )
-    bag = _open(args.bag)
+    args = build_parser().parse_args(split_ros_args(argv)[0])
+    for name, valid, ok, kind in NUMBERS:
+        text = getattr(args, name)
+        setattr(args, name, _number(f"--{name.replace('_', '-')}", text, valid, ok, kind))
+    if not args.bag.exists():
+        raise PlayError(f"bag {str(args.bag)!r} does not exist: give a rosbag2 bag directory")
+    # checked as ``analyze`` checks it (its metadata against its files, every chunk's CRC)
+    # before the first message goes out: rosbags would stop mid-play
+    bag = Bag(args.bag)
     try:
-        plan = _plan(bag, args, offset)
-        return BagPlayerNode(bag, plan, args, rate, clock_hz, (settle, wanted, timeout))
+        return BagPlayerNode(bag, _plan(bag, args), args)
     except BaseException:
         bag.close()
         raise
-
-
-def _wait_before_play(
-    node: BagPlayerNode,
-    args: argparse.Namespace,
-    executor: Any,
-    stop: StopFlag,
-    settle: float,
-    wanted: int,
-    timeout: float,
-) -> None:
-    """Discovery for ``settle`` s, then ``wanted`` subscribers per played topic, then until
-    every publisher (``/clock`` too) has matched each subscriber found; says so in a line."""
-    start = time.monotonic()
-    while not stop.requested and time.monotonic() - start < settle:
-        executor.spin_once(timeout_sec=0.02)
-    settled = time.monotonic()
-    plan = node.plan
-    bag_topics = set(node.bag.topics)
-    played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
-    waited = played + (
-        [CLOCK_TOPIC]
-        if CLOCK_TOPIC in bag_topics and (args.topics is None or CLOCK_TOPIC in args.topics)
-        else []
-    )
-    wait_for_subscribers(node, waited, wanted, timeout, executor, stop)
-    counted = time.monotonic()
-    publishers = [*node.publishers_by_topic.values(), node.clock_pub]
-    counts = wait_for_matches(node, publishers, timeout, executor, stop)
-    end = time.monotonic()
-    if stop.requested:
-        return
-    steps = [f"{settled - start:.2f} s of discovery (--discovery-settle {settle:g})"]
-    if wanted:
-        steps.append(
-            f"{counted - settled:.2f} s for {wanted} subscriber(s) per played topic "
-            f"(--wait-for-subscribers {wanted})"
-        )
-    unmatched = {t: c for t, c in counts.items() if c[0] < c[1]}
-    if unmatched:
-        short = ", ".join(f"{t} {m} of {f}" for t, (m, f) in sorted(unmatched.items()))
-        log(node).warning(
-            "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s "
-            f"(--wait-timeout {timeout:g}) for the matching, which did not finish: matched "
-            f"{short}; playing anyway (those subscribers may miss the first messages)"
-        )
-        return
-    log(node).info(
-        "before play: " + ", ".join(steps) + f", then {end - counted:.2f} s until every "
-        f"subscriber found was matched: {_per_count(counts)}"
-    )
 
 
 def _per_count(counts: dict[str, tuple[int, int]]) -> str:
@@ -398,32 +399,6 @@ def _per_count(counts: dict[str, tuple[int, int]]) -> str:
     for topic, (matched, _) in sorted(counts.items()):
         by_count.setdefault(matched, []).append(topic)
     return "; ".join(f"{n} on {', '.join(t)}" for n, t in sorted(by_count.items(), reverse=True))
-
-
-def _play(node: BagPlayerNode, args: argparse.Namespace, executor: Any, stop: StopFlag) -> int:
-    plan = node.plan
-    bag_topics = set(node.bag.topics)
-    played = sorted(plan.output[t] for t in {c.topic for c in plan.connections})
-    if CLOCK_TOPIC in bag_topics:
-        log(node).info("the bag's recorded /clock is not replayed; /clock comes from the player")
-    log(node).info(
-        f"playing {args.bag}: {played}, {plan.span_ns * 1e-9:g} s from bag time "
-        f"{plan.first_ns * 1e-9:.9f} at rate {node.rate:g}" + (", looping" if args.loop else "")
-    )
-    repetition = 0
-    node.start_wall = time.monotonic()
-    while node.play_once(repetition, executor, stop) and args.loop:
-        repetition += 1
-    publishers = list(node.publishers_by_topic.values()) + [node.clock_pub]
-    delivered = _delivered(publishers, stop)
-    if stop.requested:
-        log(node).info(f"{stop.signal_name}: stopped after {node.published} messages")
-    else:
-        log(node).info(
-            f"done: {node.published} messages"
-            + ("" if delivered else " (some subscribers did not acknowledge all messages)")
-        )
-    return 0
 
 
 def _delivered(publishers: list[Any], stop: StopFlag) -> bool:
