@@ -13,6 +13,7 @@ import os
 import re
 import sys
 from collections.abc import Iterable, Mapping
+from contextlib import suppress
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
@@ -310,18 +311,11 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
             value = yaml.load(text, Loader=_ParamsLoader) if text.strip() else ""
         except (yaml.YAMLError, ValueError, RecursionError):
             value = text  # not YAML (or a date like 2001-02-30): the text itself
-        if isinstance(value, str):
-            value = _number_or_text(value)
+        if isinstance(value, str):  # e.g. 'inf': a number to float(), text to YAML
+            with suppress(ValueError):
+                value = float(value)
         result[key.strip()] = value
     return result
-
-
-def _number_or_text(text: str) -> Any:
-    # YAML 1.1 reads "1e6" as a string; engineers write it that way, so accept it.
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def config_dir() -> Path:

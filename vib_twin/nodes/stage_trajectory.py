@@ -81,7 +81,6 @@ class StageTrajectoryNode(LiveNode):
         self.next_sample = 0
         self.far_clock: int | None = None  # sample of an unconfirmed far jump
         self.rejected = 0
-        self.skipped = 0  # setpoints not published: a confirmed far jump is not filled
         self.trajectory_publisher = self.create_publisher(
             JointTrajectory, TRAJECTORY_TOPIC, LATCHED_QOS
         )
@@ -120,7 +119,6 @@ class StageTrajectoryNode(LiveNode):
                 )
                 return
             first = far  # continue from the jump; the samples before it are not filled
-            self.skipped += far - self.next_sample
             log(self).warning(
                 f"/clock jumped {(far - self.next_sample) * self.dt_ns * 1e-9:.6g} s ahead; "
                 f"setpoints from t = {far * self.dt_ns * 1e-9:.6g} s on",
