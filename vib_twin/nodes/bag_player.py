@@ -4,20 +4,10 @@
                [--remap OLD:=NEW ...] [--clock-rate HZ] [--discovery-settle S]
                [--wait-for-subscribers N] [--wait-timeout S]
 
-Messages go out as recorded (the serialized CDR from the bag, no re-serialisation), each
-at its bag time: message k is due (t_k - t_0 - S) / R of wall time after the start; a late
-loop catches up and never drops. /clock carries the bag time (every 1/HZ of bag time and
-right before each message), monotonic across ``--loop`` repetitions (each one offset by
-the played span); a recorded /clock is not replayed, this one replaces it. The service
-``~/pause`` (std_srvs/SetBool) pauses and resumes; the pause stops /clock and shifts the
-schedule. SIGINT/SIGTERM stop within a second.
-
-Before playing it lets discovery run for ``--discovery-settle`` s (3.5), then waits for
-``--wait-for-subscribers`` N subscribers per played topic (0: none; for subscribers that
-come later, such as a recorder started after the player), then until each of its
-publishers has matched every subscriber the graph lists on its topic (bounded by
-``--wait-timeout``): a subscriber that runs before the player starts receives every message.
-One line says what it waited for.
+The recorded bytes go out at their bag time: message k is due (t_k - t_0 - S) / R of wall
+time after the start, and a late loop catches up, never drops. /clock is the player's
+(monotonic across ``--loop``: each repetition is offset by the played span); ``~/pause``
+holds the schedule and /clock. What it waits for before playing, and why: README, "Replay".
 """
 
 from __future__ import annotations

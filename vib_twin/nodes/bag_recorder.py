@@ -15,21 +15,10 @@ the bag is closed holding every message that reached its file whole (see
 :mod:`vib_twin.bag.writer`), one ``bag_recorder: error:`` line says what it holds and what
 to do, and the exit status is 1.
 
-Received messages go through a bounded write cache (a queue, ``--max-cache-size`` bytes and
-``--max-cache-messages``) to a writer thread; if the writer falls that far behind, new
-messages are dropped and a warning gives the counts per topic. ``--max-duration`` /
-``--max-size`` split the bag into ``NAME_0.mcap``, ``NAME_1.mcap`` ... like rosbag2.
-MCAP chunks reach the file every ``--flush-interval`` s (0.5), so after a SIGKILL
-``vib-twin bag reindex`` recovers all but about the last half second.
-
-The hot path works in passes: one pass takes every queued message of every topic straight
-from the subscription handles (no executor turn, no callback per message) and hands them
-to the writer thread in one cache operation; the writer writes the pass with
-:meth:`~vib_twin.bag.writer.BagWriter.write_pass` (each topic's run at about a third of the
-cost of rosbags' write per message; chunks close between passes, so a SIGKILLed bag holds
-every topic up to about the same moment). Idle, the recorder sleeps on a wait set of its
-subscriptions alone; at tens of kHz, after a pass that found a few dozen messages it lets
-two milliseconds of messages gather, so the fixed cost of a pass is shared by many.
+Messages reach the writer thread through a bounded write cache (``--max-cache-size``,
+``--max-cache-messages``; drops are counted and warned about), taken in passes straight from
+the subscription handles (:mod:`vib_twin.nodes.take`, ``drain``; why passes gather: the
+``GATHER_*`` note below). Splitting, flushing and the options: README, "Using it".
 """
 
 from __future__ import annotations

@@ -8,11 +8,8 @@ is stepped and the messages built ahead, the node's threads on SCHED_FIFO when t
 allows it, ``VIB_TWIN_REALTIME_PRIORITY``=0 turns that off), and a ``publish timing`` line
 at the end tells how late the samples went out; 0 publishes as fast as possible.
 
-With ``-p base_excitation:=mount_imu`` the base motion comes instead from the mount
-accelerometers on ``mount_imu_topics`` (``sensor_msgs/Imu``, live or replayed from a field
-bag): each complete set of mount samples is integrated with drift removal and stepped at
-once (``MountStream``), the outputs stamped like the inputs; the run ends when the streams
-stay quiet for ``idle_timeout``. A bad or stray message is ignored with a warning.
+With ``-p base_excitation:=mount_imu`` the base motion comes from the mount accelerometers
+on ``mount_imu_topics`` instead (:class:`MountImuNode`; README, "Field data into the twin").
 """
 
 from __future__ import annotations

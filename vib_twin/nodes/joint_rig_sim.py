@@ -1,19 +1,11 @@
 """``joint_rig_sim``: the pipe joint on its durability rig (seed 002 §5), live; the clock.
 
-Lockstep (default): at each control period t_k it publishes the measured
-``/rig/actuator_state`` stamped t_k and ``/clock``, waits for the ``/rig/actuator_wrench``
-command stamped t_k, integrates to t_k+1 holding the command (compiled RK4, ~2 us) and
-publishes ``/rig/joint_states`` and ``/rig/constraint_efforts`` of t_k (at
-``joint_state_rate``) right after the state of t_k+1: everything but the state and the
-command is off the round trip's critical path, done while the controller computes. No
-command within ``command_timeout``: it stops with an error naming the step (exit status 2),
-the data sent so far complete. Free-running (``-p lockstep:=false``): steps on the wall
-clock with the latest command and stops with an error once the state leaves
-``max_yaw``/``max_ball_x`` (a sampled PD with delay is unstable at these gains), never
-publishing a non-finite value.
-
-Bad commands (non-finite, with F_Y or moments, for another step) are ignored with a
-throttled warning; the rig never integrates them.
+Lockstep (default): at each control period t_k it publishes ``/rig/actuator_state``
+stamped t_k and ``/clock``, waits for the ``/rig/actuator_wrench`` command stamped t_k,
+integrates to t_k+1 holding the command and publishes ``/rig/joint_states`` and
+``/rig/constraint_efforts`` of t_k right after the state of t_k+1 (off the round trip's
+critical path). No command within ``command_timeout``, a free-running rig (``-p
+lockstep:=false``) leaving ``max_yaw``/``max_ball_x``, a bad command: README, "Lockstep".
 """
 
 from __future__ import annotations
