@@ -289,15 +289,8 @@ def cmd_restoring_moment(args: argparse.Namespace) -> int:
         restoring_moment_figure(degrees, yaw, pitch, args.plot)
         print(f"wrote {args.plot}", file=sys.stderr)
     if args.json:
-        print(
-            as_json(
-                {
-                    "angle_deg": degrees.tolist(),
-                    "yaw_moment_nm": yaw.tolist(),
-                    "pitch_moment_nm": pitch.tolist(),
-                }
-            )
-        )
+        doc = {"angle_deg": degrees, "yaw_moment_nm": yaw, "pitch_moment_nm": pitch}
+        print(as_json({k: v.tolist() for k, v in doc.items()}))
         return 0
     print("reflexion joint, Table 2 pressures: restoring moments (N m)")
     print(f"  {'angle (deg)':>11s} {'yaw moment':>12s} {'pitch moment':>13s}")

@@ -4,7 +4,7 @@ A chunk record stores ``uncompressed_crc``, the CRC-32 (zlib's) of its uncompres
 records; 0 means "not computed" (https://mcap.dev/spec#chunk-op0x06), so chunks written
 before vib_twin computed CRCs read unchecked. :func:`check_files` reads every chunk of a
 bag once, when the bag is opened (:class:`vib_twin.bag.reader.Bag`), and names a damaged
-one by its file and offset (:func:`fault_message`); ``reindex`` leaves such chunks out.
+one by its file and offset; ``reindex`` leaves such chunks out.
 """
 
 from __future__ import annotations
@@ -102,14 +102,6 @@ def scan_chunks(path: Path) -> Iterator[ChunkCheck]:
             yield checked_records(found)[1]
 
 
-def fault_message(bag: Path, file_name: str, chunk: ChunkCheck) -> str:
-    """The one line that names a damaged chunk and what to do."""
-    return (
-        f"bag {bag}: {file_name}: chunk at offset {chunk.offset} {chunk.problem}: the file is "
-        f"damaged; `vib-twin bag reindex {bag}` keeps every other chunk"
-    )
-
-
 @dataclass(frozen=True)
 class ChunkTally:
     """What :func:`check_files` read: the MCAP chunks, how many have a CRC, compressions."""
@@ -128,7 +120,10 @@ def check_files(bag: Path, files: Sequence[Path]) -> ChunkTally:
             continue
         for check in scan_chunks(path):
             if check.problem:
-                raise BagError(fault_message(bag, path.name, check))
+                raise BagError(
+                    f"bag {bag}: {path.name}: chunk at offset {check.offset} {check.problem}: "
+                    f"the file is damaged; `vib-twin bag reindex {bag}` keeps every other chunk"
+                )
             chunks += 1
             with_crc += check.stored_crc != 0
             compressions.add(check.compression)

@@ -95,6 +95,11 @@ def _reindex_hint(bag: Path) -> str:
     return f"`vib-twin bag reindex {bag}`"
 
 
+def _rebuild(bag: Path, what: str) -> BagError:
+    """What is wrong with the bag's metadata, and how to rebuild it."""
+    return BagError(f"bag {bag}: {what}; rebuild it with {_reindex_hint(bag)}")
+
+
 def _read_metadata(bag: Path) -> dict[str, Any]:
     path = bag / METADATA_FILE
     storage_files = sorted(p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES)
@@ -110,18 +115,16 @@ def _read_metadata(bag: Path) -> dict[str, Any]:
     try:
         doc = yaml.load(path.read_text(encoding="utf8"), Loader=_YAML_LOADER)
     except (OSError, UnicodeError, yaml.YAMLError) as exc:
-        raise BagError(
-            f"bag {bag}: {METADATA_FILE} cannot be read ({_yaml_reason(exc)}); rebuild it "
-            f"with {_reindex_hint(bag)}"
-        ) from None
+        raise _rebuild(bag, f"{METADATA_FILE} cannot be read ({_yaml_reason(exc)})") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     lists = ("relative_file_paths", "topics_with_message_count")
     bad = [k for k in (*lists, "storage_identifier") if not isinstance(info, dict) or k not in info]
     bad += [k for k in lists if not bad and not isinstance(info[k], list)]  # type: ignore[index]
     if bad:
-        raise BagError(
-            f"bag {bag}: {METADATA_FILE} is not a rosbag2 description (no list "
-            f"rosbag2_bagfile_information.{bad[0]}); rebuild it with {_reindex_hint(bag)}"
+        raise _rebuild(
+            bag,
+            f"{METADATA_FILE} is not a rosbag2 description (no list "
+            f"rosbag2_bagfile_information.{bad[0]})",
         )
     assert isinstance(info, dict)
     return info
@@ -141,9 +144,10 @@ def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
         p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES and p not in listing
     )
     if unlisted:
-        raise BagError(
-            f"bag {bag}: {METADATA_FILE} is stale: it does not list {', '.join(unlisted)}, "
-            f"whose messages would be skipped; rebuild it with {_reindex_hint(bag)}"
+        raise _rebuild(
+            bag,
+            f"{METADATA_FILE} is stale: it does not list {', '.join(unlisted)}, whose messages "
+            "would be skipped",
         )
     return listing
 
@@ -180,9 +184,8 @@ def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> N
         meta = meta if isinstance(meta, dict) else {}
         name, msgtype, count = meta.get("name"), meta.get("type"), fields.get("message_count")
         if not isinstance(name, str) or not isinstance(count, int):
-            raise BagError(
-                f"bag {bag}: {METADATA_FILE} has a topic entry without name or "
-                f"message_count ({entry!r}); rebuild it with {_reindex_hint(bag)}"
+            raise _rebuild(
+                bag, f"{METADATA_FILE} has a topic entry without name or message_count ({entry!r})"
             )
         old = listed.get(name, (str(msgtype), 0))
         listed[name] = (old[0], old[1] + count)
@@ -191,29 +194,23 @@ def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> N
         for topic, n in f.counts.items():
             old = held.get(topic, (f.types[topic], 0))
             held[topic] = (old[0], old[1] + n)
-    stale = f"{METADATA_FILE} is stale"
-    fix = f"rebuild it with {_reindex_hint(bag)}"
+
+    def stale(what: str) -> BagError:
+        return _rebuild(bag, f"{METADATA_FILE} is stale: {what}")
+
     for topic, (msgtype, n) in held.items():
         if topic not in listed:
-            raise BagError(
-                f"bag {bag}: {stale}: it does not list {topic} ({msgtype}, {n} messages in "
-                f"the files), which would be skipped; {fix}"
+            raise stale(
+                f"it does not list {topic} ({msgtype}, {n} messages in the files), which "
+                "would be skipped"
             )
         if listed[topic][1] != n:
-            raise BagError(
-                f"bag {bag}: {stale}: it counts {listed[topic][1]} {topic} messages, the "
-                f"files hold {n}; {fix}"
-            )
+            raise stale(f"it counts {listed[topic][1]} {topic} messages, the files hold {n}")
         if listed[topic][0] != msgtype:
-            raise BagError(
-                f"bag {bag}: {stale}: it lists {topic} as {listed[topic][0]}, the files hold "
-                f"{msgtype}; {fix}"
-            )
+            raise stale(f"it lists {topic} as {listed[topic][0]}, the files hold {msgtype}")
     for topic, (_, n) in listed.items():
         if n and topic not in held:
-            raise BagError(
-                f"bag {bag}: {stale}: it counts {n} {topic} messages, the files hold none; {fix}"
-            )
+            raise stale(f"it counts {n} {topic} messages, the files hold none")
 
 
 # --------------------------------------------------------------------------- the bag
@@ -606,12 +603,11 @@ class _TopicRows:
 def _column(decoder: _TopicRows | None, name: str, width: int) -> NDArray[Any]:
     """A decoded column, or an empty one of ``width`` (stamps: 1-D) for a topic without
     messages or a field not read; a JointState field its messages do not carry is (N, 0)."""
-    if name == "stamp_ns":
-        stamps = None if decoder is None else decoder.column(name)
-        return np.zeros(0, dtype=np.int64) if stamps is None else stamps
     values = None if decoder is None else decoder.column(name)
     if values is not None:
         return values
+    if name == "stamp_ns":
+        return np.zeros(0, dtype=np.int64)
     n = 0 if decoder is None else decoder.count
     not_read = decoder is not None and decoder.fields is not None and name not in decoder.fields
     return np.zeros((0, width) if n == 0 or not_read else (n, 0))

@@ -373,11 +373,7 @@ class BagWriter:
     ``max_duration_ns`` of bag time or larger than ``max_size_bytes``); without them the one
     file is ``NAME.mcap`` / ``NAME.db3``. ``flush_interval_s`` bounds how long written
     messages wait in memory (MCAP chunks, a sqlite3 transaction) before they reach the file.
-
-    An existing ``path`` is refused, unless ``overwrite`` and it is a bag directory: that
-    is removed once the new bag has started (:func:`new_bag_directory`). A write that fails
-    with an OS or sqlite3 error closes the bag holding what reached its files whole and
-    raises :class:`BagWriteError` (then again on every later call).
+    ``overwrite`` and what a failed write does: see the module.
     """
 
     def __init__(
@@ -487,20 +483,27 @@ class BagWriter:
         publishers offer (``metadata.qos_profile``), recorded in ``metadata.yaml``."""
         if topic in self._topics:
             return
+        with self._writing():
+            if msgtype not in self._typestore.fielddefs:
+                raise BagError(
+                    f"topic {topic}: message type {msgtype!r} is unknown to the ROS 2 Jazzy "
+                    "typestore; cannot record it"
+                )
+            self._topics[topic] = (msgtype, list(qos))
+            self.counts[topic] = 0
+            if self._file is not None:
+                self._channels[topic] = self._file.add_channel(topic, msgtype, list(qos))
+
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Around every write to the files: one that fails stops the bag (:meth:`_stop`);
+        a stopped bag refuses more with the same error."""
         if self.failure is not None:
             raise self.failure
-        if msgtype not in self._typestore.fielddefs:
-            raise BagError(
-                f"topic {topic}: message type {msgtype!r} is unknown to the ROS 2 Jazzy "
-                "typestore; cannot record it"
-            )
-        self._topics[topic] = (msgtype, list(qos))
-        self.counts[topic] = 0
-        if self._file is not None:
-            try:
-                self._channels[topic] = self._file.add_channel(topic, msgtype, list(qos))
-            except _WRITE_ERRORS as exc:
-                raise self._stop(exc) from exc
+        try:
+            yield
+        except _WRITE_ERRORS as exc:
+            raise self._stop(exc) from exc
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._topics
@@ -541,17 +544,12 @@ class BagWriter:
         is closed only after the whole pass: the file then only ever holds whole passes,
         so one cut short by SIGKILL has every topic up to about the same moment (a chunk
         may grow past its size by one pass)."""
-        if self.failure is not None:
-            raise self.failure
-        try:
+        with self._writing():
             for topic, stamps, datas in batches:
                 self._write_topic(topic, stamps, datas, close_full=not whole_pass)
             if whole_pass and self._file is not None:
                 self._file.close_chunk_if_full()
-        except _WRITE_ERRORS as exc:
-            raise self._stop(exc) from exc
-        if self.flush_interval_s is not None:
-            self.tick()
+        self.tick()
 
     def _write_topic(
         self, topic: str, stamps: Sequence[int], datas: Sequence[bytes], close_full: bool
@@ -581,9 +579,7 @@ class BagWriter:
         without a size limit, the messages go as rows of records (each row every topic's
         message at one stamp), cut into the files the writer's rule makes; else topic by
         topic, as :meth:`write_batch`."""
-        if self.failure is not None:
-            raise self.failure
-        try:
+        with self._writing():
             if (
                 isinstance(self._file, McapFile)
                 and self.max_size_bytes is None
@@ -594,10 +590,7 @@ class BagWriter:
                 for batch in batches:
                     stamps = batch.stamp_ns.tolist()
                     self._write_topic(batch.topic, stamps, batch.datas(), close_full=True)
-        except _WRITE_ERRORS as exc:
-            raise self._stop(exc) from exc
-        if self.flush_interval_s is not None:
-            self.tick()
+        self.tick()
 
     def _write_shared(self, batches: Sequence[TopicBatch]) -> None:
         stamps = batches[0].stamp_ns
@@ -634,12 +627,9 @@ class BagWriter:
 
     def flush(self) -> None:
         """Write the pending MCAP chunk to the file now (sqlite3: commit)."""
-        if self._file is None:
-            return
-        try:
-            self._file.flush()
-        except _WRITE_ERRORS as exc:
-            raise self._stop(exc) from exc
+        if self._file is not None:
+            with self._writing():
+                self._file.flush()
 
     def close(self, error: BaseException | None = None) -> None:
         """Close the bag. ``error``: the exception (or signal) that ends the writing early,
