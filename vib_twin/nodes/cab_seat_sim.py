@@ -88,7 +88,6 @@ class MountImuNode(_CabSeatNode):
         self.last_input_wall = 0.0
         self.samples = 0
         self.rejected = 0  # mount messages ignored (malformed, off the grid, too late)
-        self.dropped = 0  # mount sets that never completed
         self.inputs: Inbox | None = None
 
     def listen(self) -> None:
@@ -139,7 +138,6 @@ class MountImuNode(_CabSeatNode):
                 if now - self.first_seen[stamp] < patience:
                     return
                 missing = [i + 1 for i in range(self.stream.n) if i not in row]
-                self.dropped += 1
                 log(self).warning(
                     f"mount sample at {stamp} ns never completed (mounts {missing} missing "
                     f"for idle_timeout = {patience:g} s); dropped, the gap is bridged",

@@ -96,7 +96,6 @@ class IsolationTableSimNode(TwinNode):
 
     def start(self) -> None:
         trajectory = trajectory_from_message(self.trajectory_msg)
-        self.trajectory = trajectory
         self.sim = self.twin.simulation(trajectory)
         self.sample_count = self.sim.steps + 1
         log(self).info(
