@@ -1,5 +1,5 @@
-"""The recorder's batch path: ``BagWriter.write_batch`` / ``write_pass`` against ``write``
-message by message, and the recorder's bounded write cache (``BatchCache``)."""
+"""The recorder's batch path: ``BagWriter.write_pass`` (batch by batch or whole passes)
+against ``write`` message by message, and the recorder's bounded write cache (``BatchCache``)."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def _write(path: Path, how: str, all_passes: list[Pass], **kwargs: Any) -> None:
                 continue
             for topic, stamps, datas in one:
                 if how == "batch":
-                    writer.write_batch(topic, stamps, datas)
+                    writer.write_pass([(topic, stamps, datas)], whole_pass=False)
                 else:
                     for ns, data in zip(stamps, datas, strict=True):
                         writer.write(topic, ns, data)
@@ -175,7 +175,7 @@ def test_write_batch_refuses_mismatched_lists(tmp_path: Path) -> None:
     with BagWriter(tmp_path / "b") as writer:
         writer.add_topic("/clock", TYPES["/clock"])
         with pytest.raises(Exception, match="2 stamps for 1 messages"):
-            writer.write_batch("/clock", [1, 2], [_message("/clock", 1)])
+            writer.write_pass([("/clock", [1, 2], [_message("/clock", 1)])])
 
 
 class _HeldWriter(BagWriter):

@@ -25,7 +25,6 @@ import array
 import csv
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,6 @@ FIELD_UNITS = {
     "sensor_msgs/msg/Imu": {"angular_velocity": "rad/s", "linear_acceleration": "m/s^2"},
     "geometry_msgs/msg/WrenchStamped": {"wrench.force": "N", "wrench.torque": "N*m"},
     "geometry_msgs/msg/Wrench": {"force": "N", "torque": "N*m"},
-    "geometry_msgs/msg/Vector3Stamped": {},
 }
 JOINT_STATE = "sensor_msgs/msg/JointState"
 
@@ -54,15 +52,7 @@ class Format(StrEnum):
     PARQUET = "parquet"
 
 
-@dataclass(frozen=True)
-class Table:
-    topic: str
-    msgtype: str
-    columns: dict[str, list[Any]]
-
-    @property
-    def rows(self) -> int:
-        return len(next(iter(self.columns.values()), []))
+Table = dict[str, list[Any]]  # column name -> one value per message (None: not in it)
 
 
 def joint_units(joint: str) -> tuple[str, str, str]:
@@ -132,7 +122,7 @@ def flatten_joint_state(msg: Any, topic: str) -> dict[str, Any]:
 
 
 def topic_table(bag: Bag, topic: str, msgtype: str) -> Table:
-    columns: dict[str, list[Any]] = {"time [s]": []}
+    columns: Table = {"time [s]": []}
     units = FIELD_UNITS.get(msgtype, {})
     n = 0
     for stamp_ns, msg in bag.messages(topic):
@@ -144,7 +134,7 @@ def topic_table(bag: Bag, topic: str, msgtype: str) -> Table:
         for key, col in columns.items():
             col.append(row.get(key))
         n += 1
-    return Table(topic, msgtype, columns)
+    return columns
 
 
 def file_name(topic: str, fmt: Format) -> str:
@@ -154,8 +144,8 @@ def file_name(topic: str, fmt: Format) -> str:
 def _write_csv(table: Table, path: Path) -> None:
     with path.open("w", newline="", encoding="utf8") as f:
         w = csv.writer(f)
-        w.writerow(table.columns)
-        for row in zip(*table.columns.values(), strict=True):
+        w.writerow(table)
+        for row in zip(*table.values(), strict=True):
             w.writerow(_csv_cell(v) for v in row)
 
 
@@ -175,7 +165,7 @@ def _write_parquet(table: Table, path: Path) -> None:
         raise ExportError(
             "--format parquet needs pyarrow (pip install -r requirements.txt)"
         ) from None
-    pq.write_table(pa.table(table.columns), path)
+    pq.write_table(pa.table(table), path)
 
 
 def _decodable(msgtype: str) -> bool:

@@ -346,13 +346,9 @@ class Sqlite3File(Sqlite3Writer):
     def end_after_failure(self, custom_data: dict[str, str] | None) -> bool | None:
         try:
             self.close(custom_data)  # its metadata row
-            return True
         except sqlite3.Error:
-            with suppress(sqlite3.Error):
-                self.conn.rollback()
-            with suppress(sqlite3.Error):
-                self.conn.close()
-            return True  # what was committed reads without the metadata row
+            self.abort()  # what was committed reads without the metadata row
+        return True
 
     def abort(self) -> None:
         with suppress(sqlite3.Error):
@@ -530,12 +526,7 @@ class BagWriter:
         return self._file
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        self.write_batch(topic, [int(timestamp_ns)], [bytes(data)])
-
-    def write_batch(self, topic: str, stamps: Sequence[int], datas: Sequence[bytes]) -> None:
-        """Write several messages of one topic, in order (the bag :meth:`write` makes of
-        them one by one). Flushes are checked once per batch."""
-        self.write_pass([(topic, stamps, datas)], whole_pass=False)
+        self.write_pass([(topic, [int(timestamp_ns)], [bytes(data)])], whole_pass=False)
 
     def write_pass(
         self, batches: Sequence[tuple[str, Sequence[int], Sequence[bytes]]], whole_pass: bool = True
@@ -543,7 +534,8 @@ class BagWriter:
         """Write one pass of a recorder, a batch per topic, except that a full MCAP chunk
         is closed only after the whole pass: the file then only ever holds whole passes,
         so one cut short by SIGKILL has every topic up to about the same moment (a chunk
-        may grow past its size by one pass)."""
+        may grow past its size by one pass). Not ``whole_pass``: the batches are written
+        as :meth:`write` would write their messages one by one (the same bytes)."""
         with self._writing():
             for topic, stamps, datas in batches:
                 self._write_topic(topic, stamps, datas, close_full=not whole_pass)
@@ -578,7 +570,7 @@ class BagWriter:
         Where the topics share their stamps (the cab, the table) and the storage is MCAP
         without a size limit, the messages go as rows of records (each row every topic's
         message at one stamp), cut into the files the writer's rule makes; else topic by
-        topic, as :meth:`write_batch`."""
+        topic, as :meth:`write_pass`."""
         with self._writing():
             if (
                 isinstance(self._file, McapFile)
@@ -712,10 +704,16 @@ class BagWriter:
                 reindex = True
         elif current is not None:
             current.abort()
-        self.failure = BagWriteError(
-            _failure_message(
-                self.path, where, exc, kept, written, self.closed_files, notes, reindex
-            ),
+        lost = written - kept
+        cut = f"; the last {lost} did not reach the file whole and are lost" if lost > 0 else ""
+        if reindex:
+            todo = f"; once space is free run `vib-twin bag reindex {self.path}`"
+        else:
+            todo = "; free space (or write elsewhere) and run again" if no_space(exc) else ""
+        self.failure = BagWriteError(  # one line: the bag, the file, the error, what it holds
+            f"bag {self.path}: {_what_failed(exc)} {where} ({_error_text(exc)}): writing "
+            f"stopped; the bag holds {kept} of the {written} messages written"
+            f"{_span(self.closed_files)}{cut}{notes}{todo}",
             kept,
             written,
         )
@@ -784,28 +782,3 @@ def _error_text(exc: OSError | sqlite3.Error) -> str:
     if isinstance(exc, OSError):
         return str(exc) if exc.filename is None else f"[Errno {exc.errno}] {exc.strerror}"
     return f"sqlite3: {exc} ({getattr(exc, 'sqlite_errorname', 'error')})"
-
-
-def _failure_message(
-    bag: Path,
-    where: Path,
-    exc: OSError | sqlite3.Error,
-    kept: int,
-    written: int,
-    files: list[metadata.FileMeta],
-    notes: str,
-    reindex: bool,
-) -> str:
-    """One line: the bag, the file, the OS error, what the bag holds, what to do."""
-    lost = written - kept
-    cut = f"; the last {lost} did not reach the file whole and are lost" if lost > 0 else ""
-    if reindex:
-        todo = f"; once space is free run `vib-twin bag reindex {bag}`"
-    elif no_space(exc):
-        todo = "; free space (or write elsewhere) and run again"
-    else:
-        todo = ""
-    return (
-        f"bag {bag}: {_what_failed(exc)} {where} ({_error_text(exc)}): writing stopped; the "
-        f"bag holds {kept} of the {written} messages written{_span(files)}{cut}{notes}{todo}"
-    )
