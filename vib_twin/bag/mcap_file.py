@@ -106,10 +106,6 @@ def _record(opcode: int, body: bytes) -> bytes:
     return RECORD_HEAD.pack(opcode, len(body)) + body
 
 
-def _nbytes(piece: bytes | memoryview) -> int:
-    return len(piece) if isinstance(piece, bytes) else piece.nbytes
-
-
 @dataclass(frozen=True)
 class RecordBlock:
     """N rows of message records: row k holds one record per channel of ``records``, all at
@@ -221,7 +217,7 @@ class _Chunk:
 
     def add(self, piece: bytes | memoryview) -> None:
         self.pieces.append(piece)
-        self.size += _nbytes(piece)
+        self.size += len(piece)  # a memoryview is of uint8: its length is its bytes
 
     def add_index(self, channel_id: int, pairs: NDArray[np.uint64], start: int, end: int) -> None:
         self.index.setdefault(channel_id, []).append(pairs)
@@ -413,7 +409,7 @@ class McapFile:
         crc = records_crc(records)
         if self.compression:
             records = [zstd.compress(b"".join(records))]
-        stored = sum(map(_nbytes, records))
+        stored = sum(map(len, records))
         head = CHUNK_HEAD.pack(chunk.start_ns, chunk.end_ns, chunk.size, crc)
         head += _string(self.compression) + struct.pack("<Q", stored)
         write = self._file.write

@@ -180,17 +180,11 @@ def _describe(path: Path, result: ScanResult) -> tuple[metadata.FileMeta, bool]:
     topics = []
     for cid, channel in sorted(channels.items()):
         msgtype = schemas.get(channel.schema_id, "")
+        qos = _qos(channel.metadata.get("offered_qos_profiles", ""))
+        digest = store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ""
+        count = counts.get(cid, 0)
         topics.append(
-            metadata.TopicMeta(
-                name=channel.topic,
-                msgtype=msgtype,
-                count=counts.get(cid, 0),
-                serialization_format=channel.message_encoding,
-                offered_qos_profiles=_qos(channel.metadata.get("offered_qos_profiles", "")),
-                type_description_hash=(
-                    store.hash_rihs01(msgtype) if msgtype in store.fielddefs else ""
-                ),
-            )
+            metadata.TopicMeta(channel.topic, msgtype, count, channel.message_encoding, qos, digest)
         )
     meta = metadata.FileMeta(path, start if counts else 0, end if counts else 0, topics)
     whole = summary is not None and summary.statistics is not None
