@@ -14,8 +14,8 @@ on ``mount_imu_topics`` instead (:class:`MountImuNode`; README, "Field data into
 
 from __future__ import annotations
 
+import heapq
 import time
-from collections import deque
 from functools import partial
 from typing import Any
 
@@ -80,11 +80,10 @@ class MountImuNode(_CabSeatNode):
                 "mounts (one accelerometer topic per mount, in mount order)"
             )
         self.input_topics = [str(t) for t in topics]
-        # stamp -> mount -> specific force z, and the stamps in order (they arrive nearly
-        # sorted: each topic is in order, topics interleave)
-        self.pending: dict[int, dict[int, float]] = {}
-        self.order: deque[int] = deque()
-        self.first_seen: dict[int, float] = {}
+        # stamp -> (wall time first seen, mount -> specific force z); the stamps as a heap
+        # (each topic is in order, topics interleave: an older stamp may come late)
+        self.pending: dict[int, tuple[float, dict[int, float]]] = {}
+        self.order: list[int] = []
         self.last_input_wall = 0.0
         self.samples = 0
         self.rejected = 0  # mount messages ignored (malformed, off the grid, too late)
@@ -113,15 +112,10 @@ class MountImuNode(_CabSeatNode):
             self.rejected += 1
             log(self).warning(f"{topic}: sample ignored: {exc}", throttle_duration_sec=1.0)
             return
-        row = self.pending.get(ns)
-        if row is None:
-            row = self.pending[ns] = {}
-            self.first_seen[ns] = time.monotonic()
-            if not self.order or ns > self.order[-1]:
-                self.order.append(ns)
-            else:  # rare: an older stamp first seen late
-                self.order = deque(sorted([*self.order, ns]))
-        row.setdefault(mount, value)
+        if ns not in self.pending:
+            self.pending[ns] = (time.monotonic(), {})
+            heapq.heappush(self.order, ns)
+        self.pending[ns][1].setdefault(mount, value)
         self.last_input_wall = time.monotonic()
 
     def process(self, now: float) -> None:
@@ -131,11 +125,11 @@ class MountImuNode(_CabSeatNode):
         patience = as_float(self.values, "idle_timeout")
         while self.order:
             stamp = self.order[0]
-            row = self.pending[stamp]
+            first_seen, row = self.pending[stamp]
             if len(row) < self.stream.n:
                 # dropped even while no set has completed: a dead mount sensor must not make
                 # ``pending`` grow for the whole run
-                if now - self.first_seen[stamp] < patience:
+                if now - first_seen < patience:
                     return
                 missing = [i + 1 for i in range(self.stream.n) if i not in row]
                 log(self).warning(
@@ -143,9 +137,9 @@ class MountImuNode(_CabSeatNode):
                     f"for idle_timeout = {patience:g} s); dropped, the gap is bridged",
                     throttle_duration_sec=1.0,
                 )
-                self._forget(stamp)
+                del self.pending[heapq.heappop(self.order)]
                 continue
-            self._forget(stamp)
+            del self.pending[heapq.heappop(self.order)]
             try:
                 values = np.array([row[i] for i in range(self.stream.n)])
                 messages = self.stream.push(stamp, values)
@@ -155,11 +149,6 @@ class MountImuNode(_CabSeatNode):
             for out_topic, out in messages:
                 self.publishers_by_topic[out_topic].publish(out)
             self.samples += 1
-
-    def _forget(self, stamp: int) -> None:
-        self.order.popleft()
-        del self.pending[stamp]
-        del self.first_seen[stamp]
 
     def run(self, executor: Any, stop: StopFlag) -> int:
         idle = as_float(self.values, "idle_timeout")
