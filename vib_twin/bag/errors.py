@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 from vib_twin.errors import VibTwinError
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's text on one line, without the C++ source location rclpy appends."""
+    text = re.sub(r"\s+", " ", str(exc)).strip() or type(exc).__name__
+    return re.sub(r",? at /\S+:\d+\.?$", "", text)
 
 
 class BagError(VibTwinError):

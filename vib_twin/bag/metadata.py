@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from vib_twin.bag.errors import BagError
+from vib_twin.bag.errors import BagError, one_line
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -26,6 +26,8 @@ CUT_SHORT = "vib_twin.cut_short"
 # rmw's infinite duration, as rosbag2 Jazzy writes a policy that has no limit
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: same text, ~10x faster
+# libyaml's parser where PyYAML has it: every open of a bag reads its metadata.yaml
+YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 QosProfile = dict[str, Any]
 
 
@@ -190,16 +192,41 @@ def cut_short(info: dict[str, Any]) -> str:
     return str(custom.get(CUT_SHORT) or "") if isinstance(custom, dict) else ""
 
 
+def _yaml_reason(exc: Exception) -> str:
+    """A YAML error as "what, line L column C" (PyYAML's own text spans several lines)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None)
+    if isinstance(exc, yaml.YAMLError) and mark is not None and problem:
+        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+    return one_line(exc)
+
+
+def reindex_hint(bag: Path) -> str:
+    return f"`vib-twin bag reindex {bag}`"
+
+
+def rebuild(bag: Path, what: str) -> BagError:
+    """What is wrong with the bag's metadata, and how to rebuild it."""
+    return BagError(f"bag {bag}: {what}; rebuild it with {reindex_hint(bag)}")
+
+
 def read(bag: Path) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` mapping of ``bag/metadata.yaml``."""
-    path = Path(bag) / METADATA_FILE
+    """The ``rosbag2_bagfile_information`` mapping of ``bag/metadata.yaml``; BagError saying
+    what is wrong and how to rebuild it if it does not read as a rosbag2 description."""
     try:
-        doc = yaml.safe_load(path.read_text("utf8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise BagError(f"bag {bag}: cannot read {path.name}: {exc}") from None
-    if not isinstance(doc, dict) or "rosbag2_bagfile_information" not in doc:
-        raise BagError(f"bag {bag}: {path.name} has no rosbag2_bagfile_information mapping")
-    info = doc["rosbag2_bagfile_information"]
-    if not isinstance(info, dict):
-        raise BagError(f"bag {bag}: {path.name}: rosbag2_bagfile_information is not a mapping")
+        text = (Path(bag) / METADATA_FILE).read_text(encoding="utf8")
+        doc = yaml.load(text, Loader=YAML_LOADER)
+    except (OSError, UnicodeError, yaml.YAMLError) as exc:
+        raise rebuild(bag, f"{METADATA_FILE} cannot be read ({_yaml_reason(exc)})") from None
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    lists = ("relative_file_paths", "topics_with_message_count")
+    bad = [k for k in (*lists, "storage_identifier") if not isinstance(info, dict) or k not in info]
+    bad += [k for k in lists if not bad and not isinstance(info[k], list)]  # type: ignore[index]
+    if bad:
+        raise rebuild(
+            bag,
+            f"{METADATA_FILE} is not a rosbag2 description (no list "
+            f"rosbag2_bagfile_information.{bad[0]})",
+        )
+    assert isinstance(info, dict)
     return info

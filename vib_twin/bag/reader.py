@@ -13,7 +13,6 @@ its Bag: nothing is cached between Bags.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Collection, Iterator, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -31,8 +30,9 @@ from rosbags.rosbag2 import Reader as StorageFileReader
 
 from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
 from vib_twin.bag.chunk_crc import ChunkTally, check_files
-from vib_twin.bag.errors import BagError
-from vib_twin.bag.metadata import METADATA_FILE, cut_short
+from vib_twin.bag.errors import BagError, one_line
+from vib_twin.bag.metadata import METADATA_FILE, YAML_LOADER, cut_short, rebuild, reindex_hint
+from vib_twin.bag.metadata import read as read_metadata
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import FloatArray
@@ -42,8 +42,6 @@ STORAGE_SUFFIXES = (".mcap", ".db3")
 IMU = "sensor_msgs/msg/Imu"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 IMU_FIELDS = ("orientation", "angular_velocity", "linear_acceleration")
-# libyaml's parser where PyYAML has it: every open of a bag reads its metadata.yaml
-_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _IMU_WIDTHS = {"orientation": 4, "angular_velocity": 3, "linear_acceleration": 3}
 
 
@@ -76,58 +74,18 @@ class StorageFile:
 # --------------------------------------------------------------------------- the checks
 
 
-def _one_line(exc: BaseException) -> str:
-    """An exception's text on one line, without the C++ source location rclpy appends."""
-    text = re.sub(r"\s+", " ", str(exc)).strip() or type(exc).__name__
-    return re.sub(r",? at /\S+:\d+\.?$", "", text)
-
-
-def _yaml_reason(exc: Exception) -> str:
-    """A YAML error as "what, line L column C" (PyYAML's own text spans several lines)."""
-    mark = getattr(exc, "problem_mark", None)
-    problem = getattr(exc, "problem", None)
-    if isinstance(exc, yaml.YAMLError) and mark is not None and problem:
-        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
-    return _one_line(exc)
-
-
-def _reindex_hint(bag: Path) -> str:
-    return f"`vib-twin bag reindex {bag}`"
-
-
-def _rebuild(bag: Path, what: str) -> BagError:
-    """What is wrong with the bag's metadata, and how to rebuild it."""
-    return BagError(f"bag {bag}: {what}; rebuild it with {_reindex_hint(bag)}")
-
-
 def _read_metadata(bag: Path) -> dict[str, Any]:
-    path = bag / METADATA_FILE
     storage_files = sorted(p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES)
-    if not path.exists():
+    if not (bag / METADATA_FILE).exists():
         if not storage_files:
             raise BagError(
                 f"bag {bag} is not a bag: it has no {METADATA_FILE} and no .mcap or .db3 file"
             )
         raise BagError(
             f"bag {bag} has no {METADATA_FILE} (its writer was stopped before writing it?); "
-            f"rebuild it from {', '.join(storage_files)} with {_reindex_hint(bag)}"
+            f"rebuild it from {', '.join(storage_files)} with {reindex_hint(bag)}"
         )
-    try:
-        doc = yaml.load(path.read_text(encoding="utf8"), Loader=_YAML_LOADER)
-    except (OSError, UnicodeError, yaml.YAMLError) as exc:
-        raise _rebuild(bag, f"{METADATA_FILE} cannot be read ({_yaml_reason(exc)})") from None
-    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
-    lists = ("relative_file_paths", "topics_with_message_count")
-    bad = [k for k in (*lists, "storage_identifier") if not isinstance(info, dict) or k not in info]
-    bad += [k for k in lists if not bad and not isinstance(info[k], list)]  # type: ignore[index]
-    if bad:
-        raise _rebuild(
-            bag,
-            f"{METADATA_FILE} is not a rosbag2 description (no list "
-            f"rosbag2_bagfile_information.{bad[0]})",
-        )
-    assert isinstance(info, dict)
-    return info
+    return read_metadata(bag)
 
 
 def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
@@ -137,14 +95,14 @@ def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
     if missing:
         raise BagError(
             f"bag {bag}: {METADATA_FILE} lists {', '.join(missing)}, which "
-            f"{'does' if len(missing) == 1 else 'do'} not exist; {_reindex_hint(bag)} "
+            f"{'does' if len(missing) == 1 else 'do'} not exist; {reindex_hint(bag)} "
             "rebuilds it from the files there are"
         )
     unlisted = sorted(
         p.name for p in bag.iterdir() if p.suffix in STORAGE_SUFFIXES and p not in listing
     )
     if unlisted:
-        raise _rebuild(
+        raise rebuild(
             bag,
             f"{METADATA_FILE} is stale: it does not list {', '.join(unlisted)}, whose messages "
             "would be skipped",
@@ -160,9 +118,9 @@ def _probe(bag: Path, file: Path) -> StorageFile:
     except Exception as exc:  # rosbags raises several types on damaged files
         why = " (a writer killed before closing it leaves no footer)"
         raise BagError(
-            f"bag {bag}: {file.name} is cut short or damaged: {_one_line(exc).rstrip('.')}"
+            f"bag {bag}: {file.name} is cut short or damaged: {one_line(exc).rstrip('.')}"
             f"{why if file.suffix == '.mcap' else ''}; recover its complete messages with "
-            f"{_reindex_hint(bag)}"
+            f"{reindex_hint(bag)}"
         ) from None
     try:
         counts: dict[str, int] = {}
@@ -184,7 +142,7 @@ def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> N
         meta = meta if isinstance(meta, dict) else {}
         name, msgtype, count = meta.get("name"), meta.get("type"), fields.get("message_count")
         if not isinstance(name, str) or not isinstance(count, int):
-            raise _rebuild(
+            raise rebuild(
                 bag, f"{METADATA_FILE} has a topic entry without name or message_count ({entry!r})"
             )
         old = listed.get(name, (str(msgtype), 0))
@@ -196,7 +154,7 @@ def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> N
             held[topic] = (old[0], old[1] + n)
 
     def stale(what: str) -> BagError:
-        return _rebuild(bag, f"{METADATA_FILE} is stale: {what}")
+        return rebuild(bag, f"{METADATA_FILE} is stale: {what}")
 
     for topic, (msgtype, n) in held.items():
         if topic not in listed:
@@ -257,7 +215,7 @@ class Bag:
             self._reader = AnyReader([self.path], default_typestore=typestore())
             self._reader.open()
         except Exception as exc:  # rosbags raises several types on bad bags
-            raise BagError(f"bag {self.path} cannot be read: {_one_line(exc)}") from None
+            raise BagError(f"bag {self.path} cannot be read: {one_line(exc)}") from None
 
     def close(self) -> None:
         self._reader.close()
@@ -347,7 +305,7 @@ class Bag:
                 after = f" after {', '.join(last)}" if last else " before its first message"
                 raise BagError(
                     f"bag {self.path}: {self._reading(read, topics)} is damaged: reading "
-                    f"stopped{after} ({_one_line(exc)}); its data fails the file's own "
+                    f"stopped{after} ({one_line(exc)}); its data fails the file's own "
                     "checks: copy the file again from where it was recorded"
                 ) from None
             read[conn.topic] = read.get(conn.topic, 0) + 1
@@ -379,7 +337,7 @@ class Bag:
             return deserialize_message(raw, cls)
         except Exception as exc:  # rclpy raises RMWError and others on bad bytes
             raise BagError(
-                f"{self.where(topic, index)}: cannot be decoded as {msgtype}: {_one_line(exc)}"
+                f"{self.where(topic, index)}: cannot be decoded as {msgtype}: {one_line(exc)}"
             ) from None
 
     def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
@@ -448,10 +406,10 @@ class Bag:
             return None
         for _, m in self.messages(CONFIG_TOPIC):
             try:
-                loaded = yaml.load(m.data, Loader=_YAML_LOADER)
+                loaded = yaml.load(m.data, Loader=YAML_LOADER)
             except yaml.YAMLError as exc:
                 raise BagError(
-                    f"{self.where(CONFIG_TOPIC, 0)}: not a YAML run description ({_one_line(exc)})"
+                    f"{self.where(CONFIG_TOPIC, 0)}: not a YAML run description ({one_line(exc)})"
                 ) from None
             return loaded if isinstance(loaded, dict) else None
         return None
