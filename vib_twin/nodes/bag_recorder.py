@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 from typing import Any, cast
 
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
@@ -70,16 +69,26 @@ GATHER_S = 0.002
 class BagRecorderNode(LiveNode):
     """Subscribes to the requested topics and writes every message to the bag."""
 
-    def __init__(self, args: argparse.Namespace, writer: BagWriter, cache: BatchCache) -> None:
+    def __init__(self, args: argparse.Namespace, writer: BagWriter) -> None:
         super().__init__("bag_recorder")
         self.output = args.output
         self.writer = writer
-        self.cache = cache
+        self._last_drop_warning = -DROP_WARNING_PERIOD
+        self.cache = BatchCache(
+            writer, args.max_cache_messages, args.max_cache_size, on_drop=self.warn_dropping
+        )
         self.wanted = set(args.topics)
         self.record_all = args.all
         self._recording: dict[str, Any] = {}
         self.inbox = Inbox(self)
         self._taken_topics: list[str] = []  # in the inbox's order
+
+    def warn_dropping(self, topic: str, stats: CacheStats) -> None:
+        """While the write cache drops messages: the counts so far, once a period at most."""
+        now = time.monotonic()
+        if now - self._last_drop_warning >= DROP_WARNING_PERIOD:
+            self._last_drop_warning = now
+            log(self).warning(drop_summary(stats))
 
     def discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -143,10 +152,35 @@ class BagRecorderNode(LiveNode):
     def missing(self) -> list[str]:
         return sorted(self.wanted - set(self._recording))
 
+    def record(self, executor: Any, stop: StopFlag) -> None:
+        """Record until a signal (then take what the middleware already holds) or until the
+        writer thread fails (checked with every graph scan)."""
+        last_scan = 0.0
+        while not stop.requested:
+            now = time.monotonic()
+            if now - last_scan > DISCOVERY_PERIOD:
+                if self.cache.error is not None:
+                    return
+                self.discover()
+                executor.spin_once(timeout_sec=0.0)  # the node's services
+                last_scan = now
+            taken = self.drain()
+            if taken == 0:
+                self.inbox.wait(IDLE_WAIT)  # sleep until something arrives
+            elif GATHER_FROM <= taken < GATHER_BELOW:
+                time.sleep(GATHER_S)
+        # Take what the middleware already holds; bounded so a flood cannot block exit.
+        deadline = time.monotonic() + 0.4  # exit within a second of the signal
+        while time.monotonic() < deadline and self.cache.error is None:
+            if self.drain() == 0:
+                self.inbox.wait(0.05)
+                if self.drain() == 0:
+                    break
+
     def run(self, executor: Any, stop: StopFlag) -> int:
         failure: BagWriteError | None = None
         try:
-            _record(self, executor, self.cache, stop)
+            self.record(executor, stop)
         except BagWriteError as exc:  # adding a topic (sqlite3 commits it) failed
             failure = exc
         finally:
@@ -258,21 +292,6 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     return args
 
 
-class DropWarning:
-    """Warns (throttled) while the write cache drops messages, with the counts so far."""
-
-    def __init__(self, node: Node | None = None) -> None:
-        self.node = node
-        self._last = -DROP_WARNING_PERIOD
-
-    def __call__(self, topic: str, stats: CacheStats) -> None:
-        now = time.monotonic()
-        if self.node is None or now - self._last < DROP_WARNING_PERIOD:
-            return
-        self._last = now
-        log(self.node).warning(drop_summary(stats))
-
-
 def drop_summary(stats: CacheStats) -> str:
     per_topic = ", ".join(f"{t}: {n}" for t, n in sorted(stats.dropped.items()))
     return (
@@ -293,37 +312,7 @@ def _build(argv: list[str]) -> BagRecorderNode:
         flush_interval_s=args.flush_interval,
         overwrite=args.force,
     ).open()
-    warn = DropWarning()
-    cache = BatchCache(writer, args.max_cache_messages, args.max_cache_size, on_drop=warn)
-    node = BagRecorderNode(args, writer, cache)
-    warn.node = node
-    return node
-
-
-def _record(node: BagRecorderNode, executor: Any, cache: BatchCache, stop: StopFlag) -> None:
-    """Record until a signal (then take what the middleware already holds) or until the
-    writer thread fails (checked with every graph scan)."""
-    last_scan = 0.0
-    while not stop.requested:
-        now = time.monotonic()
-        if now - last_scan > DISCOVERY_PERIOD:
-            if cache.error is not None:
-                return
-            node.discover()
-            executor.spin_once(timeout_sec=0.0)  # the node's services
-            last_scan = now
-        taken = node.drain()
-        if taken == 0:
-            node.inbox.wait(IDLE_WAIT)  # sleep until something arrives
-        elif GATHER_FROM <= taken < GATHER_BELOW:
-            time.sleep(GATHER_S)
-    # Take what the middleware already holds; bounded so a flood cannot block exit.
-    deadline = time.monotonic() + 0.4  # exit within a second of the signal
-    while time.monotonic() < deadline and cache.error is None:
-        if node.drain() == 0:
-            node.inbox.wait(0.05)
-            if node.drain() == 0:
-                break
+    return BagRecorderNode(args, writer)
 
 
 INTERFACE = NodeInterface(
