@@ -33,6 +33,7 @@ from vib_twin.nodes.common import (
     prefer_asynchronous_publication,
     ros_parameter,
     run_node,
+    serve,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.nodes.take import Inbox
@@ -152,23 +153,18 @@ class MountImuNode(_CabSeatNode):
 
     def run(self, executor: Any, stop: StopFlag) -> int:
         idle = as_float(self.values, "idle_timeout")
+
+        def streams_done(now: float) -> bool:
+            self.process(now)
+            return bool(self.samples) and now - self.last_input_wall > idle
+
         self.wait_for_recorders(executor, stop)
         self.listen()
         assert self.inputs is not None
-        last_spin = 0.0
-        while not stop.requested:
-            taken = self.inputs.take_all()
-            for i, msg in taken:
-                self.on_mount(i, self.input_topics[i], msg)
-            now = time.monotonic()
-            self.process(now)
-            if self.samples and now - self.last_input_wall > idle:
-                break
-            if now - last_spin > 0.1:
-                executor.spin_once(timeout_sec=0.0)  # parameter services
-                last_spin = now
-            if not taken:
-                self.inputs.wait(0.05)
+        topics = self.input_topics
+        serve(
+            self.inputs, lambda i, m: self.on_mount(i, topics[i], m), executor, stop, streams_done
+        )
         all_acked(self.data_publishers(), 0.3 if stop.requested else 3.0)
         log(self).info(
             f"mount streams done: {self.samples} samples ({self.stream.bridged} bridged)"

@@ -26,6 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from vib_twin.config import ParameterValue, Schema, as_float, flatten, parse_overrides, read_yaml
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.node_help import NodeInterface, help_text, wants_help
+from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
 
 
@@ -182,6 +183,34 @@ def wait_for_matches(
         if done or stop.requested or time.monotonic() > deadline:
             return counts
         executor.spin_once(timeout_sec=0.02)
+
+
+SERVICE_PERIOD = 0.1  # s between executor turns (parameter services) of a :func:`serve` loop
+
+
+def serve(
+    inbox: Inbox,
+    handle: Callable[[int, Any], None],
+    executor: Any,
+    stop: StopFlag,
+    done: Callable[[float], bool] = lambda now: False,
+) -> None:
+    """Hand every message the inbox takes to ``handle`` (subscription index, message) until a
+    stop request or ``done(now)``, sleeping on the inbox while nothing is queued; the
+    executor gets a turn every SERVICE_PERIOD (a turn may take a message too: see take.py)."""
+    last_spin = 0.0
+    while not stop.requested:
+        taken = inbox.take_all()
+        for index, msg in taken:
+            handle(index, msg)
+        now = time.monotonic()
+        if done(now):
+            return
+        if now - last_spin > SERVICE_PERIOD:
+            executor.spin_once(timeout_sec=0.0)
+            last_spin = now
+        if not taken:
+            inbox.wait(0.05)
 
 
 def all_acked(publishers: list[Any], timeout_s: float) -> bool:
@@ -479,6 +508,10 @@ class LiveNode(Node):
     """A node as :func:`run_node` runs it: built (parameters checked, publishers and
     subscriptions made), then :meth:`run` until its work is done or a stop is requested."""
 
+    def __init__(self, name: str, schema: Schema | None = None) -> None:
+        super().__init__(name)
+        self.values = {} if schema is None else declare_schema(self, schema)  # ROS parameters
+
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> int:
         """The node's work; its exit status (0 after a signal too)."""
         raise NotImplementedError
@@ -490,8 +523,7 @@ class TwinNode(LiveNode):
     (:meth:`run_samples`) builds sample k's (publisher, message) pairs in :meth:`prepare`."""
 
     def __init__(self, name: str, schema: Schema) -> None:
-        super().__init__(name)
-        self.values = declare_schema(self, schema)
+        super().__init__(name, schema)
         self.publishers_by_topic: dict[str, Any] = {}
         self.next_sample = 0
         self.sample_count = 0

@@ -17,7 +17,6 @@ every 0.1 s for the parameter services.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
@@ -26,7 +25,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from vib_twin.config import as_float
-from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
+from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, log, run_node, serve
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, stamp_ns
@@ -40,7 +39,6 @@ from vib_twin.systems.isolation_table import (
     trajectory_message,
 )
 
-SERVICE_PERIOD = 0.1  # s between executor turns
 # A /clock this far (s of simulation time) past the last one is taken only when the next
 # /clock continues from it: one stray stamp must not make the node fill (and publish) years
 # of setpoints, while a stage that joined late or stalled still follows the clock.
@@ -72,8 +70,7 @@ INTERFACE = NodeInterface(
 
 class StageTrajectoryNode(LiveNode):
     def __init__(self) -> None:
-        super().__init__("stage_trajectory")
-        self.values = declare_schema(self, STAGE_SCHEMA)
+        super().__init__("stage_trajectory", STAGE_SCHEMA)
         scenario = scenario_from(self.values)
         self.message = trajectory_message(scenario.trajectory())
         self.trajectory = trajectory_from_message(self.message)  # exactly what others see
@@ -133,17 +130,7 @@ class StageTrajectoryNode(LiveNode):
         self.next_sample = last + 1
 
     def run(self, executor: Any, stop: StopFlag) -> int:
-        last_spin = 0.0
-        while not stop.requested:
-            msg = self.clock.take()
-            if msg is not None:
-                self.on_clock(msg)
-            now = time.monotonic()
-            if now - last_spin > SERVICE_PERIOD:
-                executor.spin_once(timeout_sec=0.0)  # parameter services (and /clock)
-                last_spin = now
-            if msg is None:
-                self.clock.wait(0.05)
+        serve(self.clock, lambda _, msg: self.on_clock(msg), executor, stop)
         all_acked([self.setpoint_publisher], 1.0)
         return 0
 

@@ -23,7 +23,7 @@ from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.monitor import ImuMonitor, Level, MonitorReport, Profile
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError
-from vib_twin.nodes.common import LiveNode, StopFlag, declare_schema, log, run_node
+from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp_ns
 
@@ -81,8 +81,7 @@ def _value_text(value: float | str) -> str:
 
 class VibrationMonitorNode(LiveNode):
     def __init__(self) -> None:
-        super().__init__("vibration_monitor")
-        self.values = declare_schema(self, SCHEMA)
+        super().__init__("vibration_monitor", SCHEMA)
         band = as_float(self.values, "settling_band")
         rest = bool(self.values["start_at_rest"])
         self.monitors: dict[str, ImuMonitor] = {}

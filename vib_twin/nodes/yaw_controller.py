@@ -19,7 +19,7 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from vib_twin.config import as_float
-from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, declare_schema, log, run_node
+from vib_twin.nodes.common import LiveNode, StopFlag, all_acked, log, run_node, serve
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import SENSOR_QOS, stamp_ns
@@ -34,7 +34,6 @@ from vib_twin.systems.reflexion_joint import (
     reference_message,
 )
 
-SERVICE_PERIOD = 0.1  # s between executor turns (states are read directly)
 INTERFACE = NodeInterface(
     executable="yaw_controller",
     summary=__doc__,
@@ -66,8 +65,7 @@ INTERFACE = NodeInterface(
 
 class YawControllerNode(LiveNode):
     def __init__(self) -> None:
-        super().__init__("yaw_controller")
-        self.values = declare_schema(self, CONTROLLER_SCHEMA)
+        super().__init__("yaw_controller", CONTROLLER_SCHEMA)
         self.controller = controller_from(self.values)
         self.reference_ns = round(1e9 / as_float(self.values, "reference_rate"))
         self.last_reference = -1
@@ -110,25 +108,19 @@ class YawControllerNode(LiveNode):
             if self.reference_publisher.get_subscription_count():  # as the rig's outputs
                 self.reference_publisher.publish(reference_message(ns, self.controller))
 
-    def run(self, executor: Any, stop: StopFlag) -> int:
+    def rig_stopped(self, now: float) -> bool:
         idle = as_float(self.values, "idle_timeout")
+        if not (self.answered and now - self.last_state_wall > idle):
+            return False
+        log(self).info(
+            f"no state for idle_timeout = {idle:g} s after {self.answered} commands:"
+            " the rig has stopped; exiting"
+        )
+        return True
+
+    def run(self, executor: Any, stop: StopFlag) -> int:
         try:
-            last_spin = 0.0
-            while not stop.requested:
-                msg = self.states.take()
-                if msg is not None:
-                    self.on_state(msg)
-                    continue
-                if time.monotonic() - last_spin > SERVICE_PERIOD:
-                    executor.spin_once(timeout_sec=0.0)  # parameter services
-                    last_spin = time.monotonic()
-                self.states.wait(SERVICE_PERIOD)
-                if self.answered and time.monotonic() - self.last_state_wall > idle:
-                    log(self).info(
-                        f"no state for idle_timeout = {idle:g} s after {self.answered} commands:"
-                        " the rig has stopped; exiting"
-                    )
-                    break
+            serve(self.states, lambda _, msg: self.on_state(msg), executor, stop, self.rig_stopped)
             return 0
         finally:
             publishers = [self.wrench_publisher, self.reference_publisher]
