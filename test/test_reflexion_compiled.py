@@ -240,17 +240,17 @@ def test_rig_kernel_is_the_plain_python_rk4_bit_for_bit(model: ReflexionJointMod
     def python_rk4(s: tuple[float, ...], fx: float, fz: float) -> tuple[float, ...]:
         x, xg, ph, xd, xgd, phd = s
         for _ in range(10):
-            a1 = acc(x, xg, ph, xd, xgd, phd, fx, fz)
+            a1 = acc((x, xg, ph, xd, xgd, phd), fx, fz)
             h2 = 0.5 * h
             b = (x + h2 * xd, xg + h2 * xgd, ph + h2 * phd)
             bd = (xd + h2 * a1[0], xgd + h2 * a1[1], phd + h2 * a1[2])
-            a2 = acc(*b, *bd, fx, fz)
+            a2 = acc((*b, *bd), fx, fz)
             c = (x + h2 * bd[0], xg + h2 * bd[1], ph + h2 * bd[2])
             cd = (xd + h2 * a2[0], xgd + h2 * a2[1], phd + h2 * a2[2])
-            a3 = acc(*c, *cd, fx, fz)
+            a3 = acc((*c, *cd), fx, fz)
             e = (x + h * cd[0], xg + h * cd[1], ph + h * cd[2])
             ed = (xd + h * a3[0], xgd + h * a3[1], phd + h * a3[2])
-            a4 = acc(*e, *ed, fx, fz)
+            a4 = acc((*e, *ed), fx, fz)
             h6 = h / 6.0
             x += h6 * (xd + 2.0 * bd[0] + 2.0 * cd[0] + ed[0])
             xg += h6 * (xgd + 2.0 * bd[1] + 2.0 * cd[1] + ed[1])
@@ -269,10 +269,10 @@ def test_rig_kernel_is_the_plain_python_rk4_bit_for_bit(model: ReflexionJointMod
         python_state = python_rk4(python_state, fx, fz)
         assert kernel_state == python_state, k
     # one call of ten substeps or ten calls of one: the same bits
-    once = _rk4_period(dyn.constants, *kernel_state, 1e3, -2e3, h, 10)
+    once = _rk4_period(dyn.constants, kernel_state, 1e3, -2e3, h, 10)
     stepped = kernel_state
     for _ in range(10):
-        stepped = _rk4_period(dyn.constants, *stepped, 1e3, -2e3, h, 1)
+        stepped = _rk4_period(dyn.constants, stepped, 1e3, -2e3, h, 1)
     assert once == stepped
 
 

@@ -39,8 +39,9 @@ def test_closed_form_equals_the_general_7dof_route(model: ReflexionJointModel) -
         qd = rng.normal(0, 1, 3) * np.array([0.01, 0.1, 1.0])
         fx, fz = rng.normal(0, 2e4, 2)
         acc, lam = general.step_quantities(q, qd, np.array([fx, 0, fz, 0, 0, 0]))
-        acc_fast = fast.accelerations(*q, *qd, fx, fz)
-        lam_fast = fast.constraint_forces(q[1], q[2], qd[1], qd[2], acc_fast[1], acc_fast[2], fz)
+        state = (*q, *qd)
+        acc_fast = fast.accelerations(state, fx, fz)
+        lam_fast = fast.constraint_forces(state, acc_fast[1], acc_fast[2], fz)
         np.testing.assert_allclose(acc_fast, acc, rtol=1e-9, atol=1e-9 * np.abs(acc).max())
         np.testing.assert_allclose(lam_fast, lam, rtol=1e-9, atol=1e-9 * np.abs(lam).max())
 
@@ -64,7 +65,7 @@ def test_rk4_substeps_converge_to_a_tight_radau_solution(model: ReflexionJointMo
 
     def radau(s, fx, fz):  # type: ignore[no-untyped-def]
         sol = scipy.integrate.solve_ivp(
-            lambda t, y: [y[3], y[4], y[5], *dyn.accelerations(*y, fx, fz)],
+            lambda t, y: [y[3], y[4], y[5], *dyn.accelerations(tuple(y), fx, fz)],
             (0.0, PERIOD),
             s,
             method="Radau",

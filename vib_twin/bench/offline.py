@@ -263,7 +263,7 @@ def reflexion_figures(sizes: Sizes) -> list[Figure]:
 
             def rhs(t: float, y: FloatArray) -> FloatArray:
                 x, xg, phi, xd, xgd, phid = (float(v) for v in y)
-                acc = accelerations(x, xg, phi, xd, xgd, phid, fx, fz)
+                acc = accelerations((x, xg, phi, xd, xgd, phid), fx, fz)
                 out: FloatArray = np.array([xd, xgd, phid, *acc])
                 return out
 

@@ -27,6 +27,7 @@ from vib_twin.models.reflexion_joint import DOF_NAMES, N_DOF, ReflexionJointMode
 FREE = (0, 3, 4)  # ball_x, slider_x, ball_yaw
 HELD = (1, 2, 5, 6)  # ball_y, ball_z, ball_pitch, ball_roll
 FREE_NAMES = tuple(DOF_NAMES[i] for i in FREE)
+RigState = tuple[float, float, float, float, float, float]  # X, x_G, phi and their rates
 
 
 class JointRig:
@@ -120,33 +121,16 @@ class RigDynamics:
         """The push-only end-stop law of ``ReflexionJointModel.contact_force``."""
         return _contact_force(self.constants, xg, xgd)
 
-    def accelerations(
-        self,
-        x: float,
-        xg: float,
-        phi: float,
-        xd: float,
-        xgd: float,
-        phid: float,
-        fx: float,
-        fz: float,
-    ) -> tuple[float, float, float]:
+    def accelerations(self, state: RigState, fx: float, fz: float) -> tuple[float, float, float]:
         """X'', x_G'', phi'' under the actuator forces F_X, F_Z at E (N)."""
-        return _accelerations(self.constants, x, xg, phi, xd, xgd, phid, fx, fz)
+        return _accelerations(self.constants, state, fx, fz)
 
     def constraint_forces(
-        self,
-        xg: float,
-        phi: float,
-        xgd: float,
-        phid: float,
-        acc_xg: float,
-        acc_phi: float,
-        fz: float,
+        self, state: RigState, acc_xg: float, acc_phi: float, fz: float
     ) -> tuple[float, float, float, float]:
         """lambda for ball_y (N), ball_z (N), pitch (N m), roll (N m) given the free motion."""
-        lam_z = _constraint_z(self.constants, xg, phi, xgd, phid, acc_xg, acc_phi, fz)
-        return self.weight, lam_z, self.slider_weight * xg, 0.0
+        lam_z = _constraint_z(self.constants, state, acc_xg, acc_phi, fz)
+        return self.weight, lam_z, self.slider_weight * state[1], 0.0
 
 
 # Layout of RigDynamics.constants, the one argument that carries the model into the kernels.
@@ -176,17 +160,8 @@ def _contact_force(k: FloatArray, xg: float, xgd: float) -> float:
 
 
 @kernel
-def _accelerations(
-    k: FloatArray,
-    x: float,
-    xg: float,
-    phi: float,
-    xd: float,
-    xgd: float,
-    phid: float,
-    fx: float,
-    fz: float,
-) -> tuple[float, float, float]:
+def _accelerations(k: FloatArray, y: RigState, fx: float, fz: float) -> tuple[float, float, float]:
+    x, xg, phi, xd, xgd, phid = y
     m1 = k[_M1]
     c, s = math.cos(phi), math.sin(phi)
     pbx, pbz, moment = _pressure_x_z(k, phi)
@@ -214,16 +189,8 @@ def _accelerations(
 
 
 @kernel
-def _constraint_z(
-    k: FloatArray,
-    xg: float,
-    phi: float,
-    xgd: float,
-    phid: float,
-    acc_xg: float,
-    acc_phi: float,
-    fz: float,
-) -> float:
+def _constraint_z(k: FloatArray, y: RigState, acc_xg: float, acc_phi: float, fz: float) -> float:
+    _, xg, phi, _, xgd, phid = y
     m1 = k[_M1]
     c, s = math.cos(phi), math.sin(phi)
     pbx, pbz, _ = _pressure_x_z(k, phi)
@@ -234,32 +201,23 @@ def _constraint_z(
 
 @kernel
 def _rk4_period(
-    k: FloatArray,
-    x: float,
-    xg: float,
-    ph: float,
-    xd: float,
-    xgd: float,
-    phd: float,
-    fx: float,
-    fz: float,
-    h: float,
-    substeps: int,
-) -> tuple[float, float, float, float, float, float]:
+    k: FloatArray, y: RigState, fx: float, fz: float, h: float, substeps: int
+) -> RigState:
     """``substeps`` classical RK4 steps of size h under the held forces (F_X, F_Z)."""
+    x, xg, ph, xd, xgd, phd = y
     h2 = 0.5 * h
     h6 = h / 6.0
     for _ in range(substeps):
-        a1 = _accelerations(k, x, xg, ph, xd, xgd, phd, fx, fz)
+        a1 = _accelerations(k, (x, xg, ph, xd, xgd, phd), fx, fz)
         b0, b1, b2 = x + h2 * xd, xg + h2 * xgd, ph + h2 * phd
         bd0, bd1, bd2 = xd + h2 * a1[0], xgd + h2 * a1[1], phd + h2 * a1[2]
-        a2 = _accelerations(k, b0, b1, b2, bd0, bd1, bd2, fx, fz)
+        a2 = _accelerations(k, (b0, b1, b2, bd0, bd1, bd2), fx, fz)
         c0, c1, c2 = x + h2 * bd0, xg + h2 * bd1, ph + h2 * bd2
         cd0, cd1, cd2 = xd + h2 * a2[0], xgd + h2 * a2[1], phd + h2 * a2[2]
-        a3 = _accelerations(k, c0, c1, c2, cd0, cd1, cd2, fx, fz)
+        a3 = _accelerations(k, (c0, c1, c2, cd0, cd1, cd2), fx, fz)
         e0, e1, e2 = x + h * cd0, xg + h * cd1, ph + h * cd2
         ed0, ed1, ed2 = xd + h * a3[0], xgd + h * a3[1], phd + h * a3[2]
-        a4 = _accelerations(k, e0, e1, e2, ed0, ed1, ed2, fx, fz)
+        a4 = _accelerations(k, (e0, e1, e2, ed0, ed1, ed2), fx, fz)
         x += h6 * (xd + 2.0 * bd0 + 2.0 * cd0 + ed0)
         xg += h6 * (xgd + 2.0 * bd1 + 2.0 * cd1 + ed1)
         ph += h6 * (phd + 2.0 * bd2 + 2.0 * cd2 + ed2)
@@ -267,9 +225,6 @@ def _rk4_period(
         xgd += h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1])
         phd += h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])
     return x, xg, ph, xd, xgd, phd
-
-
-RigState = tuple[float, float, float, float, float, float]  # X, x_G, phi and their rates
 
 
 class RigIntegrator:
@@ -294,10 +249,7 @@ class RigIntegrator:
 
     def advance(self, state: RigState, fx: float, fz: float) -> RigState:
         """The state one control period later under the forces F_X, F_Z (N) at E."""
-        x, xg, ph, xd, xgd, phd = state
-        return _rk4_period(
-            self.dynamics.constants, x, xg, ph, xd, xgd, phd, fx, fz, self.step, self.substeps
-        )
+        return _rk4_period(self.dynamics.constants, state, fx, fz, self.step, self.substeps)
 
 
 @dataclass(frozen=True)
@@ -328,7 +280,7 @@ class RigSimulation:
         self.step_index = 0
         # Load (or compile) the kernels now, not inside a lockstep loop's first period.
         self.integrator.advance(self.state, 0.0, 0.0)
-        self.dynamics.constraint_forces(*self.state[1:3], *self.state[4:6], 0.0, 0.0, 0.0)
+        self.dynamics.constraint_forces(self.state, 0.0, 0.0, 0.0)
 
     def actuator_state(self) -> tuple[float, float, float, float]:
         """X_E, Z_E, X_E', Z_E' (eq. 3 with theta = 0): what the actuator sensors measure."""
@@ -345,12 +297,11 @@ class RigSimulation:
     def outputs(self, fx: float, fz: float) -> RigOutputs:
         """Coordinates now and the constraint forces while the command (F_X, F_Z) acts."""
         x, xg, ph, xd, xgd, phd = self.state
-        dyn = self.dynamics
-        _, acc_xg, acc_ph = dyn.accelerations(x, xg, ph, xd, xgd, phd, fx, fz)
+        _, acc_xg, acc_ph = self.dynamics.accelerations(self.state, fx, fz)
         return RigOutputs(
             position=(x, 0.0, 0.0, xg, ph, 0.0, 0.0),
             velocity=(xd, 0.0, 0.0, xgd, phd, 0.0, 0.0),
-            constraint=dyn.constraint_forces(xg, ph, xgd, phd, acc_xg, acc_ph, fz),
+            constraint=self.dynamics.constraint_forces(self.state, acc_xg, acc_ph, fz),
         )
 
     def advance(self, fx: float, fz: float) -> None:
