@@ -1,8 +1,7 @@
 """``stage_trajectory``: publishes the XY-stage move of a scenario.
 
-* ``/xy_stage/trajectory`` (trajectory_msgs/JointTrajectory, transient-local): the planned
-  move, joints ``stage_x``, ``stage_y``, a point at every breakpoint of the profile with
-  positions, velocities and accelerations; a late joiner still gets it.
+* ``/xy_stage/trajectory`` (transient-local): the planned move (README, "Topics
+  (isolation_table)"); a late joiner still gets it.
 * ``/xy_stage/joint_states`` (sensor_msgs/JointState): the setpoint at every sample time
   k / rate_hz of simulation time, following ``/clock``. Samples the node missed (it joined
   late, or several ticks came at once) are filled in, so the stream has no gaps, up to
@@ -10,9 +9,8 @@
   next one continues from it (a stage joining a long run late), and then the stream goes on
   from there without filling the gap. A /clock that goes back or repeats publishes nothing.
 
-Runs until SIGINT/SIGTERM. ``/clock`` is taken straight from its subscription (an executor
-turn per 1 kHz tick cost ~0.3 ms of CPU, a third of the period), the executor is spun only
-every 0.1 s for the parameter services.
+Runs until SIGINT/SIGTERM, taking ``/clock`` straight from its subscription (``serve``: an
+executor turn per 1 kHz tick would cost a third of the period).
 """
 
 from __future__ import annotations
