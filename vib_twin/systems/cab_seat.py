@@ -325,15 +325,11 @@ class CabSeatTwin:
                 )
             if not _same_step(measured.time, self.dt):
                 measured = resample(measured, self.dt)
-            motion = BaseMotion(
-                time=measured.time - measured.time[0],
-                displacement=measured.displacement,
-                velocity=measured.velocity,
-            )
+            n = measured.time.size
             if duration > 0.0:
-                n = min(motion.time.size, int(round(duration / self.dt)) + 1)
-                motion = BaseMotion(motion.time[:n], motion.displacement[:n], motion.velocity[:n])
-            return motion
+                n = min(n, int(round(duration / self.dt)) + 1)
+            time = measured.time[:n] - measured.time[0]
+            return BaseMotion(time, measured.displacement[:n], measured.velocity[:n])
         if self.scenario.road == "broadband":
             broadband = BroadbandBaseAcceleration(
                 psd=self.scenario.psd,
