@@ -8,6 +8,7 @@ import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.iso2631 import Weighting, whole_body_metrics
+from vib_twin.analysis.run import run_header, title
 from vib_twin.analysis.spectra import peak_frequencies, rms, total_power, welch_psd
 from vib_twin.bag.reader import IMU, Bag
 from vib_twin.models.cab_seat import CabSeatResponse
@@ -130,13 +131,7 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
             raise AnalysisError(
                 f"bag {bag.path}: {topic} is {info[topic][0]}; a cab-seat bag records it as {IMU}"
             )
-    config = bag.config or {}
-    result: dict[str, Any] = {
-        "bag": str(bag.path),
-        "system": config.get("system", "unknown"),
-        "scenario": config.get("scenario", "unknown"),
-        "topics": {},
-    }
+    result = run_header(bag) | {"topics": {}}
     # one topic at a time (a pass over the bag each), so only one topic's columns are held
     for topic in sorted(t for t, (msgtype, _) in info.items() if msgtype == IMU):
         entry, iso = _analyze_imu(bag, topic)
@@ -150,7 +145,7 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
 
 def summary(result: dict[str, Any]) -> str:
     """A few lines for the terminal."""
-    lines = [f"{result['bag']}: {result['system']} / {result['scenario']}"]
+    lines = [title(result)]
     for topic, entry in result["topics"].items():
         z = entry["linear_acceleration"]["z"]
         peaks = ", ".join(f"{f:.2f}" for f in z["peak_frequencies_hz"])

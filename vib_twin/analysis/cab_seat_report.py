@@ -38,11 +38,10 @@ from vib_twin.analysis.report_panels import (
     psd_figure,
     psd_line,
     psd_panel,
-    sample_rate,
-    seconds,
     time_figure,
     time_panel,
 )
+from vib_twin.analysis.run import median_rate, seconds
 from vib_twin.bag.reader import Bag, ImuSeries
 
 # Directive 2002/44/EC, Art. 3(b): whole-body daily exposure as vibration dose value.
@@ -115,7 +114,7 @@ def _vdv_8h(iso: dict[str, Any], duration: float) -> float:
 def _weighted_panel(series: ImuSeries, a_w: float) -> Panel:
     """The seat's Wk-weighted vertical acceleration and its 1 s running r.m.s."""
     t = seconds(series.stamp_ns)
-    fs = sample_rate(t)
+    fs = median_rate(t)
     z = series.linear_acceleration[:, 2]
     aw = apply_weighting(z - z.mean(), fs, Weighting.WK, start_at_rest=True)
     run = running_rms(aw, fs)
@@ -129,7 +128,7 @@ def _weighted_panel(series: ImuSeries, a_w: float) -> Panel:
 
 def _angular_psd(cab: ImuSeries, markers: tuple[Marker, ...]) -> Panel | None:
     """The cab's roll and pitch acceleration PSD; None if both are zero."""
-    fs = sample_rate(seconds(cab.stamp_ns))
+    fs = median_rate(seconds(cab.stamp_ns))
     angular = np.gradient(cab.angular_velocity, 1.0 / fs, axis=0)
     lines = tuple(
         psd_line(angular[:, i], fs, f"cab {name} acceleration", PSD_MAX_HZ)
@@ -199,7 +198,7 @@ def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
     markers = mode_markers(rows)
     psd_lines = tuple(
         psd_line(
-            s.linear_acceleration[:, 2], sample_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
+            s.linear_acceleration[:, 2], median_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
         )
         for t, s in series.items()
     )

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
+from vib_twin.analysis.run import median_rate, run_header, seconds, title
 from vib_twin.analysis.settling import (
     VC_CRITERIA,
     WORSE_THAN_VC_A,
@@ -74,14 +75,13 @@ def move_end_time(bag: Bag) -> float:
 
 
 def analyze_bag(bag: Bag) -> dict[str, Any]:
-    config = bag.config or {}
     table = bag.joint_states(TABLE_JOINTS)
     if table.names != DOF_NAMES:
         raise AnalysisError(
             f"bag {bag.path}: {TABLE_JOINTS} joints {table.names}, expected {DOF_NAMES}"
         )
-    time = (table.stamp_ns - table.stamp_ns[0]) * 1e-9
-    fs = 1.0 / float(np.median(np.diff(time)))
+    time = seconds(table.stamp_ns)
+    fs = median_rate(time)
     move_end = move_end_time(bag)
     if not time[0] <= move_end < time[-1]:
         raise AnalysisError(
@@ -106,10 +106,7 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
     peak_v = dofs["table_z"]["peak_during_move"]
     settled_at = move_end + worst
     after = time > settled_at
-    result: dict[str, Any] = {
-        "bag": str(bag.path),
-        "system": config.get("system", "unknown"),
-        "scenario": config.get("scenario", "unknown"),
+    result = run_header(bag) | {
         "sample_rate_hz": fs,
         "move_end_s": move_end,
         "dofs": dofs,
@@ -126,8 +123,7 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
     }
     if bag.topics.get(STAGE_JOINTS):
         stage = bag.joint_states(STAGE_JOINTS)
-        st = (stage.stamp_ns - stage.stamp_ns[0]) * 1e-9
-        acc = np.gradient(stage.velocity, st, axis=0)
+        acc = np.gradient(stage.velocity, seconds(stage.stamp_ns), axis=0)
         result["stage"] = {
             name: {
                 "peak_speed": float(np.abs(stage.velocity[:, j]).max()),
@@ -140,10 +136,7 @@ def analyze_bag(bag: Bag) -> dict[str, Any]:
 
 def summary(result: dict[str, Any]) -> str:
     """A few lines for the terminal."""
-    lines = [
-        f"{result['bag']}: {result['system']} / {result['scenario']}; the move ends at "
-        f"{result['move_end_s']:.3f} s"
-    ]
+    lines = [f"{title(result)}; the move ends at {result['move_end_s']:.3f} s"]
     for name, d in result["dofs"].items():
         unit = "um" if d["unit"] == "m" else "urad"
         settle = f"settles in {d['settling_time_s']:.3f} s" if d["settled"] else "does not settle"

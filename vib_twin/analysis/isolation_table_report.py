@@ -26,11 +26,10 @@ from vib_twin.analysis.report_panels import (
     psd_figure,
     psd_line,
     psd_panel,
-    sample_rate,
-    seconds,
     time_figure,
     time_panel,
 )
+from vib_twin.analysis.run import median_rate, seconds
 from vib_twin.analysis.settling import VC_CRITERIA, third_octave_velocity
 from vib_twin.bag.reader import Bag
 
@@ -88,7 +87,7 @@ def _vc_figure(
 ) -> FigureSpec | None:
     """One-third-octave velocity during the move and after settling against the VC curves;
     None if neither window is long and fast enough for the bands."""
-    fs = sample_rate(t)
+    fs = median_rate(t)
     windows = [("during the move", t <= move_end)]
     if settling is not None:
         windows.append(("after settling", t > move_end + settling))
@@ -178,7 +177,7 @@ def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
                 tuple(events),
             )
         )
-    fs = sample_rate(t)
+    fs = median_rate(t)
     figures = [
         time_figure(
             "Table DOFs at its centre of gravity; dash-dot: "

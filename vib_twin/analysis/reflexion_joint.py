@@ -16,6 +16,7 @@ import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.fatigue import damage_equivalent_load, rainflow
+from vib_twin.analysis.run import median_rate, run_header, seconds, title
 from vib_twin.bag.reader import Bag, JointStateSeries
 from vib_twin.models.linear import FloatArray
 
@@ -67,7 +68,7 @@ def _loads(
 
 def _dominant_frequency(t: FloatArray, x: FloatArray, f_min: float) -> float:
     """Frequency (Hz) of the largest periodogram peak above f_min (mean removed)."""
-    fs = 1.0 / float(np.median(np.diff(t)))
+    fs = median_rate(t)
     n = x.size
     spectrum = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(n))) ** 2
     freq = np.fft.rfftfreq(n, 1.0 / fs)
@@ -93,7 +94,7 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
         raise AnalysisError(
             f"bag {bag.path}: only {common.size} stamps common to {JOINTS} and {REFERENCE}"
         )
-    t = (common - j_ns[0]) * 1e-9
+    t = seconds(common, j_ns[0])
     amplitude = float(np.max(np.abs(ref[:, 0])))
     # phi_d = A sin(w t): w = max|phi_d'| / max|phi_d|, one test period = 2 pi / w
     omega = float(np.max(np.abs(ref_rate[:, 0]))) / amplitude if amplitude > 0 else 0.0
@@ -114,11 +115,11 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
     w_ns, force = actuator_forces(bag)
     constraints = _joint_states(bag, CONSTRAINTS)
     c_ns, c_names, effort = constraints.stamp_ns, constraints.names, constraints.effort
-    c_after = (c_ns - c_ns[0]) * 1e-9 >= period
+    c_after = seconds(c_ns) >= period
     held = {name: float(np.max(np.abs(pos[:, JOINT_NAMES.index(name)]))) for name in HELD}
     m = basquin_exponent
-    w_after = (w_ns - w_ns[0]) * 1e-9 >= period
-    j_after = (j_ns - j_ns[0]) * 1e-9 >= period
+    w_after = seconds(w_ns) >= period
+    j_after = seconds(j_ns) >= period
     return {
         "test_period_s": period,
         "yaw_amplitude_rad": amplitude,
@@ -159,8 +160,8 @@ def yaw_test_metrics(bag: Bag, basquin_exponent: float) -> dict[str, Any]:
 def free_metrics(bag: Bag) -> dict[str, Any]:
     joints = _joint_states(bag, JOINTS, JOINT_NAMES)
     j_ns, pos = joints.stamp_ns, joints.position
-    t = (j_ns - j_ns[0]) * 1e-9
-    fs = 1.0 / float(np.median(np.diff(t)))
+    t = seconds(j_ns)
+    fs = median_rate(t)
     tail = t >= 0.5 * t[-1]
     result: dict[str, Any] = {
         "sample_rate_hz": fs,
@@ -174,13 +175,7 @@ def free_metrics(bag: Bag) -> dict[str, Any]:
 
 
 def analyze_bag(bag: Bag, basquin_exponent: float = DEFAULT_BASQUIN_EXPONENT) -> dict[str, Any]:
-    config = bag.config or {}
-    result: dict[str, Any] = {
-        "bag": str(bag.path),
-        "system": config.get("system", "unknown"),
-        "scenario": config.get("scenario", "unknown"),
-        "scenario_kind": config.get("scenario_kind", "unknown"),
-    }
+    result = run_header(bag, "scenario_kind")
     if REFERENCE in bag.topics:
         result["yaw_test"] = yaw_test_metrics(bag, basquin_exponent)
     else:
@@ -189,7 +184,7 @@ def analyze_bag(bag: Bag, basquin_exponent: float = DEFAULT_BASQUIN_EXPONENT) ->
 
 
 def summary(result: dict[str, Any]) -> str:
-    lines = [f"{result['bag']}: {result['system']} / {result['scenario']}"]
+    lines = [title(result)]
     y = result.get("yaw_test")
     if y is not None:
         tr = y["tracking"]

@@ -30,11 +30,10 @@ from vib_twin.analysis.report_panels import (
     psd_figure,
     psd_line,
     psd_panel,
-    sample_rate,
-    seconds,
     time_figure,
     time_panel,
 )
+from vib_twin.analysis.run import median_rate, seconds
 from vib_twin.bag.reader import Bag
 
 SEED_002_YAW_AMPLITUDE_DEG = 10.0  # phi_d = (pi/18) sin(pi t)
@@ -207,7 +206,7 @@ def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinRep
         ),
         time_panel("rig constraint forces (Fig. 13)", "force (kN)", c_lines, first),
     )
-    fs_w = sample_rate(tw)
+    fs_w = median_rate(tw)
     markers = mode_markers(rows)
     ball_x = joints.position[:, joints.names.index("ball_x")]
     hist = [
@@ -241,7 +240,7 @@ def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinRep
                 psd_panel(
                     "ball X (seal) displacement PSD",
                     "PSD (m²/Hz)",
-                    (psd_line(ball_x, sample_rate(tj), "ball_x"),),
+                    (psd_line(ball_x, median_rate(tj), "ball_x"),),
                     markers,
                 ),
             ),
@@ -312,7 +311,7 @@ def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
                 psd_panel(
                     "ball X displacement PSD",
                     "PSD (m²/Hz)",
-                    (psd_line(joints.position[:, idx["ball_x"]], sample_rate(t), "ball_x"),),
+                    (psd_line(joints.position[:, idx["ball_x"]], median_rate(t), "ball_x"),),
                     mode_markers(rows),
                 ),
             ),

@@ -4,7 +4,6 @@ figures every run page has (time histories, power spectral densities)."""
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
@@ -20,17 +19,6 @@ from vib_twin.analysis.report_model import (
 from vib_twin.analysis.spectra import welch_psd
 
 PSD_F_MIN_HZ = 0.25  # lowest frequency drawn on the log axes (the Welch resolution)
-
-
-def seconds(stamp_ns: Any, t0_ns: int | None = None) -> FloatArray:
-    """Stamps (ns) as seconds since ``t0_ns`` (default: the first stamp)."""
-    stamps = np.asarray(stamp_ns, dtype=np.int64)
-    origin = stamps[0] if t0_ns is None else t0_ns
-    return np.asarray((stamps - origin) * 1e-9, dtype=np.float64)
-
-
-def sample_rate(t: FloatArray) -> float:
-    return 1.0 / float(np.median(np.diff(t)))
 
 
 def mode_markers(rows: tuple[ModeRow, ...]) -> tuple[Marker, ...]:
