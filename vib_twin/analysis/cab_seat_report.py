@@ -50,6 +50,18 @@ VDV_LIMIT = 21.0  # m/s^1.75
 NEGLIGIBLE_RMS = 1e-9  # a channel below this (units of the signal) is left out of the PSD
 PSD_MAX_HZ = 100.0  # the paper's band is 0-50 Hz; ISO 2631-1 weights up to 100 Hz
 SEAT_IMU, CAB_IMU = "/seat/imu", "/cab/imu"
+_VDV_REF = f"2002/44/EC action {VDV_ACTION:g} / limit {VDV_LIMIT:g} m/s^1.75"
+_A8_REF = f"2002/44/EC action {ACTION_VALUE_MS2:g} / limit {LIMIT_VALUE_MS2:g} m/s²"
+# the seat's headlines: key in the ISO 2631-1 metrics (vdv_8h: _vdv_8h's), label, unit, reference
+_ISO_HEADLINES = (
+    ("a_w", "seat a_w (ISO 2631-1, Wk)", "m/s²", ""),
+    ("mtvv", "seat MTVV (1 s running r.m.s.)", "m/s²", ""),
+    ("vdv", "seat VDV of the record", "m/s^1.75", ""),
+    ("vdv_8h", "seat VDV extrapolated to 8 h (record × (8 h / T)^¼)", "m/s^1.75", _VDV_REF),
+    ("crest_factor", "seat crest factor", "1", ""),
+    ("a8", "seat A(8) (the record taken as the 8 h day)", "m/s²", _A8_REF),
+    ("verdict", "A(8) verdict, EU 2002/44/EC", "", ""),
+)
 
 
 def _get(doc: dict[str, Any], *keys: str) -> Any:
@@ -79,27 +91,11 @@ def _headlines(
                 )
             )
     if iso:
+        values = {k: v if k == "verdict" else float(v) for k, v in iso.items()}
+        values["vdv_8h"] = _vdv_8h(iso, duration)
         headlines += [
-            Headline("a_w", "seat a_w (ISO 2631-1, Wk)", float(iso["a_w"]), "m/s²"),
-            Headline("mtvv", "seat MTVV (1 s running r.m.s.)", float(iso["mtvv"]), "m/s²"),
-            Headline("vdv", "seat VDV of the record", float(iso["vdv"]), "m/s^1.75"),
-            Headline(
-                "vdv_8h",
-                "seat VDV extrapolated to 8 h (record × (8 h / T)^¼)",
-                _vdv_8h(iso, duration),
-                "m/s^1.75",
-                reference=f"2002/44/EC action {VDV_ACTION:g} / limit {VDV_LIMIT:g} m/s^1.75",
-            ),
-            Headline("crest_factor", "seat crest factor", float(iso["crest_factor"]), "1"),
-            Headline(
-                "a8",
-                "seat A(8) (the record taken as the 8 h day)",
-                float(iso["a8"]),
-                "m/s²",
-                reference=f"2002/44/EC action {ACTION_VALUE_MS2:g} / limit "
-                f"{LIMIT_VALUE_MS2:g} m/s²",
-            ),
-            Headline("verdict", "A(8) verdict, EU 2002/44/EC", str(iso["verdict"])),
+            Headline(k, label, values[k], unit, reference=ref)
+            for k, label, unit, ref in _ISO_HEADLINES
         ]
     headlines.append(Headline("record_s", "record length", duration, "s"))
     return headlines
@@ -160,23 +156,15 @@ def _channel_table(topics: dict[str, Any]) -> Table:
         (
             topic,
             f"{entry['sample_rate_hz']:.1f}",
-            format_number(entry["linear_acceleration"]["z"]["rms"]),
-            format_number(entry["linear_acceleration"]["z"]["total_power_0_50hz"]),
-            ", ".join(f"{f:.2f}" for f in entry["linear_acceleration"]["z"]["peak_frequencies_hz"]),
+            format_number(z["rms"]),
+            format_number(z["total_power_0_50hz"]),
+            ", ".join(f"{f:.2f}" for f in z["peak_frequencies_hz"]),
         )
         for topic, entry in topics.items()
+        for z in (entry["linear_acceleration"]["z"],)
     )
-    return Table(
-        "IMU channels (vertical)",
-        (
-            "topic",
-            "rate (Hz)",
-            "r.m.s. (m/s²)",
-            "total power 0–50 Hz ((m/s²)²)",
-            "spectral peaks (Hz)",
-        ),
-        rows,
-    )
+    columns = ("topic", "rate (Hz)", "r.m.s. (m/s²)", "total power 0–50 Hz ((m/s²)²)")
+    return Table("IMU channels (vertical)", (*columns, "spectral peaks (Hz)"), rows)
 
 
 def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:

@@ -61,37 +61,25 @@ def _yaw_headlines(y: dict[str, Any]) -> list[Headline]:
             "°",
             f"seed 002: {SEED_002_YAW_AMPLITUDE_DEG:g}°",
         ),
-        Headline(
-            "tracking_rms_rad",
-            "yaw tracking error r.m.s. (after the first period)",
-            float(tr["rms_rad"]),
-            "rad",
-        ),
-        Headline(
-            "tracking_rms_percent",
-            "yaw tracking error r.m.s., % of the amplitude",
-            float(tr["rms_percent_of_amplitude"]),
-            "%",
-        ),
-        Headline(
-            "tracking_max_rad",
-            "yaw tracking error max (after the first period)",
-            float(tr["max_rad"]),
-            "rad",
-        ),
     ]
-    for name in ("F_X", "F_Z"):
-        headlines += [
-            Headline(
-                f"actuator_{name}_peak_n", f"actuator {name} peak", float(forces[name]["peak"]), "N"
-            ),
-            Headline(
-                f"actuator_{name}_peak_after_first_period_n",
-                f"actuator {name} peak after the first period",
-                float(forces[name]["peak_after_first_period"]),
-                "N",
-            ),
-        ]
+    headlines += [
+        Headline(f"tracking_{key}", f"yaw tracking error {label}", float(tr[field]), unit)
+        for key, field, label, unit in (
+            ("rms_rad", "rms_rad", "r.m.s. (after the first period)", "rad"),
+            ("rms_percent", "rms_percent_of_amplitude", "r.m.s., % of the amplitude", "%"),
+            ("max_rad", "max_rad", "max (after the first period)", "rad"),
+        )
+    ]
+    headlines += [
+        Headline(
+            f"actuator_{name}_{key}_n", f"actuator {name} {label}", float(forces[name][key]), "N"
+        )
+        for name in ("F_X", "F_Z")
+        for key, label in (
+            ("peak", "peak"),
+            ("peak_after_first_period", "peak after the first period"),
+        )
+    ]
     headlines += [
         Headline(
             f"constraint_{name}_peak", f"rig constraint {name} peak", float(c["peak"]), _unit(c)

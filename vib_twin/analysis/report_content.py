@@ -27,8 +27,7 @@ from vib_twin.systems.base import ReferenceMode, TwinSystem, pair_with_reference
 def run_slug(bag: Path) -> str:
     """File-name stem of a run's page: the bag's name, safe characters only."""
     name = bag.stem if bag.is_file() else Path(str(bag).rstrip("/")).name
-    slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
-    return slug
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
 
 
 def load_config(bag: Bag) -> dict[str, Any]:
