@@ -7,6 +7,8 @@ split and at the end) and ``vib-twin bag reindex`` both write it through :func:`
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -65,7 +67,13 @@ def qos_text(profiles: list[QosProfile]) -> str:
     the YAML of the list; '' for none, as rosbag2 writes it."""
     if not profiles:
         return ""
-    return yaml.dump(profiles, Dumper=_DUMPER, sort_keys=False).strip()
+    return _qos_yaml(json.dumps(profiles))
+
+
+@functools.lru_cache(maxsize=64)
+def _qos_yaml(profiles_json: str) -> str:
+    """The YAML of profiles (as JSON, to be a cache key): a bag's topics share a few."""
+    return yaml.dump(json.loads(profiles_json), Dumper=_DUMPER, sort_keys=False).strip()
 
 
 @dataclass

@@ -98,8 +98,9 @@ class TwinSystem(Protocol):
 
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """The offline run: what the live nodes would publish, as segments of about
-        ``segment_s`` simulated seconds (default :data:`DEFAULT_SEGMENT_S`). Bad input
-        fails here or at the first segment, before a bag is made of it."""
+        ``segment_s`` simulated seconds (default: :data:`DEFAULT_SEGMENT_S` for a run
+        simulated as it is written, one segment for a run simulated whole). Bad input fails
+        here or at the first segment, before a bag is made of it."""
         ...
 
     def sweep(
@@ -155,7 +156,8 @@ def config_text(
 ) -> str:
     """What ran, recorded in every bag on /vib_twin/config (YAML)."""
     doc = {"system": system.value, "scenario": scenario, "vib_twin_version": __version__}
-    return str(yaml.safe_dump(doc | {"parameters": values, **extra}, sort_keys=True))
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml: the same text, faster
+    return str(yaml.dump(doc | {"parameters": values, **extra}, Dumper=dumper, sort_keys=True))
 
 
 def imu_variances(values: Mapping[str, ParameterValue]) -> tuple[float, float, float]:
@@ -188,11 +190,15 @@ def segment_steps(segment_s: float | None, step_s: float) -> int:
     return max(1, round(seconds / step_s))
 
 
-def column_segments(topics: Sequence[tuple[str, MessageColumns]], steps: int) -> Iterator[Segment]:
-    """Columns of a whole run (every topic one message per time step, in publishing
-    order) encoded ``steps`` time steps at a time: the memory of one segment's messages."""
+def column_segments(
+    topics: Sequence[tuple[str, MessageColumns]], segment_s: float | None, step_s: float
+) -> Iterator[Segment]:
+    """Columns of a whole run (every topic one message per time step of ``step_s``, in
+    publishing order) as segments of ``segment_s``; None: one segment, since the columns
+    are in memory already and the writer encodes them a chunk at a time."""
     n = len(topics[0][1])
-    for start in range(0, n, steps):
+    steps = n if segment_s is None else segment_steps(segment_s, step_s)
+    for start in range(0, n, max(1, steps)):
         stop = min(n, start + steps)
         yield Segment(encoded([(t, rows(c, start, stop)) for t, c in topics]), stop - start)
 

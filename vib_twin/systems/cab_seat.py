@@ -57,7 +57,6 @@ from vib_twin.systems.base import (
     row_messages,
     scenario_named,
     scenarios_path,
-    segment_steps,
     spec,
 )
 
@@ -540,7 +539,7 @@ class CabSeatSystem:
         twin = CabSeatTwin(values)
         _, topics = _whole_run(twin)
         config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text()))
-        return Run((config,), column_segments(topics, segment_steps(segment_s, twin.dt)))
+        return Run((config,), column_segments(topics, segment_s, twin.dt))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

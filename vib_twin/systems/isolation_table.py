@@ -58,7 +58,6 @@ from vib_twin.systems.base import (
     row_messages,
     scenario_named,
     scenarios_path,
-    segment_steps,
     spec,
 )
 
@@ -455,7 +454,7 @@ class IsolationTableSystem:
             one_message(CONFIG_TOPIC, 0, config_message(twin.config_text())),
             one_message(TRAJECTORY_TOPIC, 0, trajectory_message(trajectory)),
         )
-        return Run(leading, column_segments(topics, segment_steps(segment_s, twin.dt)))
+        return Run(leading, column_segments(topics, segment_s, twin.dt))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

@@ -490,7 +490,7 @@ def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator
         topics.append(
             (ACTUATOR_WRENCH_TOPIC, wrench_columns(stamps, np.array([force(t) for t in times])))
         )
-    return column_segments(topics, segment_steps(segment_s, out_ns * 1e-9))
+    return column_segments(topics, segment_s, out_ns * 1e-9)
 
 
 # The yaw test a segment at a time: the durability run of any length. The closed loop keeps
