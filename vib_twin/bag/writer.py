@@ -578,10 +578,12 @@ class BagWriter:
                 and _shared(batches)
             ):
                 self._write_shared(batches)
-            else:
-                for batch in batches:
-                    stamps = batch.stamp_ns.tolist()
-                    self._write_topic(batch.topic, stamps, batch.datas(), close_full=True)
+            else:  # topic by topic, a second of bag time at a time: the topics reach the
+                # file in step, so a file cut by a failed write holds each up to one instant
+                for window in _by_second(batches):
+                    for batch in window:
+                        stamps = batch.stamp_ns.tolist()
+                        self._write_topic(batch.topic, stamps, batch.datas(), close_full=True)
         self.tick()
 
     def _write_shared(self, batches: Sequence[TopicBatch]) -> None:
@@ -718,6 +720,22 @@ class BagWriter:
             written,
         )
         return self.failure
+
+
+def _by_second(batches: Sequence[TopicBatch]) -> Iterator[list[TopicBatch]]:
+    """The batches cut at each second of bag time from their earliest stamp, in order."""
+    timed = [b for b in batches if len(b)]
+    if not timed:
+        return
+    start = min(int(b.stamp_ns[0]) for b in timed)
+    end = max(int(b.stamp_ns[-1]) for b in timed)
+    for lo in range(start, end + 1, 1_000_000_000):
+        window = []
+        for batch in timed:
+            first, stop = np.searchsorted(batch.stamp_ns, [lo, lo + 1_000_000_000])
+            if stop > first:
+                window.append(batch.part(int(first), int(stop)))
+        yield window
 
 
 def _shared(batches: Sequence[TopicBatch]) -> bool:
