@@ -27,30 +27,28 @@ from vib_twin.errors import VibTwinError
 FloatArray = NDArray[np.float64]  # as vib_twin.models.linear's, without importing the models
 Values = Sequence[float] | FloatArray
 
+
+def reliable_qos(
+    depth: int, durability: DurabilityPolicy = DurabilityPolicy.VOLATILE
+) -> QoSProfile:
+    """Reliable, keep last ``depth``: every profile vib_twin offers or asks for."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=durability,
+    )
+
+
 # Sensor streams: reliable so a recorder loses nothing; 1 s of history at 1 kHz absorbs
 # a subscriber's hiccup without blocking the simulation. (A 10 s history was tried: Fast
 # DDS then lost samples in as-fast-as-possible bursts and shut down slower; measured.)
-SENSOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+SENSOR_QOS = reliable_qos(1000)
 # Inputs a node must not lose while it lags (a twin fed by a replayed field record): the
 # middleware holds 10 s at 1 kHz in the reader's queue, outside Python, whatever the load.
-INPUT_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+INPUT_QOS = reliable_qos(10000)
 # Once-per-run data (configuration, planned trajectories): late joiners still get it.
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+LATCHED_QOS = reliable_qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
 CONFIG_TOPIC = "/vib_twin/config"
 # Largest |linear_acceleration| (m/s^2) a received Imu may carry: 1e5 g, beyond shock
 # accelerometers. Above it a sample is corrupt, and a finite 1e308 would still overflow a

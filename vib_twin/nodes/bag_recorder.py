@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any, cast
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy
 
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
 from vib_twin.bag.errors import BagWriteError
@@ -39,7 +39,7 @@ from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, split_ros_args
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
 from vib_twin.nodes.take import Inbox
-from vib_twin.ros_interface import message_class
+from vib_twin.ros_interface import message_class, reliable_qos
 
 DISCOVERY_PERIOD = 0.1  # s between graph scans for new topics
 EXCLUDED_FROM_ALL = ("/rosout", "/parameter_events")
@@ -108,11 +108,8 @@ class BagRecorderNode(LiveNode):
         latched = all(
             p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers
         )
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=QUEUE_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        qos = reliable_qos(
+            QUEUE_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
         )
         self.cache.add_topic(topic, msgtype, [qos_profile(p.qos_profile) for p in publishers])
 
