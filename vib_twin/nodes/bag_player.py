@@ -259,11 +259,8 @@ class BagPlayerNode(LiveNode):
         subscribers per played topic, then until every publisher (``/clock`` too) has
         matched each subscriber found; says so in a line."""
         args = self.args
-        settle, wanted, timeout = (
-            args.discovery_settle,
-            args.wait_for_subscribers,
-            args.wait_timeout,
-        )
+        settle, wanted = args.discovery_settle, args.wait_for_subscribers
+        timeout = args.wait_timeout
         start = time.monotonic()
         while not stop.requested and time.monotonic() - start < settle:
             executor.spin_once(timeout_sec=0.02)

@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from vib_twin.config import ParameterValue, Schema, as_float, flatten, parse_overrides, read_yaml
 from vib_twin.errors import VibTwinError
-from vib_twin.nodes.node_help import NodeInterface, help_text, wants_help
+from vib_twin.nodes.node_help import NodeInterface, help_text
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
 
@@ -632,7 +632,7 @@ def run_main(
     own, ros = split_ros_args(argv[1:])
     ros_args: Sequence[str] | None = args
     if interface is not None:
-        if wants_help(own):
+        if "-h" in own or "--help" in own:
             print(help_text(interface), end="")
             return 0
         if interface.options is None and own:

@@ -66,10 +66,7 @@ class JointRigNode(TwinNode):
                 "the unconstrained joint; the rig runs kind yaw_test scenarios (run the others "
                 "with `vib-twin simulate reflexion_joint`)"
             )
-        self.rig = self.twin.rig()
-        # the compiled step loads from numba's cache at its first call: paid here, at
-        # start-up, not inside the test between its first two steps
-        self.rig.integrator.advance(self.rig.state, 0.0, 0.0)
+        self.rig = self.twin.rig()  # its compiled kernels load here, at start-up
         topics = get_system(SystemName.REFLEXION_JOINT).topics()
         self.advertise(topics, self.twin.config_text(), OWN_TOPICS)
         self.state_publisher = self.publishers_by_topic[ACTUATOR_STATE_TOPIC]
@@ -175,7 +172,16 @@ def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
         if controller >= 1 and all(counts[t] >= c for t, c in wanted.items()):
             break
         if not said:  # once: the wait may last wait_timeout with nothing else to read
-            log(node).info(waiting_message(list(wanted), n, timeout))
+            log(node).info(
+                f"waiting up to wait_timeout = {timeout:g} s for yaw_controller (a publisher of "
+                f"{ACTUATOR_WRENCH_TOPIC} that subscribes to {ACTUATOR_STATE_TOPIC})"
+                + (
+                    f" and for {n} recorder(s) (wait_for_subscribers = {n}) subscribed "
+                    f"to {', '.join(wanted)}"
+                    if n
+                    else ""
+                )
+            )
             said = True
         if time.monotonic() > deadline:
             short = sorted(t for t, c in wanted.items() if counts[t] < c)
@@ -188,20 +194,6 @@ def _wait_for_graph(node: JointRigNode, executor: Any, stop: StopFlag) -> None:
     settle = time.monotonic() + START_SETTLE
     while not stop.requested and time.monotonic() < settle:
         executor.spin_once(timeout_sec=0.02)
-
-
-def waiting_message(recorded: list[str], recorders: int, timeout: float) -> str:
-    """What the rig waits for before its first step, and how long it will."""
-    text = (
-        f"waiting up to wait_timeout = {timeout:g} s for yaw_controller (a publisher of "
-        f"{ACTUATOR_WRENCH_TOPIC} that subscribes to {ACTUATOR_STATE_TOPIC})"
-    )
-    if recorders:
-        text += (
-            f" and for {recorders} recorder(s) (wait_for_subscribers = {recorders}) subscribed "
-            f"to {', '.join(recorded)}"
-        )
-    return text
 
 
 def _wait_for_command(node: JointRigNode, k: int, executor: Any, stop: StopFlag) -> bool:

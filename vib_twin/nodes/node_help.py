@@ -19,7 +19,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from vib_twin.config import ParameterSpec, ParameterValue, Schema
 from vib_twin.ros_interface import TopicSpec
 
-HELP_FLAGS = ("-h", "--help")
 INDENT = "  "
 DETAIL_INDENT = "      "
 FLOW_CHARACTERS = set(",[]{}#'\"")
@@ -52,11 +51,6 @@ class NodeInterface:
 def topics_of(specs: Iterable[TopicSpec], names: Collection[str] | None = None) -> list[NodeTopic]:
     """A twin's topic specs (those in ``names``, if given) as help entries."""
     return [NodeTopic(s.name, s.msgtype, s.qos) for s in specs if names is None or s.name in names]
-
-
-def wants_help(own_args: Sequence[str]) -> bool:
-    """``-h`` or ``--help`` among the arguments outside ``--ros-args`` sections."""
-    return any(arg in HELP_FLAGS for arg in own_args)
 
 
 def help_text(node: NodeInterface) -> str:

@@ -74,11 +74,6 @@ INTERFACE = NodeInterface(
 )
 
 
-def _value_text(value: float | str) -> str:
-    """Exact text of a number (repr round-trips), so a reader gets the computed float."""
-    return value if isinstance(value, str) else repr(float(value))
-
-
 class VibrationMonitorNode(LiveNode):
     def __init__(self) -> None:
         super().__init__("vibration_monitor", SCHEMA)
@@ -126,7 +121,11 @@ class VibrationMonitorNode(LiveNode):
             name=f"vibration_monitor: {topic}",
             message=report.message,
             hardware_id=topic,
-            values=[KeyValue(key=k, value=_value_text(v)) for k, v in report.values.items()],
+            # a number's exact text (repr round-trips): a reader gets the computed float
+            values=[
+                KeyValue(key=k, value=v if isinstance(v, str) else repr(float(v)))
+                for k, v in report.values.items()
+            ],
         )
 
     def publish(self, topics: list[str]) -> None:
