@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from vib_twin.bag.errors import BagError
-from vib_twin.bag.reader import Bag
+from vib_twin.bag.reader import JOINT_STATE, Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.ros_interface import message_class
 
@@ -40,7 +40,6 @@ FIELD_UNITS = {
     "geometry_msgs/msg/WrenchStamped": {"wrench.force": "N", "wrench.torque": "N*m"},
     "geometry_msgs/msg/Wrench": {"force": "N", "torque": "N*m"},
 }
-JOINT_STATE = "sensor_msgs/msg/JointState"
 
 
 class ExportError(BagError):

@@ -484,21 +484,12 @@ class McapFile:
 
     def _statistics(self, meta: metadata.FileMeta) -> bytes:
         counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self.counts.items()))
-        return (
-            struct.pack(
-                "<QHIIIIQQI",
-                meta.message_count,
-                len(self._schemas),
-                len(self.channels),
-                0,  # attachments
-                1,  # metadata records: rosbag2
-                len(self._marks),
-                meta.start_ns,
-                meta.end_ns,
-                len(counts),
-            )
-            + counts
-        )
+        # messages, schemas, channels, 0 attachments, 1 metadata record (rosbag2), chunks,
+        # message start and end time, then the per-channel counts
+        return struct.pack(
+            "<QHIIIIQQI", meta.message_count, len(self._schemas), len(self.channels), 0, 1,
+            len(self._marks), meta.start_ns, meta.end_ns, len(counts),
+        ) + counts  # fmt: skip
 
     def keep_complete_chunks(self) -> metadata.FileMeta:
         """After a failed write: close the file, cut it after the last chunk that reached

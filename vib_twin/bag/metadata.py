@@ -119,22 +119,14 @@ def message_definition(store: Typestore, msgtype: str) -> tuple[str, str]:
 def in_file(meta: FileMeta, storage: str, custom_data: dict[str, str] | None) -> str:
     """The bag's metadata as rosbag2 keeps it inside a storage file too (a reader without
     ``metadata.yaml``): the YAML of its ``rosbag2_bagfile_information``."""
-    doc = document([meta], storage, custom_data=custom_data)
+    doc = document([meta], storage, custom_data)
     return yaml.dump(doc["rosbag2_bagfile_information"], Dumper=_DUMPER, sort_keys=False)
 
 
 def document(
-    files: list[FileMeta],
-    storage: str,
-    compression_format: str = "",
-    ros_distro: str = "rosbags",
-    custom_data: dict[str, str] | None = None,
+    files: list[FileMeta], storage: str, custom_data: dict[str, str] | None = None
 ) -> dict[str, Any]:
-    """The whole ``metadata.yaml`` document of a bag made of ``files`` (in order).
-
-    ``compression_format`` is only for file/message compression; zstd inside MCAP chunks
-    (storage compression) leaves it empty, as rosbag2 does.
-    """
+    """The whole ``metadata.yaml`` document of a bag made of ``files`` (in order)."""
     merged: dict[str, TopicMeta] = {}
     for f in files:
         for t in f.topics:
@@ -165,8 +157,9 @@ def document(
             }
             for t in merged.values()
         ],
-        "compression_format": compression_format,
-        "compression_mode": "file" if compression_format else "",
+        # file/message compression only: zstd inside MCAP chunks leaves it empty, as rosbag2
+        "compression_format": "",
+        "compression_mode": "",
         "files": [
             {
                 "path": f.path.name,
@@ -177,7 +170,7 @@ def document(
             for f in files
         ],
         "custom_data": custom_data or None,
-        "ros_distro": ros_distro,
+        "ros_distro": "rosbags",
     }
     return {"rosbag2_bagfile_information": info}
 
@@ -188,7 +181,7 @@ def write(
     """Write (atomically: temporary file, then rename) ``bag/metadata.yaml``."""
     target = Path(bag) / METADATA_FILE
     tmp = target.with_suffix(".yaml.tmp")
-    doc = document(files, storage, custom_data=custom_data)
+    doc = document(files, storage, custom_data)
     tmp.write_text(yaml.dump(doc, Dumper=_DUMPER, sort_keys=False), "utf8")
     tmp.replace(target)
     return target

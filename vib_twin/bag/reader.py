@@ -28,7 +28,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Reader as StorageFileReader
 
-from vib_twin.bag.cdr import CdrLayout, imu_layout, joint_state_layout
+from vib_twin.bag.cdr import NS_PER_S, CdrLayout, imu_layout, joint_state_layout
 from vib_twin.bag.chunk_crc import ChunkTally, check_files
 from vib_twin.bag.errors import BagError, one_line
 from vib_twin.bag.metadata import METADATA_FILE, YAML_LOADER, cut_short, rebuild, reindex_hint
@@ -418,7 +418,6 @@ class Bag:
 # --------------------------------------------------------------------------- decoding
 
 CHUNK = 16_384  # raw messages decoded at once: bounds the raw bytes held in memory
-NS_PER_S = 1_000_000_000
 
 
 class _TopicRows:

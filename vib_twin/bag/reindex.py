@@ -152,11 +152,9 @@ def scan(path: Path, result: ScanResult) -> Iterator[Schema | Channel | MessageR
                 if parsed is not None:
                     yield parsed
         if not result.end_reason:
-            cut = end < path.stat().st_size
-            result.end_reason = (
-                "file ends inside a record header"
-                if cut
-                else "file ends without footer (writer killed?)"
+            inside = end < path.stat().st_size
+            result.end_reason = "file ends " + (
+                "inside a record header" if inside else "without footer (writer killed?)"
             )
 
 

@@ -57,7 +57,7 @@ from rosbags.typesys.store import Typestore
 from vib_twin.bag import metadata
 from vib_twin.bag.errors import BagError, BagWriteError
 from vib_twin.bag.mcap_file import McapFile, RowRecords
-from vib_twin.bag.mcap_format import CHUNK_SIZE
+from vib_twin.bag.mcap_format import CHUNK_SIZE, MESSAGE_HEAD
 from vib_twin.runs import TopicBatch
 
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
@@ -65,7 +65,6 @@ TYPESTORE_NAME = Stores.ROS2_JAZZY
 # a full disk, a full quota and a file past RLIMIT_FSIZE all mean "no space" to the user
 NO_SPACE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
 _WRITE_ERRORS = (OSError, sqlite3.Error)
-_MESSAGE_FRAMING = 31  # bytes of an MCAP message record besides its data (the size rule)
 # what a bag directory may hold: metadata (and reindex's backups, a writer's temporary
 # files), storage files (and reindex's damaged originals, sqlite3's journals)
 _BAG_FILE = re.compile(
@@ -305,7 +304,7 @@ class Sqlite3File(Sqlite3Writer):
                 if span is not None and (stamp - lo >= span or hi - stamp >= span):
                     break
             lo, hi = min(lo, stamp), max(hi, stamp)
-            size += len(datas[k]) + _MESSAGE_FRAMING
+            size += len(datas[k]) + MESSAGE_HEAD.size  # as an MCAP message record (the size rule)
             k += 1
         self.cursor.executemany(
             "INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)",
