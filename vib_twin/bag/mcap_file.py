@@ -84,14 +84,6 @@ _END_WITHOUT_SUMMARY = (
 )
 
 
-def message_head(channel_id: int, payload_size: int, log_time_ns: int = 0) -> bytes:
-    """A message record's bytes before its payload (publish time = log time, sequence 0)."""
-    return MESSAGE_HEAD.pack(
-        OP_MESSAGE, MESSAGE_HEAD.size - RECORD_HEAD.size + payload_size, channel_id, 0,
-        log_time_ns, log_time_ns,
-    )  # fmt: skip
-
-
 def _string(text: str) -> bytes:
     data = text.encode("utf-8")
     return struct.pack("<I", len(data)) + data
@@ -138,7 +130,9 @@ class RowRecords:
             else:
                 payload = batch.raw.shape[1]
                 body, kind = np.zeros(payload, dtype=np.uint8), (np.uint8, (payload,))
-            heads += [np.frombuffer(message_head(channel_id, payload), dtype=np.uint8), body]
+            length = MESSAGE_HEAD.size - RECORD_HEAD.size + payload
+            head = MESSAGE_HEAD.pack(OP_MESSAGE, length, channel_id, 0, 0, 0)  # times: per row
+            heads += [np.frombuffer(head, dtype=np.uint8), body]
             names += [f"log_{i}", f"publish_{i}", f"message_{i}"]
             formats += ["<u8", "<u8", kind]
             offsets += [
