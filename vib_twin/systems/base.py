@@ -86,7 +86,6 @@ class TwinSystem(Protocol):
     # nodes whose params-file sections also configure an offline run (keys "<node>.<key>")
     companion_nodes: tuple[str, ...]
     schema: Schema
-    sweep_parameters: tuple[str, ...]
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]: ...
 
@@ -212,6 +211,14 @@ def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:
     """Analysis options are per twin; a twin without them says so instead of ignoring."""
     if options:
         raise ConfigError(f"analysis options {sorted(options)} do not apply to {system.value} bags")
+
+
+def check_swept(system: SystemName, parameter: str, valid: Sequence[str]) -> None:
+    """``--param`` of a sweep names one of the twin's design parameters."""
+    if parameter not in valid:
+        raise ConfigError(
+            f"--param {parameter!r} cannot be swept for {system.value}; valid: {', '.join(valid)}"
+        )
 
 
 def load_values(

@@ -50,6 +50,7 @@ from vib_twin.systems.base import (
     ReferenceMode,
     SweepPoint,
     check_supports_span_a_plane,
+    check_swept,
     column_segments,
     config_text,
     imu_variances,
@@ -379,21 +380,10 @@ class CabSeatTwin:
             (MOUNT_TOPIC, JointStateColumns(stamps, mounts, q, qdot)),
         )
 
-    def live_messages(
-        self,
-        k: int,
-        z: FloatArray,
-        zdot: FloatArray,
-        zddot: FloatArray,
-        q: FloatArray,
-        qdot: FloatArray,
-        start_ns: int = 0,
-    ) -> list[tuple[str, Any]]:
-        """The messages of sample ``k`` (one row of each), stamped k / rate_hz after
-        ``start_ns``: message 0 of :meth:`sample_columns` of that row."""
-        return row_messages(
-            self.sample_columns, start_ns + self.stamp_ns(k), z, zdot, zddot, q, qdot
-        )
+    def live_messages(self, k: int, *row: FloatArray, start_ns: int = 0) -> list[tuple[str, Any]]:
+        """The messages of sample ``k`` (``row``: one row of each of :meth:`sample_columns`'
+        arrays), stamped k / rate_hz after ``start_ns``: message 0 of its columns."""
+        return row_messages(self.sample_columns, start_ns + self.stamp_ns(k), *row)
 
     def simulate(self) -> tuple[BaseMotion, CabSeatResponse]:
         motion = self.base_motion()
@@ -468,7 +458,7 @@ class MountStream:
             else:
                 self.stepper.advance(q)
             z, zdot, zddot = self.stepper.outputs(q, qdot)
-            out += self.twin.live_messages(j, z, zdot, zddot, q, qdot, self.start_ns)
+            out += self.twin.live_messages(j, z, zdot, zddot, q, qdot, start_ns=self.start_ns)
         self.k, self.last_acc = k, acc
         return out
 
@@ -512,7 +502,6 @@ class CabSeatSystem:
     params_file = "cab_seat.yaml"
     companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
-    sweep_parameters: tuple[str, ...] = ("mount_stiffness", "mount_damping")
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(CabSeatTwin(values).scenarios)
@@ -546,11 +535,7 @@ class CabSeatSystem:
     ) -> list[SweepPoint]:
         from vib_twin.analysis.cab_seat import response_total_power
 
-        if parameter not in self.sweep_parameters:
-            raise ConfigError(
-                f"--param {parameter!r} cannot be swept for cab_seat; valid: "
-                + ", ".join(self.sweep_parameters)
-            )
+        check_swept(self.name, parameter, ("mount_stiffness", "mount_damping"))
         result = []
         for value in points:
             twin = CabSeatTwin(

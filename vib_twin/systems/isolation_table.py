@@ -51,6 +51,7 @@ from vib_twin.systems.base import (
     ReferenceMode,
     SweepPoint,
     check_supports_span_a_plane,
+    check_swept,
     column_segments,
     config_text,
     imu_variances,
@@ -420,7 +421,6 @@ class IsolationTableSystem:
     params_file = "isolation_table.yaml"
     companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
-    sweep_parameters: tuple[str, ...] = SWEEP_PARAMETERS
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
@@ -461,11 +461,7 @@ class IsolationTableSystem:
     ) -> list[SweepPoint]:
         from vib_twin.analysis.isolation_table import response_metrics
 
-        if parameter not in SWEEP_PARAMETERS:
-            raise ConfigError(
-                f"--param {parameter!r} cannot be swept for isolation_table; "
-                f"valid: {', '.join(SWEEP_PARAMETERS)}"
-            )
+        check_swept(self.name, parameter, SWEEP_PARAMETERS)
         result = []
         for value in points:
             scale = 1.0

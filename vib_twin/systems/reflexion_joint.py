@@ -613,7 +613,6 @@ class ReflexionJointSystem:
     params_file = "reflexion_joint.yaml"
     companion_nodes: tuple[str, ...] = (CONTROLLER_NODE,)
     schema = SCHEMA
-    sweep_parameters: tuple[str, ...] = ()
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
@@ -646,24 +645,16 @@ class ReflexionJointSystem:
         controller, run a segment of ``segment_s`` simulated seconds at a time, so any
         duration takes the memory of one segment."""
         twin = ReflexionJointTwin(values)
-        config = one_message(CONFIG_TOPIC, 0, config_message(self._config_text(twin, values)))
         if twin.scenario.kind != "yaw_test":
+            config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text()))
             return Run((config,), free_segments(twin, segment_s))
-        prefix = f"{CONTROLLER_NODE}."
+        prefix = f"{CONTROLLER_NODE}."  # the yaw test's config names the controller's keys too
+        keys = {k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)}
+        config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text(keys)))
         controller = controller_from(values, prefix)
         loop = YawTestLoop(twin, controller, as_float(values, prefix + "reference_rate"))
         steps = segment_steps(segment_s, twin.control_ns * 1e-9)
         return Run((config,), yaw_test_segments(loop, steps))
-
-    @staticmethod
-    def _config_text(twin: ReflexionJointTwin, values: Mapping[str, ParameterValue]) -> str:
-        """The run's description; the yaw test's names the controller's parameters too."""
-        if twin.scenario.kind != "yaw_test":
-            return twin.config_text()
-        prefix = f"{CONTROLLER_NODE}."
-        return twin.config_text(
-            {k.removeprefix(prefix): v for k, v in values.items() if k.startswith(prefix)}
-        )
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
