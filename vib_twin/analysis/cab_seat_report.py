@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from vib_twin.analysis.cab_seat import CAB_IMU, SEAT_IMU
 from vib_twin.analysis.iso2631 import (
     ACTION_VALUE_MS2,
     GRAVITY_MS2,
@@ -49,7 +50,6 @@ VDV_ACTION = 9.1  # m/s^1.75
 VDV_LIMIT = 21.0  # m/s^1.75
 NEGLIGIBLE_RMS = 1e-9  # a channel below this (units of the signal) is left out of the PSD
 PSD_MAX_HZ = 100.0  # the paper's band is 0-50 Hz; ISO 2631-1 weights up to 100 Hz
-SEAT_IMU, CAB_IMU = "/seat/imu", "/cab/imu"
 _VDV_REF = f"2002/44/EC action {VDV_ACTION:g} / limit {VDV_LIMIT:g} m/s^1.75"
 _A8_REF = f"2002/44/EC action {ACTION_VALUE_MS2:g} / limit {LIMIT_VALUE_MS2:g} m/s²"
 # the seat's headlines: key in the ISO 2631-1 metrics (vdv_8h: _vdv_8h's), label, unit, reference
@@ -64,28 +64,17 @@ _ISO_HEADLINES = (
 )
 
 
-def _get(doc: dict[str, Any], *keys: str) -> Any:
-    """doc[k1][k2]...; None if any level is missing."""
-    node: Any = doc
-    for key in keys:
-        if not isinstance(node, dict) or key not in node:
-            return None
-        node = node[key]
-    return node
-
-
 def _headlines(
     topics: dict[str, Any], iso: dict[str, Any] | None, duration: float
 ) -> list[Headline]:
     headlines: list[Headline] = []
     for topic, what in ((SEAT_IMU, "seat"), (CAB_IMU, "cab")):
-        power = _get(topics, topic, "linear_acceleration", "z", "total_power_0_50hz")
-        if power is not None:
+        if topic in topics:
             headlines.append(
                 Headline(
                     f"{what}_total_power_0_50hz",
                     f"{what} vertical acceleration, total power 0–50 Hz",
-                    float(power),
+                    float(topics[topic]["linear_acceleration"]["z"]["total_power_0_50hz"]),
                     "(m/s²)²",
                     reference="paper Figs. 5–8 (objective: seat + cab)",
                 )
@@ -170,7 +159,7 @@ def _channel_table(topics: dict[str, Any]) -> Table:
 def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
     topics = result["topics"]
     iso = result.get("seat_vertical_iso2631")
-    duration = float(_get(topics, SEAT_IMU, "duration_s") or 0.0)
+    duration = float(topics[SEAT_IMU]["duration_s"]) if SEAT_IMU in topics else 0.0
     notes = [] if iso else [f"no {SEAT_IMU} in the bag: no ISO 2631-1 metrics"]
     info = bag.topics
     series = {t: bag.imu(t) for t in (SEAT_IMU, CAB_IMU) if t in info}

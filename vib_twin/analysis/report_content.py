@@ -117,5 +117,4 @@ def load_run(path: Path, slug: str | None = None) -> RunContent:
             figures=parts.figures,
             tables=parts.tables,
             notes=(cut if bag.cut_short else ()) + tuple(parts.notes),
-            analysis=result,
         )

@@ -9,7 +9,7 @@ page or overlaid for a comparison.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -152,7 +152,6 @@ class RunContent:
     figures: tuple[FigureSpec, ...]
     tables: tuple[Table, ...] = ()
     notes: tuple[str, ...] = ()
-    analysis: dict[str, Any] = field(default_factory=dict)
 
     def headline(self, key: str) -> Headline | None:
         return next((h for h in self.headlines if h.key == key), None)
