@@ -8,6 +8,7 @@ run is made, before a bag writer sees a segment.
 
 from __future__ import annotations
 
+import array
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from rclpy.serialization import deserialize_message
 from vib_twin.errors import VibTwinError
 from vib_twin.models.joint_rig import RigOutputs
 from vib_twin.models.reflexion_joint import HarmonicForce
-from vib_twin.ros_interface import message_class, message_to_dict
+from vib_twin.ros_interface import message_class
 from vib_twin.runs import Run
 from vib_twin.systems import get_system, load_values
 from vib_twin.systems.cab_seat import CabSeatTwin
@@ -209,3 +210,18 @@ def test_bad_input_fails_when_the_run_is_made(tmp_path: Path) -> None:
     values = _values("cab_seat", {"excitation_file": str(csv)})
     with pytest.raises(VibTwinError, match="line 3"):
         get_system("cab_seat").run(values)
+
+
+def message_to_dict(msg: Any) -> Any:
+    """An rclpy message as plain Python data."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {
+            name: message_to_dict(getattr(msg, name)) for name in msg.get_fields_and_field_types()
+        }
+    if isinstance(msg, np.ndarray):
+        return [message_to_dict(v) for v in msg.tolist()]
+    if isinstance(msg, list | tuple | array.array):
+        return [message_to_dict(v) for v in msg]
+    if isinstance(msg, np.generic):
+        return msg.item()
+    return msg

@@ -6,7 +6,6 @@ recorded from the live graph hold the same fields.
 
 from __future__ import annotations
 
-import array
 import importlib
 import math
 from collections.abc import Sequence
@@ -111,21 +110,6 @@ def clock_message(ns: int) -> Clock:
 
 def config_message(text: str) -> String:
     return String(data=text)
-
-
-def message_to_dict(msg: Any) -> Any:
-    """A message as plain Python data (the YAML form ``ros2 topic pub`` takes)."""
-    if hasattr(msg, "get_fields_and_field_types"):
-        return {
-            name: message_to_dict(getattr(msg, name)) for name in msg.get_fields_and_field_types()
-        }
-    if isinstance(msg, np.ndarray):
-        return [message_to_dict(v) for v in msg.tolist()]
-    if isinstance(msg, list | tuple | array.array):
-        return [message_to_dict(v) for v in msg]
-    if isinstance(msg, np.generic):
-        return msg.item()
-    return msg
 
 
 # --- Messages as columns ------------------------------------------------------------------
