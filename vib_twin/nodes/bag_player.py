@@ -203,11 +203,6 @@ class BagPlayerNode(LiveNode):
         log(self).info(response.message)
         return response
 
-    def _publish_clock(self, ns: int) -> None:
-        if ns > self.last_clock:
-            self.clock_pub.publish(clock_message(ns))
-            self.last_clock = ns
-
     def _wait_until(self, bag_ns: int, executor: Any, stop: StopFlag) -> bool:
         """Sleep until bag time ``bag_ns`` (of this repetition) is due; False on stop."""
         due = (bag_ns - self.plan.first_ns) * 1e-9 / self.args.rate
@@ -246,9 +241,12 @@ class BagPlayerNode(LiveNode):
         """Play one repetition; False when stopped."""
         clock_shift = repetition * self.loop_span_ns
         for t, conn, raw in self._events():
-            if not self._wait_until(t + clock_shift, executor, stop):
+            now = t + clock_shift
+            if not self._wait_until(now, executor, stop):
                 return False
-            self._publish_clock(t + clock_shift)
+            if now > self.last_clock:  # /clock stays monotonic across repetitions
+                self.clock_pub.publish(clock_message(now))
+                self.last_clock = now
             if conn is not None:
                 self.publishers_by_topic[conn.topic].publish(bytes(raw))
                 self.published += 1
