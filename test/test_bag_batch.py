@@ -324,9 +324,26 @@ def records(bag: Path, log_time_order: bool = True) -> list[tuple[Any, ...]]:
         ]
 
 
+LATCHED = ("/vib_twin/config", "/xy_stage/trajectory")  # serialized by rclpy
+
+
 def assert_same_bags(batch: Path, per_message: Path) -> None:
     for in_time_order in (True, False):
-        assert records(batch, in_time_order) == records(per_message, in_time_order)
+        ours, theirs = records(batch, in_time_order), records(per_message, in_time_order)
+        assert [r[:6] for r in ours] == [r[:6] for r in theirs]  # topic ... sequence
+        for k, (mine, old) in enumerate(zip(ours, theirs, strict=True)):
+            if mine[6] == old[6]:
+                continue
+            # Only a message rclpy serialized on both paths (the configuration, the
+            # trajectory) may differ: rclpy leaves CDR's alignment padding uninitialised (a
+            # JointTrajectory's Duration after its names holds whatever the buffer held), so
+            # the length and every field must be equal.
+            topic, msgtype = mine[0], mine[2]
+            assert topic in LATCHED and len(mine[6]) == len(old[6]), f"{topic} message {k}"
+            cls = message_class(msgtype)
+            assert deserialize_message(mine[6], cls) == deserialize_message(old[6], cls), (
+                f"{topic} message {k}"
+            )
     meta = [
         yaml.safe_load((b / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         for b in (batch, per_message)
