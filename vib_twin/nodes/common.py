@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import time
+from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Collection, Iterable, Sequence
 from pathlib import Path
 from types import FrameType
@@ -504,7 +505,7 @@ def prefer_asynchronous_publication() -> None:
     os.environ.setdefault(PUBLICATION_MODE_ENV, "ASYNCHRONOUS")
 
 
-class LiveNode(Node):
+class LiveNode(Node, metaclass=ABCMeta):
     """A node as :func:`run_node` runs it: built (parameters checked, publishers and
     subscriptions made), then :meth:`run` until its work is done or a stop is requested."""
 
@@ -512,9 +513,9 @@ class LiveNode(Node):
         super().__init__(name)
         self.values = {} if schema is None else declare_schema(self, schema)  # ROS parameters
 
+    @abstractmethod
     def run(self, executor: SingleThreadedExecutor, stop: StopFlag) -> int:
         """The node's work; its exit status (0 after a signal too)."""
-        raise NotImplementedError
 
 
 class TwinNode(LiveNode):
@@ -554,9 +555,9 @@ class TwinNode(LiveNode):
             stop,
         )
 
-    def prepare(self, k: int) -> list[tuple[Any, Any]]:
-        """Step the model to sample ``k`` (in order) and return its (publisher, message) pairs."""
-        raise NotImplementedError
+    # a sim that publishes samples in order: step the model to sample k, its (publisher,
+    # message) pairs (the lockstep rig has none: it steps on commands)
+    prepare: Callable[[int], list[tuple[Any, Any]]]
 
     def publish_until(self, k_end: int) -> None:
         """Publish samples up to (not including) ``k_end``, stepping the model."""
