@@ -234,13 +234,18 @@ def test_a_parameter_read_before_the_node_exists_is_what_rcl_gives_the_node(
     import rclpy
     from rclpy.node import Node
 
-    from vib_twin.nodes.common import ros_parameter
+    from vib_twin.nodes.ros_args import ros_parameter
 
     mount, scenario = {"base_excitation": "mount_imu"}, {"base_excitation": "scenario"}
     node_then_all = _params_file(tmp_path / "a.yaml", {"cab_seat_sim": scenario, "/**": mount})
     own = _params_file(tmp_path / "b.yaml", {"/cab_seat_sim": mount})
     renamed = _params_file(tmp_path / "c.yaml", {"seat2": mount, "/x/cab_seat_sim": mount})
     other_first = _params_file(tmp_path / "d.yaml", {"cab_seat_sim": {"rate_hz": 500.0}})
+    # 'cab_seat_sim' and '/cab_seat_sim' are two names to rcl, each in its place
+    both = _params_file(
+        tmp_path / "e.yaml", {"cab_seat_sim": mount, "/**": mount, "/cab_seat_sim": scenario}
+    )
+    wild = _params_file(tmp_path / "f.yaml", {"/**/cab_seat_sim": mount, "/x/*": scenario})
     cases = [
         [],
         ["-p", "base_excitation:=mount_imu"],
@@ -262,6 +267,12 @@ def test_a_parameter_read_before_the_node_exists_is_what_rcl_gives_the_node(
         ["-r", "__node:=seat2", "--params-file", renamed],
         ["-r", "__node:=seat2", "--params-file", own],
         ["-r", "__ns:=/x", "--params-file", renamed],
+        ["-r", "__node:=seat2", "-r", "__node:=seat3", "--params-file", renamed],  # the first
+        ["-r", "__node:=seat3", "-r", "cab_seat_sim:__node:=seat2", "--params-file", renamed],
+        ["--params-file", both],
+        ["--params-file", wild],
+        ["-r", "__ns:=/x", "--params-file", wild],
+        ["-r", "__ns:=/x/y", "--params-file", wild],
     ]
     seen = set()
     for case in cases:

@@ -311,6 +311,8 @@ HOSTILE_YAML = [
     b"- a\n- b\n",
     b"cab_seat_sim: 3\n",
     b"cab_seat_sim:\n  ros__parameters: [1, 2]\n",
+    b"cab_seat_sim:\n  ros__parameters:\n",  # nothing under it: rcl refuses it
+    b"cab_seat_sim:\n  ros__parameters:\n    cab_mass: 1.0\n    cab_mass: 2.0\n",  # twice
     b"cab_seat_sim:\n  ros__parameters: &a\n    x: *a\n",  # a mapping inside itself
     b"cab_seat_sim:\n  ros__parameters:\n    cab_mass: 2001-02-30\n",  # no such date
     b"cab_seat_sim:\n  ros__parameters:\n    cab_mass: " + b"9" * 5000 + b"\n",
@@ -336,7 +338,8 @@ def params_documents(draw: st.DrawFn) -> tuple[bytes, dict[str, Any] | None]:
         texts = draw(st.lists(typed_numbers, min_size=len(keys), max_size=len(keys)))
         body = "".join(f"    {k}: {t}\n" for k, t in zip(keys, texts, strict=True))
         newline = draw(st.sampled_from(["\n", "\r\n", "\r"]))
-        text = ("cab_seat_sim:\n  ros__parameters:\n" + body).replace("\n", newline)
+        head = "cab_seat_sim:\n  ros__parameters:" + ("\n" if keys else " {}\n")  # (rcl: not empty)
+        text = (head + body).replace("\n", newline)
         expected = {k: float(t) if not t.lstrip("-").isdigit() else int(t) for k, t in
                     zip(keys, texts, strict=True)}  # fmt: skip
         return text.encode(), expected

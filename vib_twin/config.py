@@ -8,11 +8,12 @@ message. Nested YAML mappings become dotted names (``tractor.wheelbase``), as rc
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import os
 import re
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Hashable, Iterable, Mapping
 from contextlib import suppress
 from dataclasses import dataclass
 from enum import StrEnum
@@ -29,11 +30,33 @@ except ImportError:  # pragma: no cover - PyYAML built without libyaml
     from yaml import SafeLoader as _SafeLoader  # type: ignore[assignment]
 
 
+class DuplicateKeyError(yaml.YAMLError):
+    """A YAML mapping gives a key twice (PyYAML would keep the last value silently)."""
+
+
 class _ParamsLoader(_SafeLoader):
     """``safe_load`` that also reads 1e6, 2.0e6 and 5e+2 as numbers. YAML 1.1 (PyYAML)
     wants a dot and a signed exponent, so they would be strings, while the ROS 2 params
     parser (rcl) and every engineer read them as numbers: a node given the same file
-    would accept what the ``vib-twin`` command refused. Quoted scalars stay strings."""
+    would accept what the ``vib-twin`` command refused. Quoted scalars stay strings.
+    A key given twice in one mapping is refused (:class:`DuplicateKeyError`)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Hashable, Any]:
+        first_line: dict[Any, int] = {}
+        for key_node, _ in node.value if isinstance(node, yaml.MappingNode) else ():
+            if key_node.tag == "tag:yaml.org,2002:merge":  # '<<' may override: YAML's rule
+                continue
+            key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
+            try:
+                first = first_line.get(key)
+            except TypeError:  # an unhashable key: the constructor refuses it below
+                continue
+            if first is not None:
+                where = f"lines {first} and {line}" if first != line else f"both on line {line}"
+                raise DuplicateKeyError(f"key {_quoted(key)} is given twice ({where})")
+            first_line[key] = line
+        return super().construct_mapping(node, deep=deep)
 
 
 _ParamsLoader.add_implicit_resolver(
@@ -252,10 +275,12 @@ def read_yaml(path: Path) -> Any:
         ) from None
     try:
         return yaml.load(text, Loader=_ParamsLoader)
+    except DuplicateKeyError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}:{where} is not valid YAML ({_one_line(exc)})") from None
+        raise ConfigError(f"{path}:{where} is not valid YAML ({_yaml_problem(exc)})") from None
     except (ValueError, RecursionError) as exc:
         # a scalar YAML resolves but Python cannot build: 2001-02-30, a 5000-digit integer
         raise ConfigError(f"{path}: a value cannot be read ({_one_line(exc)})") from None
@@ -265,39 +290,178 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
-def load_params_file(path: Path, node_name: str) -> dict[str, Any]:
-    """The ``ros__parameters`` of ``node_name`` (or ``/**``) in a ROS 2 params file."""
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """What the YAML parser found wrong, and where what it was parsing began (its lines,
+    not the ``in "<unicode string>", line 3, column 16`` marks of its message)."""
+    problem = getattr(exc, "problem", None)
+    if not problem:
+        return _one_line(exc)
+    context, mark = getattr(exc, "context", None), getattr(exc, "context_mark", None)
+    if context:
+        problem += f"; {context}" + (f" from line {mark.line + 1}" if mark is not None else "")
+    return _one_line(problem)
+
+
+def params_sections(path: Path) -> list[tuple[str, dict[str, Any]]]:
+    """The node sections of a ROS 2 params file in file order, as rcl reads them: (the node
+    name as written, e.g. ``/**``, ``cab_seat_sim`` or ``/x/*``, its ``ros__parameters``
+    with nested names dotted). A namespace may also nest (``x: {cab_seat_sim: ...}`` is
+    ``x/cab_seat_sim``). What rcl refuses is refused here, naming the file and the section:
+    a section with no ``ros__parameters`` mapping or with other keys beside it, an empty
+    one, a list mixing types."""
     document = read_yaml(path)
+    if document is None:
+        raise ConfigError(f"{path}: is empty; expected a ROS 2 params file (node: ros__parameters)")
     if not isinstance(document, Mapping):
         raise ConfigError(
             f"{path}: expected a ROS 2 params file (a mapping of node names), "
             f"found {type(document).__name__}"
         )
+    sections: list[tuple[str, dict[str, Any]]] = []
+    _collect_sections(path, document, "", sections, ())
+    return sections
+
+
+def _collect_sections(
+    path: Path,
+    mapping: Mapping[Any, Any],
+    namespace: str,
+    sections: list[tuple[str, dict[str, Any]]],
+    within: tuple[int, ...],
+) -> None:
+    if id(mapping) in within:
+        raise ConfigError(f"{path}: '{namespace}' contains itself (a YAML alias refers back)")
+    for key, section in mapping.items():
+        name = (
+            f"{namespace}/{key}"
+            if namespace and not namespace.endswith("/")
+            else f"{namespace}{key}"
+        )
+        if not isinstance(section, Mapping):
+            raise ConfigError(f"{path}: section '{name}' has no 'ros__parameters' mapping")
+        if "ros__parameters" not in section:  # a namespace: its nodes are nested in it
+            if not all(isinstance(v, Mapping) for v in section.values()):
+                raise ConfigError(f"{path}: section '{name}' has no 'ros__parameters' mapping")
+            _collect_sections(path, section, name, sections, (*within, id(mapping)))
+            continue
+        others = [str(k) for k in section if k != "ros__parameters"]
+        if others:
+            raise ConfigError(
+                f"{path}: section '{name}' holds {shown(others)} beside 'ros__parameters' "
+                "(ROS 2 takes a node's parameters only under 'ros__parameters')"
+            )
+        params = section["ros__parameters"]
+        if params is None:
+            raise ConfigError(
+                f"{path}: section '{name}': 'ros__parameters' has nothing under it, which ROS 2 "
+                "refuses; give parameters or write 'ros__parameters: {}'"
+            )
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{path}: '{name}.ros__parameters' must be a mapping")
+        try:
+            flat = flatten(params)
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: section '{name}.ros__parameters': {exc}") from None
+        for key_name, value in flat.items():
+            check_ros_value(key_name, value, str(path))
+        sections.append((name, flat))
+
+
+def check_ros_value(name: str, value: Any, source: str) -> None:
+    """A value ROS 2 can hold: rcl refuses a list whose items are not all of one type
+    (``[1, 2.0]``: an integer and a double)."""
+    if not isinstance(value, list):
+        return
+    types = sorted({_ROS_TYPES.get(type(v), type(v).__name__) for v in value})
+    if len(types) > 1:
+        hint = "; write 2.0, not 2, in a list of numbers" if types == ["double", "integer"] else ""
+        raise ConfigError(
+            f"{source}: {name} = {shown(value)} mixes {' and '.join(types)} values; a ROS 2 "
+            f"list holds values of one type{hint}"
+        )
+
+
+_ROS_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
+
+
+def node_matches(section: str, node: str) -> bool:
+    """Whether a params-file section (or a ``-p NODE:NAME:=VALUE`` rule) named ``section``
+    applies to the node of fully qualified name ``node`` (``/cab_seat_sim``, ``/x/seat``):
+    rclpy's rule, a leading ``/`` implied, ``*`` standing for one name token and ``**`` for
+    any number of them (``/**``, ``/*``, ``/**/cab_seat_sim``, ``/x/*``)."""
+    return _node_pattern(section).fullmatch(node) is not None
+
+
+@functools.lru_cache(maxsize=256)
+def _node_pattern(section: str) -> re.Pattern[str]:
+    tokens = section.removeprefix("/").split("/")
+    wildcards = {"**": r"(/\w+)*", "*": r"(/\w+)"}
+    return re.compile("".join(wildcards.get(t, "/" + re.escape(t)) for t in tokens), re.ASCII)
+
+
+# Parameters rclpy declares on every node itself; a params file made for the nodes may set
+# them, and so may qos_overrides.<topic>.<publisher|subscription>.<policy> (read by a node
+# only for endpoints created with QoS overriding options). Offline they mean nothing.
+ROS_SCHEMA = Schema(
+    [
+        ParameterSpec("use_sim_time", ParameterKind.BOOL, False),
+        ParameterSpec("start_type_description_service", ParameterKind.BOOL, True),
+    ]
+)
+QOS_OVERRIDES = "qos_overrides."
+
+
+def without_ros_parameters(values: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """``values`` less ROS's own parameters, whose values are checked first."""
+    ROS_SCHEMA.check({k: v for k, v in values.items() if k in ROS_SCHEMA.specs}, source)
+    return {
+        k: v
+        for k, v in values.items()
+        if k not in ROS_SCHEMA.specs and not (isinstance(k, str) and k.startswith(QOS_OVERRIDES))
+    }
+
+
+def node_values(
+    sections: Iterable[tuple[str, Mapping[str, Any]]], node: str
+) -> tuple[dict[str, Any], bool]:
+    """What ``sections`` give the node of fully qualified name ``node``, merged as rcl and
+    rclpy merge them: per node name in order of its first appearance, the later setting
+    winning; and whether any section applied."""
+    by_name: dict[str, dict[str, Any]] = {}
+    for name, params in sections:
+        by_name.setdefault(name, {}).update(params)
     merged: dict[str, Any] = {}
     found = False
-    for key in ("/**", node_name, f"/{node_name}"):
-        section = document.get(key)
-        if section is None:
-            continue
-        if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ConfigError(f"{path}: section '{key}' has no 'ros__parameters' mapping")
-        params = section["ros__parameters"]
-        if params is None:  # "ros__parameters:" with nothing under it: no parameters
-            params = {}
-        if not isinstance(params, Mapping):
-            raise ConfigError(f"{path}: '{key}.ros__parameters' must be a mapping")
-        try:
-            merged.update(flatten(params))
-        except ConfigError as exc:
-            raise ConfigError(f"{path}: section '{key}.ros__parameters': {exc}") from None
-        found = True
+    for name, params in by_name.items():
+        if node_matches(name, node):
+            merged.update(params)
+            found = True
+    return merged, found
+
+
+def load_params_file(path: Path, node: str) -> dict[str, Any]:
+    """The parameters a ROS 2 params file gives node ``node`` (a name, or a fully qualified
+    name ``/ns/name``) as the node itself would get them: :func:`node_parameters`."""
+    return node_parameters(path, params_sections(path), node)
+
+
+def node_parameters(
+    path: Path, sections: Iterable[tuple[str, Mapping[str, Any]]], node: str
+) -> dict[str, Any]:
+    """What the sections of params file ``path`` give ``node`` (:func:`node_values`), ROS's
+    own parameters (``use_sim_time``, ``qos_overrides.*``) checked and left out. A file with
+    no section for the node is refused, listing the sections it has."""
+    sections = list(sections)
+    fqn = node if node.startswith("/") else f"/{node}"
+    merged, found = node_values(sections, fqn)
     if not found:
+        relative = fqn[1:]
         raise ConfigError(
-            f"{path}: no parameters for node '{node_name}' (expected a top-level key "
-            f"'{node_name}' or '/**' with 'ros__parameters'); found: "
-            + shown(sorted(str(k) for k in document))
+            f"{path}: no parameters for node '{relative if '/' not in relative else fqn}' "
+            f"(expected a section '{relative}' or '{fqn}', '/**' or a wildcard name matching "
+            "it, with 'ros__parameters'); found: " + shown([name for name, _ in sections])
         )
-    return merged
+    return without_ros_parameters(merged, str(path))
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
@@ -316,6 +480,19 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
                 value = float(value)
         result[key.strip()] = value
     return result
+
+
+def read_value(text: str, source: str) -> Any:
+    """``text`` read as a params file's value (what rcl does with ``-p NAME:=VALUE``, which,
+    unlike ``--set``, refuses what is no YAML value); ConfigError naming ``source``."""
+    try:
+        return yaml.load(text, Loader=_ParamsLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(
+            f"{source}: {shown(text)} is not a YAML value ({_yaml_problem(exc)})"
+        ) from None
+    except (ValueError, RecursionError) as exc:
+        raise ConfigError(f"{source}: {shown(text)} cannot be read ({_one_line(exc)})") from None
 
 
 def config_dir() -> Path:

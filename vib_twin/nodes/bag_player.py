@@ -33,14 +33,15 @@ from vib_twin.nodes.common import (
     all_acked,
     log,
     run_node,
-    split_ros_args,
     wait_for_matches,
     wait_for_subscribers,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, describe_qos, summary_line
+from vib_twin.nodes.ros_args import split_ros_args, topic_name
 from vib_twin.ros_interface import LATCHED_QOS, SENSOR_QOS, clock_message, message_class
 
 CLOCK_TOPIC = "/clock"
+PLAYER_NODE = "/bag_player"  # relative topic names are resolved as its node does
 SPIN_PERIOD = 0.02  # s: longest time between executor turns (the pause service answers)
 PAUSED_SPIN = 0.05  # s: executor timeout while paused
 ACK_TIMEOUT = 5.0  # s: at the end, wait this long for the subscribers' acknowledgements
@@ -128,11 +129,9 @@ def _remaps(items: list[str], bag_topics: list[str]) -> dict[str, str]:
     remaps: dict[str, str] = {}
     for item in items:
         old, sep, new = item.partition(":=")
-        if not sep or not old.startswith("/") or not new.startswith("/") or " " in item:
-            raise PlayError(
-                f"--remap {item!r}: must be OLD:=NEW with absolute topic names, "
-                "e.g. /seat/imu:=/replay/seat/imu"
-            )
+        if not sep:
+            raise PlayError(f"--remap {item!r}: must be OLD:=NEW, e.g. /seat/imu:=/replay/seat/imu")
+        old, new = (topic_name(t, f"--remap {item!r}", PLAYER_NODE) for t in (old, new))
         if old not in bag_topics:
             raise PlayError(f"--remap {item!r}: the bag has no topic {old}; it has {bag_topics}")
         remaps[old] = new
@@ -328,6 +327,8 @@ class BagPlayerNode(LiveNode):
 
 def _plan(bag: Bag, args: argparse.Namespace) -> PlayPlan:
     bag_topics = sorted(bag.topics)
+    if args.topics is not None:
+        args.topics = [topic_name(t, "--topics", PLAYER_NODE) for t in args.topics]
     selected = args.topics if args.topics is not None else bag_topics
     unknown = [t for t in selected if t not in bag_topics]
     if unknown:

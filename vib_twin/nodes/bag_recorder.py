@@ -36,8 +36,9 @@ from vib_twin.bag.errors import BagWriteError
 from vib_twin.bag.metadata import qos_profile
 from vib_twin.bag.writer import BagWriter, Storage
 from vib_twin.errors import VibTwinError
-from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, split_ros_args
+from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
+from vib_twin.nodes.ros_args import read_ros_args, split_ros_args, topic_name
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import message_class, reliable_qos
 
@@ -299,7 +300,11 @@ def drop_summary(stats: CacheStats) -> str:
 
 
 def _build(argv: list[str]) -> BagRecorderNode:
-    args = _parse(split_ros_args(argv)[0])
+    own, ros = split_ros_args(argv)
+    args = _parse(own)
+    # refused at once, not waited for; relative names as the node resolves them
+    node = read_ros_args(ros, "bag_recorder").node
+    args.topics = [topic_name(t, "bag_recorder", node) for t in args.topics]
     writer = BagWriter(
         args.output,
         Storage(args.storage),

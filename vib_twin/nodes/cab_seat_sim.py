@@ -31,11 +31,11 @@ from vib_twin.nodes.common import (
     all_acked,
     log,
     prefer_asynchronous_publication,
-    ros_parameter,
     run_node,
     serve,
 )
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
+from vib_twin.nodes.ros_args import ros_parameter
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp_ns
 from vib_twin.systems import SystemName, get_system

@@ -10,7 +10,6 @@ import sys
 import time
 from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Collection, Iterable, Sequence
-from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn, Protocol
 
@@ -24,9 +23,15 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.signals import SignalHandlerOptions
 
-from vib_twin.config import ParameterValue, Schema, as_float, flatten, parse_overrides, read_yaml
+from vib_twin.config import ParameterValue, Schema, as_float
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.node_help import NodeInterface, help_text
+from vib_twin.nodes.ros_args import (
+    ROS_ARGUMENT_ERRORS,
+    check_ros_args,
+    one_ros_error_line,
+    split_ros_args,
+)
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
 
@@ -430,68 +435,6 @@ def run_on_deadlines(
     return timing
 
 
-def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """(the node's own arguments, the ``--ros-args ... [--]`` sections) of a command line.
-
-    Not rclpy's ``remove_ros_args``: rcl also takes a bare ``OLD:=NEW`` outside
-    ``--ros-args`` as a (deprecated) remap rule, which would swallow ``--remap`` values.
-    """
-    own: list[str] = []
-    ros: list[str] = []
-    inside = False
-    for arg in argv:
-        if arg == "--ros-args":
-            inside = True
-            ros.append(arg)
-        elif inside and arg == "--":
-            inside = False
-        elif inside:
-            ros.append(arg)
-        else:
-            own.append(arg)
-    return own, ros
-
-
-def ros_parameter(argv: Sequence[str], node_name: str, name: str) -> Any:
-    """What the ``--ros-args`` of ``argv`` set parameter ``name`` of node ``node_name`` to
-    (None if nothing): for a choice made before the node exists (a probe node would be
-    one more node on the graph); the node declares and checks the value again.
-
-    rcl's rules (test_node_help.py checks them against rclpy): ``-p [NODE:]NAME:=VALUE``
-    and the sections of each ``--params-file`` set a value per node name (``/**`` without
-    one), the last setting winning; the node then applies the names that match it (``/**``,
-    ``/*``, its fully qualified name after ``__node``/``__ns`` remaps) in the order each
-    name first appeared."""
-    _, ros = split_ros_args(argv)
-    namespace = ""
-    values: dict[str, Any] = {}  # per node name, in order of first appearance
-    for flag, operand in zip(ros, ros[1:], strict=False):
-        rule, sep, text = operand.partition(":=")
-        scope, _, key = rule.rpartition(":")
-        if flag in ("-r", "--remap") and sep and scope in ("", node_name):
-            node_name = text if key == "__node" else node_name
-            namespace = text.rstrip("/") if key == "__ns" else namespace
-        elif flag in ("-p", "--param") and sep:
-            scope = "/" + (scope or "/**").lstrip("/")
-            values.setdefault(scope, None)
-            if key == name:
-                values[scope] = parse_overrides([f"{key}={text}"])[key]
-        elif flag == "--params-file":
-            try:
-                document = read_yaml(Path(operand))
-            except VibTwinError:  # rcl has read it: not here, then
-                continue
-            for scope, section in document.items() if isinstance(document, dict) else ():
-                scope = "/" + str(scope).lstrip("/")
-                values.setdefault(scope, None)
-                params = section.get("ros__parameters") if isinstance(section, dict) else None
-                if isinstance(params, dict) and name in (flat := flatten(params)):
-                    values[scope] = flat[name]
-    matching = ("/**", "/*", f"{namespace}/{node_name}")
-    chosen = [v for scope, v in values.items() if scope in matching and v is not None]
-    return chosen[-1] if chosen else None
-
-
 PUBLICATION_MODE_ENV = "RMW_FASTRTPS_PUBLICATION_MODE"
 
 
@@ -606,7 +549,10 @@ def run_node(
     argv = list(sys.argv if args is None else args)
 
     def body(stop: StopFlag) -> int:
-        node = build(argv[1:])
+        try:
+            node = build(argv[1:])
+        except ROS_ARGUMENT_ERRORS as exc:  # what check_ros_args did not foresee
+            raise VibTwinError(one_ros_error_line(exc)) from None
         executor = make_executor(node)
         try:
             return node.run(executor, stop)
@@ -628,7 +574,9 @@ def run_main(
     returns 0 before rclpy is initialised (no context, no node, no DDS participant). A node
     of ROS parameters only (no ``options``) refuses any other argument outside
     ``--ros-args``, which rcl would silently ignore; an argparse node's own arguments are
-    its body's, and rclpy sees only the ``--ros-args`` sections."""
+    its body's, and rclpy sees only the ``--ros-args`` sections. Those are checked first
+    (:func:`check_ros_args`: the node's schema, ROS's rules), so what the node would ignore
+    or rcl would raise on is refused in one line before rclpy starts."""
     argv = list(sys.argv if args is None else args)
     own, ros = split_ros_args(argv[1:])
     ros_args: Sequence[str] | None = args
@@ -645,8 +593,17 @@ def run_main(
             return 2
         if interface.options is not None:
             ros_args = argv[:1] + ros
+        try:
+            check_ros_args(ros, interface.executable, interface.schema)
+        except VibTwinError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     stop = StopFlag()
-    init_ros(ros_args)
+    try:
+        init_ros(ros_args)
+    except ROS_ARGUMENT_ERRORS as exc:
+        print(f"error: {one_ros_error_line(exc)}", file=sys.stderr)
+        return 2
     try:
         return body(stop)
     except VibTwinError as exc:

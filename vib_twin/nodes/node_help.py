@@ -39,7 +39,7 @@ class NodeInterface:
     """What ``EXECUTABLE --help`` prints: a schema node's ROS parameters, or an argparse
     node's options (``options`` builds its parser), and its topics."""
 
-    executable: str
+    executable: str  # also the name of its node
     summary: str  # the module docstring: its first paragraph is shown
     publishes: Sequence[NodeTopic] = ()
     subscribes: Sequence[NodeTopic] = ()
