@@ -34,9 +34,10 @@ def test_unknown_key_gets_did_you_mean(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "fragments"),
     [
-        ({"cab_mass": -3.0}, ["cab_mass", "-3.0", "> 0", "kg"]),
+        ({"cab_mass": -3.0}, ["cab_mass", "-3.0", ">= 10 and <= 10000 kg"]),
+        ({"cab_mass": 1e308}, ["cab_mass", "1e+308", ">= 10 and <= 10000 kg"]),
         ({"rate_hz": "fast"}, ["rate_hz", "'fast'", "a number"]),
-        ({"mount_stiffness": [1.0, 2.0]}, ["mount_stiffness", "2 values"]),
+        ({"mount_stiffness": [1e6, 2e6]}, ["mount_stiffness", "2 values"]),
         ({"real_time_factor": float("inf")}, ["real_time_factor", "inf"]),
     ],
 )

@@ -113,6 +113,7 @@ def specs(draw: st.DrawFn) -> ParameterSpec:
         exclusive_minimum=draw(st.booleans()),
         choices=choices,
         length=length,
+        zero_means=draw(st.sampled_from(["", "no limit"])),
     )
 
 
@@ -132,6 +133,8 @@ def expected_value(spec: ParameterSpec, raw: Any) -> Any:
         return f if math.isfinite(f) else None
 
     def in_range(x: float) -> bool:
+        if spec.zero_means and x == 0:
+            return True
         low, high = spec.minimum, spec.maximum
         if low is not None and (x < low or (spec.exclusive_minimum and x == low)):
             return False
@@ -520,13 +523,15 @@ def csv_cases(draw: st.DrawFn) -> CsvCase:
     defect = draw(st.sampled_from([
         None, None, None, "text", "nonfinite", "empty_field", "fields", "repeat", "backwards",
         "gap", "jitter", "header", "few_rows", "no_rows", "empty", "only_comments", "not_utf8",
-        "huge",
+        "huge", "beyond", "step",
     ]))  # fmt: skip
     n = draw(st.integers(1, 3)) if defect == "few_rows" else draw(st.integers(4, 16))
     if defect == "no_rows":
         n = 0
     dt = draw(st.sampled_from(STEPS))
     t0 = draw(st.sampled_from(STARTS))
+    if defect == "step":  # a sample rate beyond 1 Hz .. 1 MHz
+        dt, t0 = draw(st.sampled_from([1e-7, 2.0])), 0.0
     style = draw(st.sampled_from(["repr", "fixed", "exp"]))
     if defect == "jitter":  # a coarse stamp ("0.5") may be off by half a step, by design
         style = "fixed"
@@ -553,10 +558,13 @@ def csv_cases(draw: st.DrawFn) -> CsvCase:
         texts[j][column] = ""
     elif defect == "fields":
         texts[j] = texts[j][:-1] if draw(st.booleans()) else [*texts[j], "0.0"]
-    elif defect == "huge":  # finite numbers whose derivative overflows
+    elif defect == "huge":  # finite numbers whose derivative would overflow
         source, header = "displacement", DISPLACEMENT_HEADER
         for i, row in enumerate(texts):
             row[max(column, 1)] = repr((-1.0) ** i * 1e308)
+    elif defect == "beyond":  # finite, beyond a mount's physical motion
+        limit = "10.5" if source == "displacement" else "1000.5"
+        texts[j][max(column, 1)] = draw(st.sampled_from([limit, "-" + limit, "1e300"]))
     if t0 == 0.0 and defect is None and draw(st.booleans()):
         texts[0][0] = "0e500"  # zero, spelt with an exponent beyond a double's
     lines: list[str] = []
@@ -598,6 +606,8 @@ def csv_cases(draw: st.DrawFn) -> CsvCase:
         case.error_line, case.error_text = row_lines[j], ROW_DEFECTS[defect]
     elif defect in FIRST_ROW_DEFECTS:
         case.error_line, case.error_text = row_lines[0], FIRST_ROW_DEFECTS[defect]
+    elif defect == "step":
+        case.error_line, case.error_text = row_lines[1], "is invalid; valid: a number >= 1e-06"
     else:
         case.error_text = FILE_DEFECTS[defect]
         case.error_line = {"header": header_line, "no_rows": header_line}.get(defect)
@@ -619,8 +629,9 @@ ROW_DEFECTS = {
     "gap": "uniformly sampled",
     "jitter": "uniformly sampled",
     "not_utf8": "not UTF-8",
+    "beyond": "is invalid; valid: a number >= -",
 }
-FIRST_ROW_DEFECTS = {"huge": "overflows"}
+FIRST_ROW_DEFECTS = {"huge": "is invalid; valid: a number >= -10 and <= 10 m"}
 FILE_DEFECTS = {
     "header": "not recognised",
     "few_rows": "data rows",

@@ -79,7 +79,10 @@ class ParameterKind(StrEnum):
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """What one configuration key accepts; ``unit`` is SI and shown in messages."""
+    """What one configuration key accepts; ``unit`` is SI and shown in messages.
+
+    ``minimum``/``maximum`` are the physical bounds of the quantity; ``zero_means``, if
+    given, makes 0 valid besides them and says what it stands for ("no limit")."""
 
     name: str
     kind: ParameterKind
@@ -91,6 +94,7 @@ class ParameterSpec:
     exclusive_minimum: bool = False
     choices: tuple[str, ...] = ()
     length: int | None = None  # fixed array length, if any
+    zero_means: str = ""
 
     def valid_range(self) -> str:
         if self.choices:
@@ -102,6 +106,8 @@ class ParameterSpec:
         )
         high = "" if self.maximum is None else f"<= {self.maximum:g}"
         bound = " and ".join(b for b in (low, high) if b)
+        numeric = self.kind in (ParameterKind.FLOAT, ParameterKind.FLOAT_ARRAY, ParameterKind.INT)
+        zero = f", or 0 ({self.zero_means})" if self.zero_means and numeric else ""
         what = {
             ParameterKind.FLOAT: "a number",
             ParameterKind.FLOAT_ARRAY: "a number or a list of numbers"
@@ -112,7 +118,7 @@ class ParameterSpec:
             ParameterKind.BOOL: "true or false",
         }[self.kind]
         unit = f" {self.unit}" if self.unit else ""
-        return f"{what}{' ' + bound + unit if bound else unit}"
+        return f"{what}{' ' + bound + unit if bound else unit}{zero}"
 
 
 class Schema:
@@ -228,6 +234,8 @@ def _as_float(raw: Any) -> float | None:
 
 
 def _check_range(spec: ParameterSpec, value: float, fail: Any) -> None:
+    if spec.zero_means and value == 0:
+        return
     if spec.minimum is not None:
         if value < spec.minimum or (spec.exclusive_minimum and value == spec.minimum):
             raise fail()

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+from vib_twin.config import ParameterKind, ParameterSpec
 from vib_twin.excitation.checks import as_real
 from vib_twin.excitation.errors import ExcitationError, ExcitationFileError
 
@@ -52,6 +53,21 @@ _HIGHPASS_ORDER: Final = 2
 # MeasuredBaseMotion holds uniform grids only: every step within this fraction of the
 # mean step (float rounding of t0 + k dt stays ~1e-9 even for long records).
 _UNIFORM_RTOL_INTERNAL: Final = 1e-6
+
+
+def _bound(column: str, unit: str, low: float, high: float, typical: float = 0.0) -> ParameterSpec:
+    return ParameterSpec(column, ParameterKind.FLOAT, typical, unit, minimum=low, maximum=high)
+
+
+#: Physical bounds of a file's columns: time in seconds (Unix-epoch stamps of a logger
+#: included), a mount base's height within +-10 m (a record over a hill too) and its
+#: acceleration within ~100 g; and of its step, sample rates from 1 Hz to 1 MHz.
+COLUMN_BOUNDS: Final = {
+    "t": _bound("t", "s", -1e10, 1e10),
+    **{f"q{i}": _bound(f"q{i}", "m", -10.0, 10.0) for i in range(1, N_MOUNTS + 1)},
+    **{f"a{i}": _bound(f"a{i}", "m/s^2", -1000.0, 1000.0) for i in range(1, N_MOUNTS + 1)},
+}
+STEP_BOUND: Final = _bound("time step", "s", 1e-6, 1.0, 1e-3)
 
 _EXPECTED = (
     f"'{','.join(DISPLACEMENT_HEADER)}' (s, m: mount displacements) or "
@@ -386,13 +402,38 @@ def _read_table(path: str | os.PathLike[str]) -> _Table:
             f"{row_lines[0]}-{row_lines[-1]}); at least "
             f"{MIN_SAMPLES} samples are needed",
         )
-    return _Table(
+    table = _Table(
         name,
         header,
         tuple(row_lines),
         np.array(rows, dtype=np.float64),
         np.array(rounding, dtype=np.float64),
     )
+    _check_bounds(table)
+    return table
+
+
+def _within(bound: ParameterSpec, values: FloatArray) -> NDArray[np.bool_]:
+    low, high = bound.minimum, bound.maximum
+    assert low is not None and high is not None  # every bound here has both
+    return (values >= low) & (values <= high)
+
+
+def _check_bounds(table: _Table) -> None:
+    """Every value within its column's physical bounds, else the first one outside them
+    (in file order) is named with its line, as the schema names a parameter."""
+    inside = np.column_stack(
+        [_within(COLUMN_BOUNDS[c], table.values[:, j]) for j, c in enumerate(table.header)]
+    )
+    if not inside.all():
+        i, j = (int(k) for k in np.argwhere(~inside)[0])
+        bound = COLUMN_BOUNDS[table.header[j]]
+        raise _fail(
+            table.name,
+            table.lines[i],
+            f"column {bound.name} = {float(table.values[i, j])!r} is invalid; "
+            f"valid: {bound.valid_range()}",
+        )
 
 
 def _stamp_rounding(text: str) -> float:
@@ -413,15 +454,7 @@ def _stamp_rounding(text: str) -> float:
 def _uniform_time(table: _Table, dt_rtol: float) -> FloatArray:
     """Checked time column, returned as the exact uniform grid it stands for."""
     t = table.values[:, 0]
-    with np.errstate(over="ignore"):
-        steps = np.diff(t)
-    if not np.isfinite(t[-1] - t[0]):
-        raise _fail(
-            table.name,
-            table.lines[-1],
-            f"time runs from {float(t[0])!r} s to {float(t[-1])!r} s, a span beyond the "
-            "range of a double; time must be in seconds",
-        )
+    steps = np.diff(t)
     back = np.flatnonzero(steps <= 0.0)
     if back.size:
         i = int(back[0]) + 1
@@ -433,6 +466,13 @@ def _uniform_time(table: _Table, dt_rtol: float) -> FloatArray:
             "strictly increasing",
         )
     step = float(np.median(steps))
+    if not _within(STEP_BOUND, np.array([step]))[0]:
+        raise _fail(
+            table.name,
+            table.lines[1],
+            f"time step {step!r} s is invalid; valid: {STEP_BOUND.valid_range()} "
+            "(sample rates of 1 Hz to 1 MHz); time must be in seconds",
+        )
     # Text stamps are no better than their digits, but never off by half a step.
     rounding = np.minimum(table.time_rounding[:-1] + table.time_rounding[1:], 0.5 * step)
     allowed = dt_rtol * step + rounding
@@ -491,9 +531,8 @@ def load_base_motion_csv(
     dt = float((time[-1] - time[0]) / (time.size - 1))
     data = table.values[:, 1:]
     if table.header == DISPLACEMENT_HEADER:
-        with np.errstate(over="ignore", invalid="ignore"):
-            velocity = np.asarray(np.gradient(data, dt, axis=0, edge_order=2), dtype=np.float64)
-        _check_derived(table, "velocity", velocity, "m/s")
+        # within the columns' and the step's bounds, nothing computed here can overflow
+        velocity = np.asarray(np.gradient(data, dt, axis=0, edge_order=2), dtype=np.float64)
         return MeasuredBaseMotion(time, data, velocity, "displacement")
 
     duration = float(time[-1] - time[0])
@@ -517,26 +556,8 @@ def load_base_motion_csv(
     integrate = (
         integrate_acceleration if drift_removal == "zero_phase" else integrate_acceleration_causal
     )
-    with np.errstate(over="ignore", invalid="ignore"):
-        displacement, velocity = integrate(data, dt, highpass_hz=highpass_hz)
-    _check_derived(table, "displacement", displacement, "m")
-    _check_derived(table, "velocity", velocity, "m/s")
+    displacement, velocity = integrate(data, dt, highpass_hz=highpass_hz)
     return MeasuredBaseMotion(time, displacement, velocity, "acceleration")
-
-
-def _check_derived(table: _Table, name: str, values: FloatArray, unit: str) -> None:
-    """The file's numbers are finite, but what is computed from them can overflow (a
-    displacement of 1e308 m, a step of 1e-320 s): say so with the first line concerned."""
-    bad = np.flatnonzero(~np.all(np.isfinite(values), axis=1))
-    if bad.size:
-        i = int(bad[0])
-        raise _fail(
-            table.name,
-            table.lines[i],
-            f"the {name} computed from the file overflows ({unit}): the values or the time "
-            f"step ({(table.values[-1, 0] - table.values[0, 0]) / (len(table.lines) - 1):.6g} s)"
-            " are beyond physical scale; give time in s and motion in m or m/s^2",
-        )
 
 
 # ------------------------------------------------------------------------ resampling

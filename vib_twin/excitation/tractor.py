@@ -67,8 +67,9 @@ class TractorBody:
         rear_x = self.front_axle_x - self.wheelbase
         if not rear_x < self.body_cg_x < self.front_axle_x:
             raise ExcitationError(
-                f"tractor.body_cg_x = {self.body_cg_x!r} m must lie between the axles "
-                f"({rear_x:g} .. {self.front_axle_x:g} m)"
+                f"tractor.body_cg_x = {self.body_cg_x!r} m must lie between the axles: the "
+                f"rear at tractor.front_axle_x - tractor.wheelbase = {rear_x:g} m and the "
+                f"front at tractor.front_axle_x = {self.front_axle_x:g} m"
             )
 
     def _matrices(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:

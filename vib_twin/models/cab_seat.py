@@ -31,6 +31,13 @@ from vib_twin.models.linear import (
 from vib_twin.models.modes import Mode, modal_analysis
 
 DOF_NAMES = ("cab_z", "cab_roll", "cab_pitch", "seat_z")
+# the parameters that give each DOF its stiffness (a modal analysis names them if it has none)
+STIFFNESS_OF = {
+    "cab_z": "mount_stiffness",
+    "cab_roll": "mount_stiffness and the mounts' spread in mount_y",
+    "cab_pitch": "mount_stiffness and the mounts' spread in mount_x",
+    "seat_z": "seat_stiffness",
+}
 
 
 @dataclass(frozen=True)
@@ -177,7 +184,11 @@ class CabSeatModel:
     def modes(self) -> list[Mode]:
         """Natural frequencies (undamped and damped), damping ratios and mode shapes."""
         return modal_analysis(
-            self.mass_matrix, self.damping_matrix, self.stiffness_matrix, self.dof_names
+            self.mass_matrix,
+            self.damping_matrix,
+            self.stiffness_matrix,
+            self.dof_names,
+            STIFFNESS_OF,
         )
 
     def frf(self, frequency_hz: FloatArray) -> FrequencyResponse:

@@ -51,9 +51,22 @@ from vib_twin.models.compiled import kernel
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.errors import ModelError
 from vib_twin.models.linear import FloatArray, frequency_response
-from vib_twin.models.modes import Mode, modal_analysis
+from vib_twin.models.modes import Mode, modal_analysis, restoring_modes
 
 DOF_NAMES = ("table_x", "table_y", "table_z", "table_roll", "table_pitch", "table_yaw")
+# the parameters that give each DOF its stiffness (a modal analysis names them if it has none)
+_TILT = (
+    "isolator_stiffness and the isolators' spread (isolator_x, isolator_y) against the "
+    "preload that tips the table (table_mass, the stage's masses, isolator_z, preload_stiffness)"
+)
+STIFFNESS_OF = {
+    "table_x": "isolator_stiffness",
+    "table_y": "isolator_stiffness",
+    "table_z": "isolator_stiffness",
+    "table_roll": _TILT,
+    "table_pitch": _TILT,
+    "table_yaw": "isolator_stiffness and the isolators' spread (isolator_x, isolator_y)",
+}
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 
@@ -311,10 +324,17 @@ class IsolationTableModel:
         m, c, k, _ = self.matrices(self.mass_motion(still, np.zeros(1)))
         return m[0], c[0], k[0]
 
+    def check_stable(self, stage_positions: FloatArray) -> None:
+        """The table stands on its isolators with the stage at ``stage_positions``: every
+        mode has a restoring stiffness (the preload does not tip it), else a ModelError
+        naming the parameters to change."""
+        m, _, k = self.stopped_matrices(stage_positions)
+        restoring_modes(m, k, self.dof_names, STIFFNESS_OF)
+
     def modes(self, stage_positions: FloatArray) -> list[Mode]:
         """The six rigid-body modes of the table once the stage has stopped."""
         m, c, k = self.stopped_matrices(stage_positions)
-        return modal_analysis(m, c, k, self.dof_names)
+        return modal_analysis(m, c, k, self.dof_names, STIFFNESS_OF)
 
     def transmissibility(
         self, frequency_hz: FloatArray, stage_positions: FloatArray

@@ -315,7 +315,14 @@ class RigSimulation:
         """Why the state is no longer a test ('' while it is): non-finite or out of range."""
         x, xg, ph = self.state[:3]
         if not all(math.isfinite(v) for v in self.state):
-            return f"non-finite state {self.state!r}"
+            return (
+                f"non-finite state {self.state!r}: the RK4 step control_period / substeps = "
+                f"{self.integrator.step:g} s is too coarse for the joint's stiffest mode "
+                "(contact_stiffness, contact_damping, seal_modulus, seal_height, "
+                "seal_thickness against the masses and inertias), or the PD "
+                "(proportional_gain, derivative_gain) too strong for control_period: raise "
+                "substeps, or lower control_period or the gains"
+            )
         if abs(ph) > max_yaw:
             return f"yaw {ph:.4g} rad beyond max_yaw = {max_yaw:g} rad"
         if abs(x) > max_ball_x:

@@ -162,6 +162,8 @@ class ModalRecursion:
     def of(cls, phi: FloatArray, gamma_0: FloatArray, gamma_1: FloatArray) -> ModalRecursion | None:
         """The modal form of ``phi``, or None when it is defective or ill-conditioned."""
         eigenvalues, vectors = np.linalg.eig(phi)
+        # eig is real when every eigenvalue is (an overdamped system): the recursion is complex
+        eigenvalues, vectors = eigenvalues.astype(np.complex128), vectors.astype(np.complex128)
         if np.linalg.cond(vectors) > cls.CONDITION_LIMIT:
             return None  # (nearly) repeated modes: keep the step loop
         pairs = int(np.count_nonzero(eigenvalues.imag > 0.0))

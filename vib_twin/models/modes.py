@@ -9,7 +9,7 @@ mode is oscillatory with zeta = 0 on every machine, not "divergent" by 1e-16.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -183,7 +183,11 @@ def state_space_modes(
 
 
 def modal_analysis(
-    mass: FloatArray, damping: FloatArray, stiffness: FloatArray, dof_names: tuple[str, ...]
+    mass: FloatArray,
+    damping: FloatArray,
+    stiffness: FloatArray,
+    dof_names: tuple[str, ...],
+    causes: Mapping[str, str] | None = None,
 ) -> list[Mode]:
     """Modes of a symmetric positive definite (M, K) with any damping, ascending.
 
@@ -191,14 +195,10 @@ def modal_analysis(
     of eig(K, M), scaled to a largest component of +1) it projects onto most (|Phi^T M z|,
     Phi mass-normalised); its damped values are its own. An overdamped mode is two real
     eigenvalues: two entries, shaped by their own eigenvectors.
+
+    A K that is not positive definite is refused (:func:`restoring_modes`).
     """
-    eigvals, eigvecs = scipy.linalg.eigh(stiffness, mass)
-    if np.any(eigvals <= 0.0):
-        raise ModelError(
-            f"stiffness matrix is not positive definite (eigenvalues {eigvals.tolist()}); "
-            "the system has a rigid-body or unstable mode: check the spring constants and "
-            "that the mounts are not collinear"
-        )
+    eigvals, eigvecs = restoring_modes(mass, stiffness, dof_names, causes)
     omega = np.sqrt(eigvals)
     mass_diagonal = np.diag(mass)
     free = set(range(len(omega)))
@@ -216,3 +216,26 @@ def modal_analysis(
             shape = unit_shape(e.displacement)
             modes.append(mode_of(e.value, None, shape, mass_diagonal, dof_names))
     return sorted(modes, key=Mode.sort_key)
+
+
+def restoring_modes(
+    mass: FloatArray,
+    stiffness: FloatArray,
+    dof_names: Sequence[str],
+    causes: Mapping[str, str] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """eig(K, M) of a symmetric (M, K) whose every mode has a restoring stiffness; else a
+    ModelError naming the DOFs without one and, from ``causes`` (DOF -> the parameters that
+    give it its stiffness), what to change."""
+    eigvals, eigvecs = scipy.linalg.eigh(stiffness, mass)
+    unstable = np.flatnonzero(eigvals <= 0.0)
+    if unstable.size:
+        energy = eigvecs[:, unstable] ** 2 * np.diag(mass)[:, None]
+        dofs = list(dict.fromkeys(dof_names[int(i)] for i in np.argmax(energy, axis=0)))
+        hints = dict.fromkeys((causes or {}).get(d, "the spring constants") for d in dofs)
+        raise ModelError(
+            f"{', '.join(dofs)}: no restoring stiffness (eigenvalues "
+            f"{', '.join(f'{v:.4g}' for v in eigvals[unstable])} 1/s^2 of the stiffness over "
+            f"the mass: a rigid-body or statically unstable mode); check {'; '.join(hints)}"
+        )
+    return eigvals, eigvecs

@@ -542,7 +542,12 @@ def integrate_on_grid(
             _NOT_FINITE: "the state became non-finite",
             _STEP_TOO_SMALL: "the step size collapsed",
         }[status]
-        raise ModelError(f"method 'compiled' failed after t = {times[last]!r} s: {why}")
+        raise ModelError(
+            f"method 'compiled' failed after t = {float(times[last]):.6g} s: {why}; the joint "
+            "is too stiff or unstable to integrate: check contact_stiffness, contact_damping, "
+            "seal_modulus, seal_height, seal_thickness and the pressures against the masses "
+            "and inertias"
+        )
     switches = int(counts[3])
     return SimulationResult(
         time=times,

@@ -126,6 +126,15 @@ _NON_NEGATIVE = (
 )
 
 
+# What a failed static solution depends on: the parameters to check, by name.
+_STATICS = (
+    "the seals' stiffness (seal_modulus, seal_correction, seal_height, seal_thickness, "
+    "ball_radius) must carry the weight (slider_mass, ball_mass, gravity) and the pressure "
+    "loads (back_pressure_1, back_pressure_2, internal_pressure on slider_outer_diameter, "
+    "flange_bore and the seal angles); check those"
+)
+
+
 @dataclass(frozen=True)
 class ReflexionJointParameters:
     """Parameters in SI units (kg, m, kg m^2, Pa, rad, N/m, N s/m)."""
@@ -563,12 +572,17 @@ class ReflexionJointModel:
         for _ in range(50):
             res = self.static_forces(q)[free]
             jac = self._static_jacobian(q)[np.ix_(free, free)]
-            step = np.linalg.solve(jac, -res)
+            try:
+                step = np.linalg.solve(jac, -res)
+            except np.linalg.LinAlgError:
+                raise ModelError(
+                    f"no static equilibrium (singular stiffness); {_STATICS}"
+                ) from None
             q[free] += step
             if np.all(np.abs(step[:3]) < 1e-13) and np.all(np.abs(step[3:]) < 1e-11):
                 break
         else:
-            raise ModelError("equilibrium: Newton iteration did not converge")
+            raise ModelError(f"no static equilibrium (Newton did not converge); {_STATICS}")
         # Slider on a stop: its load m1 g s(theta) must press it onto the stop.
         load = self.static_forces(q)[3]
         kw = p.contact_stiffness
@@ -588,7 +602,10 @@ class ReflexionJointModel:
 
         sol = scipy.optimize.root(self._static_res, np.zeros(5), args=(xg, roll), method="hybr")
         if not sol.success:
-            raise ModelError(f"equilibrium with x_G = {xg!r} m: {sol.message}")
+            raise ModelError(
+                f"no static equilibrium with the slider at x_G = {float(xg):.6g} m "
+                f"({' '.join(str(sol.message).split())}); {_STATICS}"
+            )
         q[free] = sol.x
         return q
 

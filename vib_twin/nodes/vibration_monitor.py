@@ -29,23 +29,20 @@ from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_QOS = QoSProfile(depth=10)  # rclpy's default profile: reliable, volatile
+# Physical bounds as the twins' (README "Parameters and their bounds"): waits up to an hour;
+# a settling band from below the best seismic accelerometers' noise to 1 g.
 SCHEMA = Schema(
     [
         ParameterSpec("seat_topics", ParameterKind.STRING_ARRAY, ["/seat/imu"]),
         ParameterSpec("table_topics", ParameterKind.STRING_ARRAY, ["none"]),
-        ParameterSpec("publish_period", ParameterKind.FLOAT, 1.0, "s", minimum=0.05),
         ParameterSpec(
-            "idle_timeout", ParameterKind.FLOAT, 1.0, "s", minimum=0.0, exclusive_minimum=True
+            "publish_period", ParameterKind.FLOAT, 1.0, "s", minimum=0.05, maximum=3600.0
         ),
+        ParameterSpec("idle_timeout", ParameterKind.FLOAT, 1.0, "s", minimum=1e-3, maximum=3600.0),
         ParameterSpec("start_at_rest", ParameterKind.BOOL, True),
         ParameterSpec(
-            "settling_band",
-            ParameterKind.FLOAT,
-            1.6e-4,
-            "m/s^2",
-            minimum=0.0,
-            exclusive_minimum=True,
-        ),  # fmt: skip
+            "settling_band", ParameterKind.FLOAT, 1.6e-4, "m/s^2", minimum=1e-8, maximum=10.0
+        ),
     ]
 )
 
