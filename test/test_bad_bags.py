@@ -28,6 +28,7 @@ from rosbags.typesys import get_types_from_msg
 
 from vib_twin.analysis import cab_seat
 from vib_twin.bag.cdr import imu_layout
+from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import Bag, ImuSeries
 from vib_twin.bag.writer import BagWriter, typestore
 
@@ -286,17 +287,34 @@ def test_a_message_that_does_not_decode_is_named_with_its_file_and_index(
     assert run("bag", "info", str(bag))[0] == 0  # it only counts the messages
 
 
+@pytest.mark.parametrize("value", [math.nan, -math.inf, 1e300, -2.0e6])
 def test_a_non_finite_sample_is_named_and_never_analysed(
-    recorded: list[Message], tmp_path: Path
+    recorded: list[Message], tmp_path: Path, value: float
 ) -> None:
-    def nan_z(data: bytes) -> bytes:
-        offset = imu_layout("seat_link").dtype.fields["linear_acceleration"][1] + 16
-        return data[:offset] + struct.pack("<d", math.nan) + data[offset + 8 :]
+    """NaN, inf and a finite value past what any accelerometer reports (1e6 m/s^2): the
+    reader refuses the sample by message, field and value, for a pass over a topic's
+    columns and for one message decoded alone (export reads those)."""
 
-    bag = write(tmp_path / "nan", spoil(recorded, "/seat/imu", nan_z))
-    assert math.isnan(seat_imu(bag).linear_acceleration[BAD, 2])
-    where = f"bag {bag}: /seat/imu message {BAD} (nan.mcap)"
-    refused(["analyze", str(bag)], f"{where}: linear_acceleration.z is nan")
+    def spoilt_z(data: bytes) -> bytes:
+        offset = imu_layout("seat_link").dtype.fields["linear_acceleration"][1] + 16
+        return data[:offset] + struct.pack("<d", value) + data[offset + 8 :]
+
+    bag = write(tmp_path / "bad", spoil(recorded, "/seat/imu", spoilt_z))
+    where = f"bag {bag}: /seat/imu message {BAD} (bad.mcap)"
+    line = (
+        f"{where}: linear_acceleration.z is {value!r}, not a measured value (valid: finite, "
+        "within ±1e+06 m/s^2"
+    )
+    with Bag(bag) as opened:
+        with pytest.raises(BagError) as columns:
+            opened.imu("/seat/imu")
+        with pytest.raises(BagError) as one_by_one:
+            list(opened.messages("/seat/imu"))
+        assert opened.imu("/cab/imu").linear_acceleration.shape == (1001, 3)  # the others read
+    assert str(columns.value).startswith(line) and str(one_by_one.value) == str(columns.value)
+    refused(["analyze", str(bag)], line)
+    refused(["export", str(bag), "--out", str(tmp_path / "x"), "--topics", "/seat/imu"], line)
+    assert not (tmp_path / "x" / "seat__imu.csv").exists()
 
 
 def test_a_twin_topic_of_another_type_is_refused(recorded: list[Message], tmp_path: Path) -> None:

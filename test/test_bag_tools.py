@@ -97,7 +97,7 @@ def test_reindex_recovers_truncated_file_and_rebuilds_metadata(bag: Path, tmp_pa
                  if t["topic_metadata"]["name"] == "/vib_twin/config"]  # fmt: skip
     assert config["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
     mark = info["custom_data"]["vib_twin.cut_short"]
-    assert mark.startswith(f"{src.name} recovered by `vib-twin bag reindex` (last record"), mark
+    assert mark.startswith(f"{src.name} recovered by `vib-twin bag reindex` (it ends inside"), mark
     assert f"Cut short:         {mark}" in bag_cmd("bag", "info", str(work)).stdout
 
 
@@ -146,9 +146,9 @@ def test_a_bag_marked_cut_short_says_so_in_info_analyze_and_report(
     ("setup", "fragments"),
     [
         ("missing", ["does not exist"]),
-        ("empty_dir", ["no .mcap file"]),
+        ("empty_dir", ["no .mcap or .db3 file"]),
         ("garbage", ["not an MCAP file"]),
-        ("header_only", ["nothing recoverable"]),
+        ("header_only", ["nothing to recover", "x.mcap holds no complete message"]),
     ],
 )
 def test_reindex_errors_name_the_bag(

@@ -69,18 +69,6 @@ def response_total_power(response: CabSeatResponse, fs: float) -> dict[str, floa
     return result
 
 
-def _finite(values: FloatArray, bag: Bag, topic: str, field: str) -> None:
-    """NaN or inf in a recorded series would poison every metric: say where it is."""
-    bad = ~np.isfinite(values)
-    if bad.any():
-        row, col = (int(i[0]) for i in np.nonzero(bad))
-        raise AnalysisError(
-            f"{bag.where(topic, row)}: {field}.{'xyz'[col]} is "
-            f"{values[row, col]} ({int(bad.sum())} non-finite values in {field}); every "
-            "sample must be finite to be analysed"
-        )
-
-
 def _analyze_imu(bag: Bag, topic: str) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """One IMU topic's entry, and the seat's ISO 2631-1 metrics (None for other topics).
 
@@ -88,9 +76,7 @@ def _analyze_imu(bag: Bag, topic: str) -> tuple[dict[str, Any], dict[str, Any] |
     memory of one topic's needed columns, not of the bag (streaming analysis, issue 6).
     """
     fields = ["linear_acceleration"] + (["angular_velocity"] if topic == CAB_IMU else [])
-    series = bag.imu(topic, fields)
-    for field in fields:
-        _finite(getattr(series, field), bag, topic, field)
+    series = bag.imu(topic, fields)  # every sample finite and physical (the reader checks)
     fs = sample_rate(series.stamp_ns, f"bag {bag.path}: {topic}")
     entry: dict[str, Any] = {
         "sample_rate_hz": fs,

@@ -17,13 +17,19 @@ estimate counts alignment before an empty float64 sequence that it then never wr
 JointState without effort comes out 4 bytes longer there, ending in leftover bytes that
 rosbags' deserializer refuses. The bytes here equal rosbags' ``serialize_cdr`` exactly and
 rclpy's in every byte that is not padding (tested).
+
+The values a measured sample can take (:data:`SAMPLE_LIMITS`, by field) are here too: the
+bag reader checks every sample it decodes against them, a column at a time or a message at
+a time (:func:`unmeasured_sample`).
 """
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from operator import attrgetter
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -190,3 +196,58 @@ def set_stamps(rows: Rows, stamp_ns: NDArray[np.int64], what: str) -> None:
         )
     rows["sec"] = sec
     rows["nanosec"] = nanosec
+
+
+# --------------------------------------------------------------------------- samples
+
+# What a measured sample can be: field -> (largest magnitude, unit, why). Beyond it no
+# sensor or machine reports (NaN and inf neither), so a value past it is a fault, refused
+# by name wherever a bag's samples are read; within it every square and sum the analyses
+# form stays finite (1e9 squared, times 1e12 samples, is far below float64's 1.8e308).
+SAMPLE_LIMITS: dict[str, tuple[float, str, str]] = {
+    "orientation": (1.001, "", ": a unit quaternion's components, with rounding"),
+    "angular_velocity": (1e5, "rad/s", ": beyond any gyroscope's range"),
+    "linear_acceleration": (1e6, "m/s^2", ", about 100,000 g: beyond any accelerometer's range"),
+    "position": (1e9, "m or rad", ""),
+    "velocity": (1e6, "m/s or rad/s", ""),
+    "effort": (1e9, "N or N*m", ""),
+    "force": (1e9, "N", ""),
+    "torque": (1e9, "N*m", ""),
+}
+# message type -> its sample fields: (attribute path, components; None: named by m.name)
+MESSAGE_SAMPLES: dict[str, tuple[tuple[str, str | None], ...]] = {
+    "sensor_msgs/msg/Imu": (
+        ("orientation", "xyzw"),
+        ("angular_velocity", "xyz"),
+        ("linear_acceleration", "xyz"),
+    ),
+    "sensor_msgs/msg/JointState": (("position", None), ("velocity", None), ("effort", None)),
+    "geometry_msgs/msg/WrenchStamped": (("wrench.force", "xyz"), ("wrench.torque", "xyz")),
+    "geometry_msgs/msg/Wrench": (("force", "xyz"), ("torque", "xyz")),
+}
+
+
+def not_measured(kind: str, field: str, value: float) -> str:
+    """Why ``value`` of ``field`` (``linear_acceleration.z``, of a SAMPLE_LIMITS ``kind``)
+    is no measured sample."""
+    limit, unit, why = SAMPLE_LIMITS[kind]
+    bound = f"±{limit:g} {unit}".rstrip()
+    return f"{field} is {value!r}, not a measured value (valid: finite, within {bound}{why})"
+
+
+def unmeasured_sample(msgtype: str, message: Any) -> tuple[str, str, float] | None:
+    """The first sample of a decoded message that no sensor reports (NaN, inf, past
+    SAMPLE_LIMITS), as (its kind, field.component, value); None when every one is valid."""
+    for path, components in MESSAGE_SAMPLES.get(msgtype, ()):
+        kind = path.rsplit(".", 1)[-1]
+        limit = SAMPLE_LIMITS[kind][0]
+        value = attrgetter(path)(message)
+        named: Iterable[tuple[str, float]] = (
+            zip(message.name, value, strict=False)
+            if components is None
+            else ((c, getattr(value, c)) for c in components)
+        )
+        for name, v in named:
+            if not abs(v) <= limit:  # NaN compares False
+                return kind, f"{path}.{name}", float(v)
+    return None

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.mcap_format import MAGIC, OP_CHUNK, OP_DATA_END, OP_FOOTER, Chunk, chunk, records
+from vib_twin.bag.metadata import reindex_hint
 
 if sys.version_info >= (3, 14):
     from compression import zstd
@@ -122,7 +123,7 @@ def check_files(bag: Path, files: Sequence[Path]) -> ChunkTally:
             if check.problem:
                 raise BagError(
                     f"bag {bag}: {path.name}: chunk at offset {check.offset} {check.problem}: "
-                    f"the file is damaged; `vib-twin bag reindex {bag}` keeps every other chunk"
+                    f"the file is damaged; {reindex_hint(bag)} keeps every other chunk"
                 )
             chunks += 1
             with_crc += check.stored_crc != 0

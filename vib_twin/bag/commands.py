@@ -25,18 +25,26 @@ def cmd_bag_reindex(args: argparse.Namespace) -> int:
 
     report = reindex(args.bag)
     for f in report.files:
+        kept = f"; damaged original kept as {f.damaged_copy.name}" if f.damaged_copy else ""
         if f.recovered:
-            kept = f"; damaged original kept as {f.damaged_copy.name}" if f.damaged_copy else ""
             state = f"recovered {f.messages} messages ({f.end_reason}){kept}"
-            if f.messages == 0:
-                state = f"nothing recoverable ({f.end_reason}){kept}; not listed"
+        elif f.set_aside and f.damaged_copy is not None:
+            state = (
+                f"holds no complete message ({f.end_reason}); set aside as "
+                f"{f.damaged_copy.name}, not listed"
+            )
         else:
             state = f"intact, {f.messages} messages"
         print(f"{f.path.name}: {state}", file=sys.stderr)
     if report.backup is not None:
         print(f"previous metadata.yaml kept as {report.backup.name}", file=sys.stderr)
     total = sum(f.messages for f in report.files)
-    print(f"wrote {report.metadata_path} ({total} messages)")
+    if report.metadata_path is not None:
+        print(f"wrote {report.metadata_path} ({total} messages)")
+    elif report.files[0].recovered:
+        print(f"wrote {report.bag} ({total} messages)")
+    else:
+        print(f"{report.bag} is intact ({total} messages); nothing written")
     return 0
 
 
@@ -69,7 +77,11 @@ def add_bag_commands(sub: argparse._SubParsersAction) -> None:  # type: ignore[t
         "reindex",
         help="rebuild metadata.yaml; recover the messages of MCAP files cut short (SIGKILL)",
     )
-    p.add_argument("bag", type=Path)
+    p.add_argument(
+        "bag",
+        type=Path,
+        help="a bag directory (MCAP or sqlite3), or one .mcap file alone (recovered in place)",
+    )
     p.set_defaults(func=cmd_bag_reindex)
 
     p = sub.add_parser("export", help="one CSV or Parquet table per topic, fields flattened")

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from vib_twin.bag.errors import BagError
-from vib_twin.bag.metadata import METADATA_FILE
 from vib_twin.bag.reader import Bag
+
+STORAGES = {".mcap": "mcap", ".db3": "sqlite3"}  # a file alone: its storage by its suffix
 
 
 @dataclass(frozen=True)
@@ -41,8 +41,6 @@ def bag_info(path: Path, check: bool = False) -> BagInfo:
     MCAP chunks and their CRCs (every chunk is checked when a bag is opened)."""
     path = Path(path)
     with Bag(path) as bag:
-        if path.is_file():
-            raise BagError(f"bag {path}: give the bag directory (with {METADATA_FILE})")
         first: dict[int, int] = {}
         last: dict[int, int] = {}
         seen: dict[int, int] = {}
@@ -68,9 +66,11 @@ def bag_info(path: Path, check: bool = False) -> BagInfo:
     return BagInfo(
         bag=str(path),
         files=[p.name for p in bag.paths],
-        storage=str(info.get("storage_identifier", "")),
+        storage=str(info.get("storage_identifier", "")) or STORAGES[path.suffix],
         compression=compression,
-        size_bytes=sum(p.stat().st_size for p in path.iterdir() if p.is_file()),
+        size_bytes=sum(
+            p.stat().st_size for p in (path.iterdir() if path.is_dir() else [path]) if p.is_file()
+        ),
         start_ns=start,
         end_ns=end,
         duration_s=(end - start) * 1e-9,

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
 METADATA_FILE = "metadata.yaml"
+STORAGE_SUFFIXES = (".mcap", ".db3")
 VERSION = 9
 # ``custom_data`` key of a bag whose writing stopped before its run or recording ended (an
 # exception, a signal, a failed write); its value says why and what the bag holds
@@ -202,8 +203,27 @@ def _yaml_reason(exc: Exception) -> str:
     return one_line(exc)
 
 
+def reindex_target(path: Path) -> Path:
+    """What ``vib-twin bag reindex`` is given for ``path``: the bag directory a storage file
+    belongs to (beside its metadata.yaml), or the path itself (a bag, one file alone)."""
+    path = Path(path)
+    return path.parent if path.is_file() and (path.parent / METADATA_FILE).exists() else path
+
+
+def unfinished_journal(db3: Path) -> Path | None:
+    """The journal of a transaction an sqlite3 storage file was left in (its writer stopped
+    mid-write: the rollback journal or write-ahead log beside it, not empty); None if none.
+    Read as it is, such a file mixes uncommitted pages in; SQLite rolls them back when the
+    file is opened for writing (``vib-twin bag reindex``)."""
+    for suffix in ("-journal", "-wal"):
+        journal = db3.with_name(db3.name + suffix)
+        if journal.is_file() and journal.stat().st_size > 0:
+            return journal
+    return None
+
+
 def reindex_hint(bag: Path) -> str:
-    return f"`vib-twin bag reindex {bag}`"
+    return f"`vib-twin bag reindex {reindex_target(bag)}`"
 
 
 def rebuild(bag: Path, what: str) -> BagError:

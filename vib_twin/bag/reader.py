@@ -28,17 +28,33 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Reader as StorageFileReader
 
-from vib_twin.bag.cdr import NS_PER_S, CdrLayout, imu_layout, joint_state_layout
+from vib_twin.bag.cdr import (
+    NS_PER_S,
+    SAMPLE_LIMITS,
+    CdrLayout,
+    imu_layout,
+    joint_state_layout,
+    not_measured,
+    unmeasured_sample,
+)
 from vib_twin.bag.chunk_crc import ChunkTally, check_files
 from vib_twin.bag.errors import BagError, one_line
-from vib_twin.bag.metadata import METADATA_FILE, YAML_LOADER, cut_short, rebuild, reindex_hint
+from vib_twin.bag.metadata import (
+    METADATA_FILE,
+    STORAGE_SUFFIXES,
+    YAML_LOADER,
+    cut_short,
+    rebuild,
+    reindex_hint,
+    reindex_target,
+    unfinished_journal,
+)
 from vib_twin.bag.metadata import read as read_metadata
 from vib_twin.bag.writer import typestore
 from vib_twin.errors import VibTwinError
 from vib_twin.models.linear import FloatArray
 from vib_twin.ros_interface import CONFIG_TOPIC, message_class
 
-STORAGE_SUFFIXES = (".mcap", ".db3")
 IMU = "sensor_msgs/msg/Imu"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 IMU_FIELDS = ("orientation", "angular_velocity", "linear_acceleration")
@@ -81,6 +97,8 @@ def _read_metadata(bag: Path) -> dict[str, Any]:
             raise BagError(
                 f"bag {bag} is not a bag: it has no {METADATA_FILE} and no .mcap or .db3 file"
             )
+        for name in storage_files:  # a damaged file first: what reindex can do differs
+            _probe(bag, bag / name)
         raise BagError(
             f"bag {bag} has no {METADATA_FILE} (its writer was stopped before writing it?); "
             f"rebuild it from {', '.join(storage_files)} with {reindex_hint(bag)}"
@@ -112,16 +130,18 @@ def _listed_files(bag: Path, info: dict[str, Any]) -> list[Path]:
 
 def _probe(bag: Path, file: Path) -> StorageFile:
     """Open one storage file on its own: its topics, types and message counts."""
+    journal = unfinished_journal(file) if file.suffix == ".db3" else None
+    if journal is not None:  # rosbags would read it as it is, uncommitted pages and all
+        raise BagError(
+            f"bag {bag}: {file.name} was left in the middle of a transaction ({journal.name} "
+            f"beside it: its writer stopped while writing); {reindex_hint(bag)} rolls it back "
+            "to its last commit"
+        )
     try:
         storage = StorageFileReader(file)
         storage.open()
     except Exception as exc:  # rosbags raises several types on damaged files
-        why = " (a writer killed before closing it leaves no footer)"
-        raise BagError(
-            f"bag {bag}: {file.name} is cut short or damaged: {one_line(exc).rstrip('.')}"
-            f"{why if file.suffix == '.mcap' else ''}; recover its complete messages with "
-            f"{reindex_hint(bag)}"
-        ) from None
+        raise _unopened(bag, file, exc) from None
     try:
         counts: dict[str, int] = {}
         types: dict[str, str] = {}
@@ -131,6 +151,36 @@ def _probe(bag: Path, file: Path) -> StorageFile:
         return StorageFile(file.name, counts, types)
     finally:
         storage.close()
+
+
+def _unopened(bag: Path, file: Path, exc: Exception) -> BagError:
+    """Why a storage file does not open, found by the scan ``vib-twin bag reindex`` makes
+    (rosbags' own words name no cause: "File end magic is invalid."), and what to do: the
+    reindex is advised only where it keeps something, or sets the file aside for the
+    others' sake."""
+    from vib_twin.bag.reindex import survey  # only here: it loads the mcap library
+
+    try:
+        kept, why = survey(file)
+    except OSError as error:
+        return BagError(f"bag {bag}: {file.name} cannot be read ({error.strerror})")
+    if kept and why:
+        return BagError(
+            f"bag {bag}: {file.name} is cut short or damaged ({why}); recover its {kept} "
+            f"complete message{'s' if kept > 1 else ''} with {reindex_hint(bag)}"
+        )
+    if not why:  # whole to that scan, yet rosbags cannot open it
+        return BagError(f"bag {bag}: {file.name} cannot be opened by rosbags ({one_line(exc)})")
+    home = reindex_target(bag)
+    others = home.is_dir() and any(
+        p.suffix in STORAGE_SUFFIXES and p != file and p.is_file() for p in home.iterdir()
+    )
+    advice = (
+        f"{reindex_hint(bag)} sets it aside as {file.name}.damaged and lists the other files"
+        if others
+        else "nothing in it can be recovered: copy it again from where it was recorded"
+    )
+    return BagError(f"bag {bag}: {file.name} holds no complete message ({why}); {advice}")
 
 
 def _compare(bag: Path, info: dict[str, Any], files: Sequence[StorageFile]) -> None:
@@ -215,6 +265,10 @@ class Bag:
             self._reader = AnyReader([self.path], default_typestore=typestore())
             self._reader.open()
         except Exception as exc:  # rosbags raises several types on bad bags
+            if self.metadata:  # its files opened one by one: rosbags refuses the metadata
+                raise rebuild(
+                    self.path, f"rosbags cannot read its {METADATA_FILE} ({one_line(exc)})"
+                ) from None
             raise BagError(f"bag {self.path} cannot be read: {one_line(exc)}") from None
 
     def close(self) -> None:
@@ -332,13 +386,18 @@ class Bag:
     def decode(self, raw: bytes, cls: Any, msgtype: str, topic: str, index: int) -> Any:
         """Message ``index`` of ``topic``, decoded by rclpy's own deserialiser (rosbags' is
         stricter than the ROS middleware and refuses the trailing alignment bytes
-        rmw_fastrtps writes after some messages); BagError naming it if it cannot be."""
+        rmw_fastrtps writes after some messages); BagError naming it if it cannot be, or
+        if a sample in it is no measured value (:func:`unmeasured_sample`)."""
         try:
-            return deserialize_message(raw, cls)
+            message = deserialize_message(raw, cls)
         except Exception as exc:  # rclpy raises RMWError and others on bad bytes
             raise BagError(
                 f"{self.where(topic, index)}: cannot be decoded as {msgtype}: {one_line(exc)}"
             ) from None
+        bad = unmeasured_sample(msgtype, message)
+        if bad is not None:
+            raise BagError(f"{self.where(topic, index)}: {not_measured(*bad)}")
+        return message
 
     def messages(self, topic: str) -> Iterator[tuple[int, Any]]:
         """(bag time ns, decoded message) of one topic, in bag order."""
@@ -523,7 +582,22 @@ class _TopicRows:
         for name, values in self.columns.items():
             if name != "stamp_ns":
                 values[start:stop] = rows[name].reshape(n, -1)
+                self._check(name, values[start:stop], start)
         self.count = stop
+
+    def _check(self, name: str, values: NDArray[Any], start: int) -> None:
+        """The messages' samples at once, as :meth:`Bag.decode` checks one message's."""
+        bad = ~(np.abs(values) <= SAMPLE_LIMITS[name][0])  # NaN compares False
+        if not bad.any():
+            return
+        row, col = (int(i[0]) for i in np.nonzero(bad))
+        if self.msgtype == IMU:
+            component = ("xyzw" if name == "orientation" else "xyz")[col]
+        else:
+            component = self.names[col] if col < len(self.names) else str(col)
+        field = f"{name}.{component}"
+        value = float(values[row, col])
+        raise BagError(f"{self.where(start + row)}: {not_measured(name, field, value)}")
 
     def _one_by_one(self, raws: list[bytes]) -> NDArray[np.void]:
         assert self.layout is not None  # set by the first message

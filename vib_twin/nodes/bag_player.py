@@ -367,10 +367,9 @@ def _build(argv: list[str]) -> BagPlayerNode:
     for name, valid, ok, kind in NUMBERS:
         text = getattr(args, name)
         setattr(args, name, _number(f"--{name.replace('_', '-')}", text, valid, ok, kind))
-    if not args.bag.exists():
-        raise PlayError(f"bag {str(args.bag)!r} does not exist: give a rosbag2 bag directory")
-    # checked as ``analyze`` checks it (its metadata against its files, every chunk's CRC)
-    # before the first message goes out: rosbags would stop mid-play
+    # opened and checked as ``analyze`` opens it (the same line and advice for a bag that is
+    # missing, not a bag, cut short, its metadata missing or stale, a chunk damaged) before
+    # the first message goes out: rosbags would stop mid-play
     bag = Bag(args.bag)
     try:
         return BagPlayerNode(bag, _plan(bag, args), args)
