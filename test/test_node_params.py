@@ -171,6 +171,31 @@ def test_a_node_refuses_bad_ros_args_in_one_line_before_rclpy_starts(
     assert not (tmp_path / "bag").exists()  # nothing written
 
 
+@pytest.mark.parametrize(
+    ("args", "start"),
+    [
+        (["--bogus"], "error: --ros-args: unknown ROS arguments ['--bogus'] (see --help)"),
+        (
+            ["--log-level", "bogus"],
+            "error: ROS 2 refused to start: failed to initialize rcl: Couldn't parse log "
+            "level: '--log-level bogus'. Error: Argument does not use a valid severity level",
+        ),
+        (["-r", "foo"], "error: ROS 2 refused to start: failed to initialize rcl: Couldn't "),
+    ],
+)
+def test_what_rcl_alone_refuses_is_one_line_too(
+    args: list[str], start: str, ros_env: dict[str, str]
+) -> None:
+    """rcl's own log line ("Failed to parse global arguments") is held back: one line."""
+    result = subprocess.run(
+        [exe("stage_trajectory"), "--ros-args", *args],
+        env=ros_env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.startswith(start) and result.stderr.count("\n") == 1, result.stderr
+    assert ", at /" not in result.stderr  # rcl's source locations are left out
+
+
 def _refused_in_process(
     interface: NodeInterface, *ros_args: str, own: tuple[str, ...] = ()
 ) -> tuple[int, str]:

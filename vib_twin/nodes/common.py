@@ -7,6 +7,7 @@ import gc
 import os
 import signal
 import sys
+import tempfile
 import time
 from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Collection, Iterable, Sequence
@@ -60,10 +61,23 @@ def log(node: Node) -> Any:
 
 
 def init_ros(args: Sequence[str] | None) -> None:
-    rclpy.init(
-        args=list(args) if args is not None else None,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    """``rclpy.init``. Arguments rcl refuses raise (:data:`ROS_ARGUMENT_ERRORS`) after rcl
+    logged ``Failed to parse global arguments`` on stderr: that line is held back, the
+    error says more; what rcl logs when it starts is passed on."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            rclpy.init(
+                args=list(args) if args is not None else None,
+                signal_handler_options=SignalHandlerOptions.NO,
+            )
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        sys.stderr.write(held.read().decode(errors="replace"))
 
 
 def make_executor(node: Node) -> SingleThreadedExecutor:
