@@ -320,10 +320,10 @@ def test_recorder_and_sim_exit_promptly_on_a_signal(
 @pytest.mark.parametrize(
     ("args", "fragments"),
     [
-        (["-p", "cab_mass:=-1.0"], ["cab_mass", "-1.0", "> 0"]),
+        (["-p", "cab_mass:=-1.0"], ["cab_mass", "-1.0", ">= 10 and <= 10000 kg"]),
         (["-p", "rate_hz:=fast"], ["rate_hz", "'fast'"]),
         (["-p", "scenario:=moon_road"], ["scenario", "moon_road", "bumps_both_sides_4p4kmh"]),
-        (["-p", "mount_stiffness:=[1.0, 2.0]"], ["mount_stiffness", "2 values"]),
+        (["-p", "mount_stiffness:=[1.0e6, 2.0e6]"], ["mount_stiffness", "2 values"]),
     ],
 )
 def test_sim_refuses_bad_parameters_with_one_line(

@@ -37,4 +37,5 @@ def test_bad_sweep_requests_fail_before_any_worker_starts() -> None:
     with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
         run_sweep("cab_seat", values, "mount_stiffness", [1e6], "dask", 1, "tcp://127.0.0.1:9")
     bad = vib_twin(*ARGS[:5], "-5", "--backend", "process", check=False)
-    assert bad.returncode == 2 and "mount_stiffness" in bad.stderr and "> 0" in bad.stderr
+    assert bad.returncode == 2 and "mount_stiffness" in bad.stderr
+    assert ">= 100 and <= 1e+09 N/m" in bad.stderr

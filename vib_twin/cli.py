@@ -299,6 +299,32 @@ def cmd_restoring_moment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_params(args: argparse.Namespace) -> int:
+    """A twin's parameters and what its input files may hold: name, default, unit, physical
+    bounds (what --set, --config, the nodes' -p and the file readers refuse beyond them)."""
+    from vib_twin.nodes.node_help import parameter_lines
+    from vib_twin.systems import get_system
+
+    system = get_system(args.system)
+    parts = {"parameters": system.schema, **system.file_schemas}
+    if args.json:
+        keys = ("name", "default", "unit", "minimum", "maximum", "zero_means", "description")
+        doc: dict[str, list[dict[str, Any]]] = {}
+        for part, schema in parts.items():
+            specs = schema.specs.values()
+            doc[part] = [
+                {k: getattr(s, k) for k in keys} | {"valid": s.valid_range()} for s in specs
+            ]
+        print(as_json(doc))
+        return 0
+    how = "set with --set NAME=VALUE or a --config params file"
+    for part, schema in parts.items():
+        print(f"{args.system}: {part} (NAME = DEFAULT UNIT, then the valid values; {how}):")
+        print("\n".join(line for s in schema.specs.values() for line in parameter_lines(s)))
+        how = "in the file"
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vib-twin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -306,7 +332,8 @@ def build_parser() -> argparse.ArgumentParser:
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("system", choices=SYSTEM_NAMES)
         p.add_argument("--config", type=Path, help="ROS 2 params file overriding the defaults")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a key")
+        keys = "override a key (vib-twin params SYSTEM lists the keys and their valid ranges)"
+        p.add_argument("--set", action="append", metavar="KEY=VALUE", help=keys)
 
     p = sub.add_parser("modes", help="natural frequencies, damping ratios, mode shapes")
     common(p)
@@ -368,6 +395,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, metavar="PNG", help="also draw Figs. 5-6 to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_restoring_moment)
+
+    p = sub.add_parser("params", help="a twin's parameters: defaults, units, valid ranges")
+    p.add_argument("system", choices=SYSTEM_NAMES)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_params)
 
     from vib_twin.analysis.report_commands import add_report_commands
     from vib_twin.bag.commands import add_bag_commands

@@ -86,6 +86,8 @@ class TwinSystem(Protocol):
     # nodes whose params-file sections also configure an offline run (keys "<node>.<key>")
     companion_nodes: tuple[str, ...]
     schema: Schema
+    # what the twin's input files may hold, with physical bounds, by part of a file
+    file_schemas: Mapping[str, Schema]
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]: ...
 
@@ -115,6 +117,21 @@ class TwinSystem(Protocol):
         ...
 
 
+# Physical bounds shared by every twin (each twin's schema has the rest beside its keys).
+RUN_S = 1e8  # longest run, s (~3 years: any durability test)
+TIMEOUT_S = 3600.0  # longest wait or timeout, s: a peer silent for an hour is not coming
+
+
+def imu_variance_specs(acceleration: float, rate: float, orientation: float) -> list[ParameterSpec]:
+    """The three ``imu.*_variance`` parameters (REP-145) with these defaults: at most the
+    square of an IMU's full scale (100 m/s^2, 10 rad/s, pi rad)."""
+    return [
+        spec("imu.linear_acceleration_variance", acceleration, "(m/s^2)^2", 0.0, 1e4),
+        spec("imu.angular_velocity_variance", rate, "(rad/s)^2", 0.0, 100.0),
+        spec("imu.orientation_variance", orientation, "rad^2", 0.0, 10.0),
+    ]
+
+
 def spec(
     name: str,
     default: ParameterValue,
@@ -124,13 +141,19 @@ def spec(
     strict: bool = False,
     **extra: Any,
 ) -> ParameterSpec:
-    """A parameter of its default's kind; ``strict``: the minimum ``low`` is exclusive."""
+    """A parameter of its default's kind; ``strict``: the minimum ``low`` is exclusive.
+
+    A number has physical bounds, ``low`` and ``high`` both (the range a vibration engineer
+    accepts for machines of the twin's class): what is outside them is refused by name."""
     if isinstance(default, list):
         numbers = all(isinstance(v, float | int) for v in default)
         kind = ParameterKind.FLOAT_ARRAY if numbers else ParameterKind.STRING_ARRAY
     else:
         kind = {bool: ParameterKind.BOOL, int: ParameterKind.INT, float: ParameterKind.FLOAT,
                 str: ParameterKind.STRING}[type(default)]  # fmt: skip
+    numeric = kind in (ParameterKind.FLOAT, ParameterKind.FLOAT_ARRAY, ParameterKind.INT)
+    if numeric and not (low is not None and high is not None and low < high):
+        raise ValueError(f"parameter {name}: a number needs both physical bounds, low < high")
     return ParameterSpec(
         name, kind, default, unit, minimum=low, maximum=high, exclusive_minimum=strict, **extra
     )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, cast
@@ -13,12 +13,14 @@ from vib_twin.config import ParameterValue, Schema, as_float, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.excitation.broadband import BroadbandBaseAcceleration
 from vib_twin.excitation.measured import (
+    COLUMN_BOUNDS,
     DRIFT_REMOVAL,
+    STEP_BOUND,
     CausalDoubleIntegrator,
     load_base_motion_csv,
     resample,
 )
-from vib_twin.excitation.road import HalfSineBumps, Iso8608Road, RoadProfile
+from vib_twin.excitation.road import ISO8608_GD_N0, HalfSineBumps, Iso8608Road, RoadProfile
 from vib_twin.excitation.tractor import BaseMotion, TractorBody
 from vib_twin.models.cab_seat import (
     DOF_NAMES,
@@ -47,12 +49,15 @@ from vib_twin.ros_interface import (
 from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
+    RUN_S,
+    TIMEOUT_S,
     ReferenceMode,
     SweepPoint,
     check_supports_span_a_plane,
     check_swept,
     column_segments,
     config_text,
+    imu_variance_specs,
     imu_variances,
     refuse_options,
     row_messages,
@@ -65,59 +70,93 @@ if TYPE_CHECKING:
     from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
-SPAN_M = 100.0  # bound of every position coordinate, m
+# Physical bounds (README "Parameters and their bounds"): tractors, loaders and trucks, from a
+# ride-on mower's cab to a mining truck's. Positions: within the machine's span about the
+# origin; masses, stiffnesses, dampings: the class's range; inertias: mass x (0.1..3 m)^2.
+SPAN_M = 10.0  # bound of every position coordinate, m
+MASS_KG = (10.0, 1e4)  # a cab
+SEAT_KG = (1.0, 500.0)  # a seat, and an operator on it
+INERTIA_KGM2 = (0.1, 1e5)  # the cab's roll and pitch
 
 SCHEMA = Schema(
     [
         spec("scenario", "bumps_both_sides_4p4kmh"),
-        spec("scenarios_file", "", description="path or ''"),
-        spec("excitation_file", "", description="CSV path or ''"),
+        spec("scenarios_file", "", description="path or '' (bounds: vib-twin params cab_seat)"),
+        spec(
+            "excitation_file", "", description="CSV path or '' (bounds: vib-twin params cab_seat)"
+        ),
         spec("drift_removal", "zero_phase", choices=DRIFT_REMOVAL),
-        spec("excitation_highpass", 0.2, "Hz", 0.0, strict=True),
+        spec("excitation_highpass", 0.2, "Hz", 0.01, 20.0),
         spec("base_excitation", "scenario", choices=("scenario", "mount_imu")),
         spec(
             "mount_imu_topics",
             [f"/cab/mount_{i}/imu" for i in range(1, 5)],
             description="one sensor_msgs/Imu topic per mount, in mount order",
         ),
-        spec("idle_timeout", 2.0, "s", 0.0, strict=True),
-        spec("duration", 0.0, "s", 0.0),
+        spec("idle_timeout", 2.0, "s", 1e-3, TIMEOUT_S),
+        spec("duration", 0.0, "s", 0.0, RUN_S),
         spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
-        spec("real_time_factor", 1.0, "", 0.0, 1000.0),
-        spec("wait_for_subscribers", 0, "", 0),
-        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        spec("real_time_factor", 1.0, "", 1e-3, 1000.0, zero_means="as fast as possible"),
+        spec("wait_for_subscribers", 0, "", 0, 1000),
+        spec("wait_timeout", 10.0, "s", 1e-3, TIMEOUT_S),
         spec("cab_frame", "cab_link"),
         spec("seat_frame", "seat_link"),
-        spec("cab_mass", 325.5, "kg", 0.0, strict=True),
-        spec("cab_roll_inertia", 171.7, "kg*m^2", 0.0, strict=True),
-        spec("cab_pitch_inertia", 174.5, "kg*m^2", 0.0, strict=True),
+        spec("cab_mass", 325.5, "kg", *MASS_KG),
+        spec("cab_roll_inertia", 171.7, "kg*m^2", *INERTIA_KGM2),
+        spec("cab_pitch_inertia", 174.5, "kg*m^2", *INERTIA_KGM2),
         spec("cab_cg_x", -0.968, "m", -SPAN_M, SPAN_M),
         spec("cab_cg_y", 0.0, "m", -SPAN_M, SPAN_M),
-        spec("seat_mass", 18.0, "kg", 0.0, strict=True),
-        spec("operator_mass", 0.0, "kg", 0.0, 500.0),
+        spec("seat_mass", 18.0, "kg", *SEAT_KG),
+        spec("operator_mass", 0.0, "kg", 0.0, SEAT_KG[1]),
         spec("seat_x", -1.178, "m", -SPAN_M, SPAN_M),
         spec("seat_y", 0.0, "m", -SPAN_M, SPAN_M),
-        spec("seat_stiffness", 12900.0, "N/m", 0.0, strict=True),
-        spec("seat_damping", 677.0, "N*s/m", 0.0),
+        spec("seat_stiffness", 12900.0, "N/m", 100.0, 1e7),
+        spec("seat_damping", 677.0, "N*s/m", 0.0, 1e6),
         spec("mount_x", [-0.25, -0.25, -1.288, -1.288], "m", -SPAN_M, SPAN_M),
         spec("mount_y", [0.348, -0.348, 0.396, -0.396], "m", -SPAN_M, SPAN_M),
-        spec("mount_stiffness", [3693500.0] * 4, "N/m", 0.0, strict=True),
-        spec("mount_damping", [1558.7] * 4, "N*s/m", 0.0),
-        spec("imu.linear_acceleration_variance", 1e-4, "(m/s^2)^2", 0.0),
-        spec("imu.angular_velocity_variance", 1e-6, "(rad/s)^2", 0.0),
-        spec("imu.orientation_variance", 1e-6, "rad^2", 0.0),
-        spec("tractor.wheelbase", 2.0, "m", 0.0, strict=True),
+        spec("mount_stiffness", [3693500.0] * 4, "N/m", 100.0, 1e9),
+        spec("mount_damping", [1558.7] * 4, "N*s/m", 0.0, 1e6),
+        *imu_variance_specs(1e-4, 1e-6, 1e-6),
+        spec("tractor.wheelbase", 2.0, "m", 0.5, SPAN_M),
         spec("tractor.front_axle_x", 0.75, "m", -SPAN_M, SPAN_M),
-        spec("tractor.front_track", 1.25, "m", 0.0, strict=True),
-        spec("tractor.rear_track", 1.30, "m", 0.0, strict=True),
-        spec("tractor.body_mass", 1800.0, "kg", 0.0, strict=True),
-        spec("tractor.body_roll_inertia", 550.0, "kg*m^2", 0.0, strict=True),
-        spec("tractor.body_pitch_inertia", 1800.0, "kg*m^2", 0.0, strict=True),
+        spec("tractor.front_track", 1.25, "m", 0.5, 5.0),
+        spec("tractor.rear_track", 1.30, "m", 0.5, 5.0),
+        spec("tractor.body_mass", 1800.0, "kg", 100.0, 1e5),
+        spec("tractor.body_roll_inertia", 550.0, "kg*m^2", 1.0, 1e6),
+        spec("tractor.body_pitch_inertia", 1800.0, "kg*m^2", 1.0, 1e6),
         spec("tractor.body_cg_x", -0.45, "m", -SPAN_M, SPAN_M),
-        spec("tractor.front_tyre_stiffness", 180000.0, "N/m", 0.0, strict=True),
-        spec("tractor.front_tyre_damping", 1500.0, "N*s/m", 0.0, strict=True),
-        spec("tractor.rear_tyre_stiffness", 300000.0, "N/m", 0.0, strict=True),
-        spec("tractor.rear_tyre_damping", 2500.0, "N*s/m", 0.0, strict=True),
+        spec("tractor.front_tyre_stiffness", 180000.0, "N/m", 1e4, 1e7),
+        spec("tractor.front_tyre_damping", 1500.0, "N*s/m", 10.0, 1e5),
+        spec("tractor.rear_tyre_stiffness", 300000.0, "N/m", 1e4, 1e7),
+        spec("tractor.rear_tyre_damping", 2500.0, "N*s/m", 10.0, 1e5),
+    ]
+)
+
+# What a scenarios file may say of a scenario (its overrides are parameters: SCHEMA) and of
+# the test road's bumps, with the same physical bounds.
+SCENARIO_SCHEMA = Schema(
+    [
+        spec("description", ""),
+        spec("road", "bumps", choices=("bumps", "iso8608", "broadband")),
+        spec("speed", 1.0, "m/s", 0.01, 40.0),  # a creeping tractor .. a truck on a highway
+        spec("sides", "both", choices=("left", "both")),
+        spec("road_class", "A", choices=tuple(ISO8608_GD_N0)),
+        spec("distance", 40.0, "m", 1.0, 1e4),
+        spec("seed", 0, "", 0, 10**9),
+        spec("psd", 0.0, "(m/s^2)^2/Hz", 1e-9, 100.0, zero_means="not broadband"),
+        spec("f_low", 1.0, "Hz", 0.01, 1000.0),
+        spec("f_high", 50.0, "Hz", 0.01, 1000.0),
+        spec("duration", 30.0, "s", 1e-3, RUN_S),
+    ]
+)
+BUMP_SCHEMA = Schema(
+    [
+        spec("height", 0.086, "m", 1e-3, 0.5),
+        spec("length", 2.0, "m", 0.05, 20.0),
+        spec("gap", 2.75, "m", 0.0, 100.0),
+        spec("count", 3, "", 1, 1000),
+        spec("start", 3.0, "m", 0.0, 1000.0),
+        spec("settle", 3.0, "s", 0.0, TIMEOUT_S),
     ]
 )
 
@@ -203,45 +242,38 @@ def tractor_from(values: Mapping[str, ParameterValue]) -> TractorBody:
 
 
 def load_scenarios(path: Path) -> tuple[dict[str, Scenario], BumpGeometry]:
+    """The scenarios and the bumps of a scenarios file, every value within the physical
+    bounds of :data:`SCENARIO_SCHEMA` and :data:`BUMP_SCHEMA` (refused by file and key)."""
     document = read_yaml(path)
     if not isinstance(document, Mapping):
         raise ConfigError(f"{path}: expected a mapping of scenario names")
     geometry_raw = document.get("bump_geometry")
     if not isinstance(geometry_raw, Mapping):
         raise ConfigError(f"{path}: missing 'bump_geometry' mapping")
-    try:
-        geometry = BumpGeometry(**{k: geometry_raw[k] for k in BumpGeometry.__dataclass_fields__})
-    except KeyError as exc:
-        raise ConfigError(f"{path}: bump_geometry lacks key {exc}") from None
+    _require(geometry_raw, BUMP_SCHEMA.specs, f"{path}: bump_geometry")
+    bumps: dict[str, Any] = BUMP_SCHEMA.check(geometry_raw, f"{path}: bump_geometry")
+    geometry = BumpGeometry(**bumps)
     scenarios: dict[str, Scenario] = {}
-    allowed = set(Scenario.__dataclass_fields__) - {"name"}
     for name, raw in document.items():
         if name == "bump_geometry":
             continue
+        where = f"{path}: scenario '{name}'"
         if not isinstance(raw, Mapping):
-            raise ConfigError(f"{path}: scenario '{name}' must be a mapping")
-        unknown = set(raw) - allowed
-        if unknown:
-            raise ConfigError(
-                f"{path}: scenario '{name}' has unknown keys {sorted(unknown)}; "
-                f"valid: {sorted(allowed)}"
-            )
-        scenario = Scenario(name=str(name), **raw)
-        if scenario.road not in ("bumps", "iso8608", "broadband"):
-            raise ConfigError(
-                f"{path}: scenario '{name}': road = {scenario.road!r}; "
-                "valid: bumps, iso8608, broadband"
-            )
-        if scenario.sides not in ("left", "both"):
-            raise ConfigError(
-                f"{path}: scenario '{name}': sides = {scenario.sides!r}; valid: left, both"
-            )
-        if not (isinstance(scenario.speed, int | float) and scenario.speed > 0):
-            raise ConfigError(
-                f"{path}: scenario '{name}': speed = {scenario.speed!r}; valid: > 0 m/s"
-            )
-        scenarios[str(name)] = scenario
+            raise ConfigError(f"{where} must be a mapping")
+        overrides = raw.get("overrides")
+        if overrides is not None and not isinstance(overrides, Mapping):
+            raise ConfigError(f"{where}: overrides must be a mapping of parameters")
+        fields = {k: v for k, v in raw.items() if k != "overrides"}
+        _require(fields, ("road", "speed"), where)
+        checked: dict[str, Any] = {"description": ""} | SCENARIO_SCHEMA.check(fields, where)
+        scenarios[str(name)] = Scenario(name=str(name), overrides=overrides, **checked)
     return scenarios, geometry
+
+
+def _require(raw: Mapping[Any, Any], keys: Iterable[str], where: str) -> None:
+    missing = [k for k in keys if k not in raw]
+    if missing:
+        raise ConfigError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
 
 
 def _same_step(time: FloatArray, dt: float) -> bool:
@@ -502,6 +534,11 @@ class CabSeatSystem:
     params_file = "cab_seat.yaml"
     companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
+    file_schemas: Mapping[str, Schema] = {
+        "a scenario of scenarios_file": SCENARIO_SCHEMA,
+        "bump_geometry of scenarios_file": BUMP_SCHEMA,
+        "the columns of excitation_file": Schema([*COLUMN_BOUNDS.values(), STEP_BOUND]),
+    }
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(CabSeatTwin(values).scenarios)

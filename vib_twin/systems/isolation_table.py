@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -11,7 +12,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vib_twin.config import ParameterValue, Schema, as_float, as_floats, read_yaml
+from vib_twin.config import ParameterValue, Schema, as_float, as_floats, coerce, read_yaml
 from vib_twin.errors import ConfigError, VibTwinError
 from vib_twin.excitation.stage import (
     STAGE_JOINTS,
@@ -48,12 +49,15 @@ from vib_twin.ros_interface import (
 from vib_twin.runs import Run, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
+    RUN_S,
+    TIMEOUT_S,
     ReferenceMode,
     SweepPoint,
     check_supports_span_a_plane,
     check_swept,
     column_segments,
     config_text,
+    imu_variance_specs,
     imu_variances,
     refuse_options,
     row_messages,
@@ -66,30 +70,43 @@ if TYPE_CHECKING:
     from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
+# Physical bounds (README "Parameters and their bounds"): isolated tables and machine bases,
+# from an optical breadboard to a lithography stage's granite. Positions: within the table's
+# span about its centre of gravity; inertias: mass x (up to the span)^2.
+SPAN_M = 20.0  # bound of every position coordinate and dimension, m
+TABLE_KG = (1.0, 1e5)
+
 SCHEMA = Schema(
     [
         spec("scenario", "lcd_inspection_diagonal"),
-        spec("scenarios_file", ""),
-        spec("duration", 0.0, "s", 0.0),
+        spec(
+            "scenarios_file", "", description="path or '' (bounds: vib-twin params isolation_table)"
+        ),
+        spec("duration", 0.0, "s", 0.0, RUN_S),
         spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
-        spec("real_time_factor", 1.0, "", 0.0, 1000.0),
-        spec("wait_for_subscribers", 0, low=0),
-        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        spec("real_time_factor", 1.0, "", 1e-3, 1000.0, zero_means="as fast as possible"),
+        spec("wait_for_subscribers", 0, "", 0, 1000),
+        spec("wait_timeout", 10.0, "s", 1e-3, TIMEOUT_S),
         spec("table_frame", "table_link"),
-        spec("table_mass", 4400.0, "kg", 0.0, strict=True),
-        spec("table_length", 2.0, "m", 0.0, strict=True),
-        spec("table_width", 1.0, "m", 0.0, strict=True),
-        spec("table_thickness", 0.3, "m", 0.0, strict=True),
-        spec("table_inertia", [0.0, 0.0, 0.0], "kg*m^2", 0.0),
-        spec("isolator_x", [1.0, 1.0, -1.0, -1.0], "m", -100.0, 100.0),
-        spec("isolator_y", [0.5, -0.5, 0.5, -0.5], "m", -100.0, 100.0),
-        spec("isolator_z", [-0.15, -0.15, -0.15, -0.15], "m", -100.0, 100.0),
-        spec("isolator_stiffness", 570000.0, "N/m", 0.0, strict=True),
-        spec("isolator_damping", 5700.0, "N*s/m", 0.0),
+        spec("table_mass", 4400.0, "kg", *TABLE_KG),
+        spec("table_length", 2.0, "m", 0.01, SPAN_M),
+        spec("table_width", 1.0, "m", 0.01, SPAN_M),
+        spec("table_thickness", 0.3, "m", 0.01, SPAN_M),
+        spec(
+            "table_inertia",
+            [0.0, 0.0, 0.0],
+            "kg*m^2",
+            1e-3,
+            1e7,
+            zero_means="all three: a uniform box of table_mass and the table's dimensions",
+        ),
+        spec("isolator_x", [1.0, 1.0, -1.0, -1.0], "m", -SPAN_M, SPAN_M),
+        spec("isolator_y", [0.5, -0.5, 0.5, -0.5], "m", -SPAN_M, SPAN_M),
+        spec("isolator_z", [-0.15, -0.15, -0.15, -0.15], "m", -SPAN_M, SPAN_M),
+        spec("isolator_stiffness", 570000.0, "N/m", 100.0, 1e9),
+        spec("isolator_damping", 5700.0, "N*s/m", 0.0, 1e7),
         spec("preload_stiffness", True),
-        spec("imu.linear_acceleration_variance", 1e-8, "(m/s^2)^2", 0.0),
-        spec("imu.angular_velocity_variance", 1e-10, "(rad/s)^2", 0.0),
-        spec("imu.orientation_variance", 1e-10, "rad^2", 0.0),
+        *imu_variance_specs(1e-8, 1e-10, 1e-10),
     ]
 )
 STAGE_SCHEMA = Schema(SCHEMA.specs[k] for k in ("scenario", "scenarios_file", "rate_hz"))
@@ -100,6 +117,54 @@ TABLE_JOINT_TOPIC = "/table/joint_states"
 STAGE_JOINT_TOPIC = "/xy_stage/joint_states"
 TRAJECTORY_TOPIC = "/xy_stage/trajectory"
 SWEEP_PARAMETERS = ("isolator_stiffness", "isolator_damping", "table_mass", "stage_acceleration")
+# a sweep's scale of every move's acceleration and jerk (the scenario's moves are bounded too)
+STAGE_ACCELERATION = spec(
+    "stage_acceleration", 1.0, "", 0.01, 100.0, description="scale of the moves' accelerations"
+)
+
+
+# What a scenarios file may say, with physical bounds: the stage's moving masses, its motion
+# (a sine, moves or a raster of trapezoidal or S-curve strokes) and the settling time after.
+SCENARIO_SCHEMA = Schema([spec("description", ""), spec("settle_time", 0.0, "s", 0.0, TIMEOUT_S)])
+MASS_SCHEMA = Schema(
+    [
+        spec("name", ""),
+        spec("mass", 1.0, "kg", 1e-3, TABLE_KG[1]),
+        spec("height", 0.0, "m", -SPAN_M, SPAN_M),
+        spec("x_joint", "", choices=STAGE_JOINTS),
+        spec("y_joint", "", choices=STAGE_JOINTS),
+        spec("x", 0.0, "m", -SPAN_M, SPAN_M),
+        spec("y", 0.0, "m", -SPAN_M, SPAN_M),
+    ]
+)
+MOTION_TYPES = ("sine", "moves", "raster")
+SINE_SCHEMA = Schema(
+    [
+        spec("type", "sine", choices=MOTION_TYPES),
+        spec("joint", "stage_x", choices=STAGE_JOINTS),
+        spec("amplitude", 0.1, "m", 1e-6, SPAN_M),
+        spec("omega", 1.0, "rad/s", 1e-3, 1e4),
+        spec("phase", 0.0, "rad", -2 * math.pi, 2 * math.pi),
+        spec("duration", 1.0, "s", 1e-3, RUN_S),
+        spec("step", 0.001, "s", 1e-6, 1.0),
+    ]
+)
+MOVE_SCHEMA = Schema(
+    [
+        spec("stroke", 0.1, "m", 1e-6, SPAN_M),
+        spec("speed", 0.1, "m/s", 1e-6, 10.0),
+        spec("acceleration", 0.5, "m/s^2", 1e-6, 100.0),  # linear motors: to ~10 g
+        spec("jerk", 10.0, "m/s^3", 1e-3, 1e6),
+        spec("dwell_after", 0.0, "s", 0.0, TIMEOUT_S),
+        spec("dwell_before", 0.0, "s", 0.0, TIMEOUT_S),
+    ]
+)
+MOTION_SCHEMA = Schema(
+    [
+        *(spec(f"start.{j}", 0.0, "m", -SPAN_M, SPAN_M) for j in STAGE_JOINTS),
+        spec("lines", 1, "", 1, 10000),
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -112,59 +177,91 @@ class TableScenario:
 
     def trajectory(self, acceleration_scale: float = 1.0) -> StageTrajectory:
         """The planned stage motion (``acceleration_scale`` for sweeps of the stage's
-        acceleration: every move's acceleration, and jerk, scaled by it)."""
+        acceleration: every move's acceleration, and jerk, scaled by it); every position
+        on the table's span."""
+        trajectory = self._planned(acceleration_scale)
+        reach = np.abs(trajectory.position).max(axis=0)
+        for joint, far in zip(trajectory.joint_names, reach, strict=True):
+            if far > SPAN_M:
+                raise ConfigError(
+                    f"scenario '{self.name}': the stage's {joint} reaches {float(far):.6g} m "
+                    f"from the table's centre; valid: within +-{SPAN_M:g} m"
+                )
+        return trajectory
+
+    def _planned(self, acceleration_scale: float) -> StageTrajectory:
+        where = f"scenario '{self.name}': motion"
         m = self.motion
         kind = m.get("type")
         try:
             if kind == "sine":
+                sine: dict[str, Any] = SINE_SCHEMA.check(m, where)
+                _require(sine, ("joint", "amplitude", "omega", "phase", "duration"), where)
                 return sine_trajectory(
-                    str(m["joint"]),
-                    float(m["amplitude"]),
-                    float(m["omega"]),
-                    float(m["phase"]),
-                    float(m["duration"]),
-                    step=float(m.get("step", 0.001)),
-                )
-            start = m.get("start", {})
+                    sine["joint"], sine["amplitude"], sine["omega"], sine["phase"],
+                    sine["duration"], step=sine.get("step", 0.001),
+                )  # fmt: skip
             if kind == "moves":
                 moves = m.get("moves", {})
+                if not isinstance(moves, Mapping):
+                    raise ConfigError(f"{where}: moves must map stage joints to lists of moves")
                 unknown = set(moves) - set(STAGE_JOINTS)
                 if unknown:
                     raise ConfigError(
-                        f"moves for unknown joints {sorted(unknown)}; valid: {STAGE_JOINTS}"
+                        f"{where}: moves for unknown joints {sorted(unknown)}; "
+                        f"valid: {STAGE_JOINTS}"
                     )
+                start = _stage_start(m, ("type", "start", "moves"), where)
                 plans = [
-                    [_move(spec, acceleration_scale) for spec in moves.get(j, [])]
+                    [_move(spec, acceleration_scale, where) for spec in moves.get(j, [])]
                     for j in STAGE_JOINTS
                 ]
-                return plan_moves(
-                    STAGE_JOINTS, plans, [float(start.get(j, 0.0)) for j in STAGE_JOINTS]
-                )
+                return plan_moves(STAGE_JOINTS, plans, start)
             if kind == "raster":
+                start = _stage_start(m, ("type", "start", "lines", "scan", "step"), where)
+                lines = MOTION_SCHEMA.check({"lines": m["lines"]}, where)
                 return raster_scan(
-                    _move(m["scan"], acceleration_scale),
-                    _move(m["step"], acceleration_scale),
-                    int(m["lines"]),
-                    [float(start.get(j, 0.0)) for j in STAGE_JOINTS],
+                    _move(m["scan"], acceleration_scale, f"{where}.scan"),
+                    _move(m["step"], acceleration_scale, f"{where}.step"),
+                    int(as_float(lines, "lines")),
+                    start,
                 )
         except KeyError as exc:
             raise ConfigError(f"scenario '{self.name}': motion lacks key {exc}") from None
+        except ConfigError:
+            raise
         except VibTwinError as exc:
             raise ConfigError(f"scenario '{self.name}': {exc}") from None
         raise ConfigError(
-            f"scenario '{self.name}': motion type = {kind!r}; valid: sine, moves, raster"
+            f"scenario '{self.name}': motion type = {kind!r}; valid: {', '.join(MOTION_TYPES)}"
         )
 
 
-def _move(spec: Mapping[str, Any], acceleration_scale: float) -> AxisMove:
-    """An AxisMove from config: ``stroke`` is a length (> 0 m), ``direction`` +1 or -1."""
-    allowed = set(AxisMove.__dataclass_fields__) | {"direction"}
-    unknown = set(spec) - allowed
+def _require(raw: Mapping[str, Any], keys: Sequence[str], where: str) -> None:
+    missing = [k for k in keys if k not in raw]
+    if missing:
+        raise ConfigError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
+
+
+def _stage_start(motion: Mapping[str, Any], keys: Sequence[str], where: str) -> list[float]:
+    """The stage's start position per joint (m, 0 if not given), on the table's span; the
+    motion's other keys are ``keys``."""
+    unknown = sorted(str(k) for k in set(motion) - set(keys))
     if unknown:
-        raise ConfigError(
-            f"move {dict(spec)}: unknown keys {sorted(unknown)}; valid: {sorted(allowed)}"
-        )
-    fields = dict(spec)
+        raise ConfigError(f"{where}: unknown keys {unknown}; valid: {', '.join(keys)}")
+    start = motion.get("start", {})
+    if not isinstance(start, Mapping):
+        raise ConfigError(f"{where}: start must map stage joints to positions (m)")
+    given = {f"start.{j}": v for j, v in start.items()}
+    checked = MOTION_SCHEMA.validate(given, where)  # a joint not given starts at 0
+    return [as_float(checked, f"start.{j}") for j in STAGE_JOINTS]
+
+
+def _move(spec: Any, acceleration_scale: float, where: str) -> AxisMove:
+    """An AxisMove from config: ``stroke`` is a length (> 0 m), ``direction`` +1 or -1."""
+    if not isinstance(spec, Mapping):
+        raise ConfigError(f"{where}: a move is a mapping of stroke, speed, acceleration, ...")
+    fields = {k: v for k, v in spec.items() if not (k == "jerk" and v is None)}
     stroke = fields.get("stroke")
     direction = fields.pop("direction", 1)
     if isinstance(stroke, bool) or not isinstance(stroke, int | float) or not stroke > 0:
@@ -172,10 +269,12 @@ def _move(spec: Mapping[str, Any], acceleration_scale: float) -> AxisMove:
             f"move {dict(spec)}: stroke = {stroke!r} m is invalid; a stroke is a length "
             "> 0 m (give direction: -1 to move towards -x or -y)"
         )
-    if direction not in (1, -1):
+    if direction not in (1, -1) or isinstance(direction, bool):
         raise ConfigError(f"move {dict(spec)}: direction = {direction!r}; valid: 1, -1")
-    fields["stroke"] = direction * float(stroke)
-    move = AxisMove(**fields)
+    checked: dict[str, Any] = MOVE_SCHEMA.check(fields, f"{where}: move {dict(spec)}")
+    _require(checked, ("stroke", "speed", "acceleration"), f"{where}: move {dict(spec)}")
+    checked["stroke"] = direction * checked["stroke"]
+    move = AxisMove(**checked)
     if acceleration_scale != 1.0:
         jerk = None if move.jerk is None else move.jerk * acceleration_scale
         move = replace(move, acceleration=move.acceleration * acceleration_scale, jerk=jerk)
@@ -183,27 +282,42 @@ def _move(spec: Mapping[str, Any], acceleration_scale: float) -> AxisMove:
 
 
 def load_scenarios(path: Path) -> dict[str, TableScenario]:
+    """The scenarios of a scenarios file; their masses and settling times within the
+    physical bounds of :data:`MASS_SCHEMA` and :data:`SCENARIO_SCHEMA` (the motion is
+    checked where it is planned, :meth:`TableScenario.trajectory`)."""
     document = read_yaml(path)
     if not isinstance(document, Mapping):
         raise ConfigError(f"{path}: expected a mapping of scenario names")
     scenarios = {}
     for name, raw in document.items():
+        where = f"{path}: scenario '{name}'"
         if not isinstance(raw, Mapping):
-            raise ConfigError(f"{path}: scenario '{name}' must be a mapping")
-        try:
-            masses = tuple(MovingMass(**m) for m in raw.get("masses", []))
-            scenarios[str(name)] = TableScenario(
-                name=str(name),
-                description=str(raw.get("description", "")),
-                masses=masses,
-                motion=dict(raw["motion"]),
-                settle_time=float(raw.get("settle_time", 0.0)),
-            )
-        except (TypeError, KeyError) as exc:
-            raise ConfigError(f"{path}: scenario '{name}' is malformed ({exc})") from None
-        if scenarios[str(name)].settle_time < 0:
-            raise ConfigError(f"{path}: scenario '{name}': settle_time must be >= 0 s")
+            raise ConfigError(f"{where} must be a mapping")
+        motion = raw.get("motion")
+        if not isinstance(motion, Mapping):
+            raise ConfigError(f"{where}: motion must be a mapping (type: sine, moves or raster)")
+        masses = raw.get("masses", [])
+        if not isinstance(masses, list):
+            raise ConfigError(f"{where}: masses must be a list of moving masses")
+        fields = {k: v for k, v in raw.items() if k not in ("motion", "masses")}
+        checked: dict[str, Any] = SCENARIO_SCHEMA.check(fields, where)
+        scenarios[str(name)] = TableScenario(
+            name=str(name),
+            description=str(checked.get("description", "")),
+            masses=tuple(_moving_mass(m, f"{where}: masses[{i}]") for i, m in enumerate(masses)),
+            motion=dict(motion),
+            settle_time=float(checked.get("settle_time", 0.0)),
+        )
     return scenarios
+
+
+def _moving_mass(raw: Any, where: str) -> MovingMass:
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{where} must be a mapping (name, mass, height, ...)")
+    given = {k: v for k, v in raw.items() if not (k in ("x_joint", "y_joint") and v is None)}
+    checked: dict[str, Any] = MASS_SCHEMA.check(given, where)
+    _require(checked, ("name", "mass", "height"), where)
+    return MovingMass(**checked)
 
 
 SCENARIOS_FILE = "isolation_table_scenarios.yaml"
@@ -360,7 +474,11 @@ class IsolationTableTwin:
         return trajectory_from_message(trajectory_message(plan))
 
     def model(self, trajectory: StageTrajectory) -> IsolationTableModel:
-        return IsolationTableModel(self.parameters, trajectory.joint_names)
+        """The table's model for this stage motion; refused if the table would tip over
+        its isolators with the stage where it starts (it would run away, not vibrate)."""
+        model = IsolationTableModel(self.parameters, trajectory.joint_names)
+        model.check_stable(trajectory.position[0])
+        return model
 
     def duration(self, trajectory: StageTrajectory) -> float:
         given = as_float(self.values, "duration")
@@ -421,6 +539,13 @@ class IsolationTableSystem:
     params_file = "isolation_table.yaml"
     companion_nodes: tuple[str, ...] = ()
     schema = SCHEMA
+    file_schemas: Mapping[str, Schema] = {
+        "a scenario of scenarios_file": SCENARIO_SCHEMA,
+        "a moving mass of a scenario (masses)": MASS_SCHEMA,
+        "a sine motion (type: sine)": SINE_SCHEMA,
+        "a move of a motion (moves, raster scan and step)": MOVE_SCHEMA,
+        "the start and lines of a motion": MOTION_SCHEMA,
+    }
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
@@ -467,9 +592,8 @@ class IsolationTableSystem:
             scale = 1.0
             changed = dict(values)
             if parameter == "stage_acceleration":
-                if not value > 0:
-                    raise ConfigError(f"--values: stage_acceleration scale {value!r} must be > 0")
-                scale = float(value)
+                checked = {parameter: coerce(STAGE_ACCELERATION, value, "--values")}
+                scale = as_float(checked, parameter)
             else:
                 changed |= SCHEMA.check({parameter: value}, "--values")
             twin = IsolationTableTwin(changed, acceleration_scale=scale)

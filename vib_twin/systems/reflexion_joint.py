@@ -25,8 +25,9 @@ import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from vib_twin.config import ParameterValue, Schema, as_float, read_yaml
+from vib_twin.config import ParameterValue, Schema, as_float, as_floats, read_yaml
 from vib_twin.errors import ConfigError
+from vib_twin.models.errors import ModelError
 from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.modes import Mode
@@ -53,6 +54,8 @@ from vib_twin.ros_interface import (
 from vib_twin.runs import Run, Segment, StampArray, one_message
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
+    RUN_S,
+    TIMEOUT_S,
     ReferenceMode,
     SweepPoint,
     column_segments,
@@ -83,61 +86,78 @@ CONTROLLER_NODE = "yaw_controller"
 SCENARIO_KINDS = ("free", "forced", "yaw_test")
 INITIAL_STATES = ("neutral", "equilibrium")
 
-_POSITIVE = {
-    "slider_mass", "ball_mass", "slider_inertia_x", "slider_inertia_y", "ball_inertia_x",
-    "ball_inertia_y", "ball_radius", "slider_outer_diameter", "flange_bore", "seal_modulus",
-    "seal_correction", "seal_height", "seal_thickness", "damping_frequency", "d",
-}  # fmt: skip
-_UNITS = {
-    "slider_mass": "kg", "ball_mass": "kg", "slider_inertia_x": "kg*m^2",
-    "slider_inertia_y": "kg*m^2", "ball_inertia_x": "kg*m^2", "ball_inertia_y": "kg*m^2",
-    "flat_face_angle": "rad", "seal_pitch_angle": "rad", "seal_yaw_angle": "rad",
-    "back_pressure_1": "Pa", "back_pressure_2": "Pa", "internal_pressure": "Pa",
-    "contact_stiffness": "N/m", "contact_damping": "N*s/m", "seal_modulus": "Pa",
-    "damping_frequency": "rad/s", "gravity": "m/s^2", "loss_factor": "", "seal_correction": "",
-}  # fmt: skip
+# Physical bounds (README "Parameters and their bounds"): high-pressure pipe joints, from a
+# hand-sized swivel to an offshore riser joint, and their test rigs. Each paper parameter:
+# (unit, lowest, highest); lengths 1 mm..10 m (seals 0.1 mm..0.1 m), masses 0.1 kg..10 t,
+# inertias 1e-4..1e4 kg m^2, pressures to 1 GPa (10 kbar), moduli rubber to diamond.
+_PAPER_BOUNDS: dict[str, tuple[str, float, float]] = {
+    "slider_mass": ("kg", 0.1, 1e4),
+    "ball_mass": ("kg", 0.1, 1e4),
+    "slider_inertia_x": ("kg*m^2", 1e-4, 1e4),
+    "slider_inertia_y": ("kg*m^2", 1e-4, 1e4),
+    "ball_inertia_x": ("kg*m^2", 1e-4, 1e4),
+    "ball_inertia_y": ("kg*m^2", 1e-4, 1e4),
+    "ball_radius": ("m", 1e-3, 10.0),
+    "slider_bore": ("m", 1e-3, 10.0),
+    "slider_outer_diameter": ("m", 1e-3, 10.0),
+    "flange_bore": ("m", 1e-3, 10.0),
+    "flat_face_angle": ("rad", 1e-3, 1.57),  # the model takes (0, pi/2)
+    "seal_pitch_angle": ("rad", 1e-3, 1.57),
+    "seal_yaw_angle": ("rad", 1e-3, 1.57),
+    "loss_factor": ("", 0.0, 2.0),  # steel 1e-3 .. highly damped polymers ~2
+    "back_pressure_1": ("Pa", 0.0, 1e9),
+    "back_pressure_2": ("Pa", 0.0, 1e9),
+    "internal_pressure": ("Pa", 0.0, 1e9),
+    "e": ("m", 0.0, 10.0),
+    "d": ("m", 1e-3, 10.0),
+    "stroke_min": ("m", -10.0, 10.0),  # the model checks stroke_min < 0 < stroke_max
+    "stroke_max": ("m", -10.0, 10.0),
+    "contact_stiffness": ("N/m", 0.0, 1e14),
+    "contact_damping": ("N*s/m", 0.0, 1e10),
+    "seal_modulus": ("Pa", 1e5, 1.2e12),
+    "seal_correction": ("", 0.1, 10.0),
+    "seal_height": ("m", 1e-4, 0.1),
+    "seal_thickness": ("m", 1e-4, 0.1),
+    "damping_frequency": ("rad/s", 1.0, 1e6),
+    "gravity": ("m/s^2", 0.0, 30.0),  # 0: no gravity; the largest planet's is ~25
+}
 
 
 CONTROLLER_SCHEMA = Schema(
     [
-        spec("yaw_amplitude", math.pi / 18, "rad", 0.0, 1.0, True),
-        spec("yaw_frequency", math.pi, "rad/s", 0.0, 1000.0, True),
+        spec("yaw_amplitude", math.pi / 18, "rad", 1e-6, 1.0),
+        spec("yaw_frequency", math.pi, "rad/s", 1e-3, 1000.0),
         spec("ball_x_target", 2.326347256e-4, "m", -0.01, 0.01),
-        spec("slider_target", 0.221, "m", 0.0, 1.0, True),
-        spec("arm", 0.137, "m", 0.0, 1.0, True),
-        spec("proportional_gain", 1e8, "N/m", 0.0),
-        spec("derivative_gain", 1e4, "N*s/m", 0.0),
-        spec("force_limit", 0.0, "N (0 = none)", 0.0),
-        spec("reference_rate", 1000.0, "Hz", 0.0, 1e6, True),
-        spec("idle_timeout", 5.0, "s", 0.0, strict=True),
+        spec("slider_target", 0.221, "m", 1e-3, 10.0),
+        spec("arm", 0.137, "m", 1e-3, 10.0),
+        spec("proportional_gain", 1e8, "N/m", 0.0, 1e12),
+        spec("derivative_gain", 1e4, "N*s/m", 0.0, 1e9),
+        spec("force_limit", 0.0, "N", 1.0, 1e9, zero_means="no limit"),
+        spec("reference_rate", 1000.0, "Hz", 1.0, 1e6),
+        spec("idle_timeout", 5.0, "s", 1e-3, TIMEOUT_S),
     ]
 )
 
 RIG_SCHEMA = Schema(
     [
         spec("scenario", "yaw_test"),
-        spec("scenarios_file", ""),
-        spec("duration", 0.0, "s", 0.0),
+        spec(
+            "scenarios_file", "", description="path or '' (bounds: vib-twin params reflexion_joint)"
+        ),
+        spec("duration", 0.0, "s", 0.0, RUN_S),
         spec("lockstep", True),
         spec("control_period", 1e-4, "s", 1e-6, 0.1),
         spec("substeps", 10, "", 1, 1000),
-        spec("command_timeout", 5.0, "s", 0.0, strict=True),
-        spec("joint_state_rate", 1000.0, "Hz", 0.0, 1e6, True),
-        spec("output_rate", 10000.0, "Hz", 0.0, 1e6, True),
-        spec("real_time_factor", 1.0, "", 0.0, 1000.0, True),
-        spec("max_yaw", 0.7854, "rad", 0.0, math.pi, True),
-        spec("max_ball_x", 0.005, "m", 0.0, strict=True),
-        spec("wait_for_subscribers", 0, "", 0),
-        spec("wait_timeout", 10.0, "s", 0.0, strict=True),
+        spec("command_timeout", 5.0, "s", 1e-3, TIMEOUT_S),
+        spec("joint_state_rate", 1000.0, "Hz", 1.0, 1e6),
+        spec("output_rate", 10000.0, "Hz", 1.0, 1e6),
+        spec("real_time_factor", 1.0, "", 1e-3, 1000.0),
+        spec("max_yaw", 0.7854, "rad", 1e-3, math.pi),
+        spec("max_ball_x", 0.005, "m", 1e-6, 1.0),
+        spec("wait_for_subscribers", 0, "", 0, 1000),
+        spec("wait_timeout", 10.0, "s", 1e-3, TIMEOUT_S),
         *(
-            spec(
-                name,
-                float(value),
-                _UNITS.get(name, "m"),
-                # the model checks stroke_min < 0 < stroke_max
-                None if name in ("stroke_min", "stroke_max") else 0.0,
-                strict=name in _POSITIVE,
-            )
+            spec(name, float(value), *_PAPER_BOUNDS[name])
             for name, value in asdict(paper_parameters()).items()
         ),
     ]
@@ -163,45 +183,57 @@ class JointScenario:
     force_frequency: float  # Hz
 
 
+# What a scenarios file may say of a scenario, with physical bounds: forces at E to 10 MN
+# (and moments to 10 MN m), at up to 10 kHz.
+SCENARIO_SCHEMA = Schema(
+    [
+        spec("description", ""),
+        spec("kind", "free", choices=SCENARIO_KINDS),
+        spec("initial", "equilibrium", choices=INITIAL_STATES),
+        spec("duration", 1.0, "s", 1e-3, RUN_S),
+        spec(
+            "force_at_e",
+            [0.0] * 6,
+            "N, N m",
+            -1e7,
+            1e7,
+            length=6,
+            description="amplitudes [F_X, F_Y, F_Z, M_X, M_Y, M_Z]",
+        ),  # fmt: skip
+        spec("force_frequency", 1.0, "Hz", 1e-3, 1e4),
+    ]
+)
+
+
 def load_scenarios(path: Path) -> dict[str, JointScenario]:
+    """The scenarios of a scenarios file, every value within :data:`SCENARIO_SCHEMA`."""
     document = read_yaml(path)
     if not isinstance(document, Mapping) or not document:
         raise ConfigError(f"{path}: expected a mapping of scenario names")
+    defaults = SCENARIO_SCHEMA.defaults()
     result = {}
     for name, raw in document.items():
         where = f"{path}: scenario '{name}'"
         if not isinstance(raw, Mapping):
             raise ConfigError(f"{where} must be a mapping")
-        kind = raw.get("kind")
-        if kind not in SCENARIO_KINDS:
-            raise ConfigError(f"{where}: kind = {kind!r}; valid: {', '.join(SCENARIO_KINDS)}")
-        initial = raw.get("initial", "equilibrium")
-        if initial not in INITIAL_STATES:
-            raise ConfigError(f"{where}: initial = {initial!r}; valid: {', '.join(INITIAL_STATES)}")
-        duration = raw.get("duration")
-        if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
-            raise ConfigError(f"{where}: duration = {duration!r}; it must be a number > 0 (s)")
-        force = raw.get("force_at_e", [0.0] * 6)
-        if (
-            not isinstance(force, list)
-            or len(force) != 6
-            or not all(isinstance(v, int | float) and math.isfinite(v) for v in force)
-        ):
+        missing = [k for k in ("kind", "duration") if k not in raw]
+        if missing:
+            raise ConfigError(f"{where} lacks {', '.join(repr(k) for k in missing)}")
+        values = defaults | SCENARIO_SCHEMA.check(raw, where)
+        force = as_floats(values, "force_at_e")
+        if len(force) != 6:
             raise ConfigError(
-                f"{where}: force_at_e = {force!r}; need 6 finite numbers "
+                f"{where}: force_at_e = {force!r}; need 6 numbers "
                 "[F_X, F_Y, F_Z, M_X, M_Y, M_Z] (N, N m)"
             )
-        frequency = raw.get("force_frequency", 1.0)
-        if not isinstance(frequency, int | float) or not frequency > 0:
-            raise ConfigError(f"{where}: force_frequency = {frequency!r}; it must be > 0 (Hz)")
         result[str(name)] = JointScenario(
             str(name),
-            str(raw.get("description", "")),
-            str(kind),
-            str(initial),
-            float(duration),
-            tuple(float(v) for v in force),
-            float(frequency),
+            str(values["description"]),
+            str(values["kind"]),
+            str(values["initial"]),
+            as_float(values, "duration"),
+            tuple(force),
+            as_float(values, "force_frequency"),
         )
     return result
 
@@ -602,7 +634,15 @@ def _table(rows: Sequence[tuple[float, ...]], width: int) -> FloatArray:
 def yaw_test_segments(loop: YawTestLoop, segment_steps: int) -> Iterator[Segment]:
     """The whole run, ``segment_steps`` control periods per segment."""
     while not loop.done:
-        yield loop.run(loop.step + segment_steps).segment()
+        try:
+            segment = loop.run(loop.step + segment_steps).segment()
+        except ModelError:  # the controller refuses a non-finite state: say why it is
+            why = loop.rig.diverged(math.inf, math.inf)
+            if not why:
+                raise
+            t = loop.rig.step_index * loop.twin.control_ns * 1e-9
+            raise ModelError(f"the rig diverged by t = {t:.6g} s: {why}") from None
+        yield segment
 
 
 class ReflexionJointSystem:
@@ -613,6 +653,7 @@ class ReflexionJointSystem:
     params_file = "reflexion_joint.yaml"
     companion_nodes: tuple[str, ...] = (CONTROLLER_NODE,)
     schema = SCHEMA
+    file_schemas: Mapping[str, Schema] = {"a scenario of scenarios_file": SCENARIO_SCHEMA}
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
         return sorted(load_scenarios(scenarios_path(values, SCENARIOS_FILE)))
