@@ -96,4 +96,4 @@ def test_restoring_moment_plot_and_analysis_options(tmp_path: Path, repo_root: P
     assert bad.returncode == 2 and "must end in .png" in bad.stderr
     cab = repo_root / "bags" / "reference" / "cab_seat_bumps_both_sides_400hz"
     refused = vib_twin("analyze", str(cab), "--basquin-exponent", "3", check=False)
-    assert refused.returncode == 2 and "do not apply to cab_seat" in refused.stderr
+    assert refused.returncode == 2 and "does not apply to cab_seat" in refused.stderr

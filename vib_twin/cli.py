@@ -9,7 +9,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 # The parser is built on every call: nothing of the models, ROS or the numerics is imported
 # here, each verb imports what it needs (`vib-twin --help` loads none of it; test_imports.py).
@@ -23,6 +23,9 @@ if TYPE_CHECKING:
     from vib_twin.systems.base import ReferenceMode
 
 SYSTEM_NAMES = [s.value for s in SystemName]
+# S-N exponents of engineering materials and joints: welded steel ~3, steel 4-5, composites
+# ~10-20 (beyond, a load range's m-th power overflows)
+BASQUIN_EXPONENTS = (1.0, 30.0)
 
 
 def as_json(doc: Any) -> str:
@@ -41,11 +44,16 @@ def as_json(doc: Any) -> str:
     return json.dumps(clean(doc), indent=2, allow_nan=False)
 
 
-def _values(system: TwinSystem, args: argparse.Namespace, extra: dict[str, Any]) -> Any:
+def _values(
+    system: TwinSystem, args: argparse.Namespace, options: dict[str, tuple[str, Any]]
+) -> Any:
+    """--config, --set, then ``options`` (option -> (key, value); None: not given), each
+    refused under the option the user typed."""
     from vib_twin.systems import load_values
 
     overrides = parse_overrides(args.set or [])
-    return load_values(system, args.config, {**overrides, **extra})
+    given = {option: kv for option, kv in options.items() if kv[1] is not None}
+    return load_values(system, args.config, overrides, given)
 
 
 def compare_with_reference(
@@ -168,16 +176,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from vib_twin.systems import get_system
 
     system = get_system(args.system)
-    extra: dict[str, Any] = {}
-    if args.scenario:
-        extra["scenario"] = args.scenario
-    if args.excitation_file:
-        extra["excitation_file"] = str(args.excitation_file)
-    if args.duration is not None:
-        extra["duration"] = args.duration
     split_ns = _split_ns(args.max_duration)
     check_output(args.out, args.force)  # before the simulation: a refusal costs nothing
-    values = _values(system, args, extra)
+    excitation = None if args.excitation_file is None else str(args.excitation_file)
+    options = {
+        "--scenario": ("scenario", args.scenario),
+        "--excitation-file": ("excitation_file", excitation),
+        "--duration": ("duration", args.duration),
+    }
+    values = _values(system, args, options)
     topics = system.topics()
     types = {spec.name: spec.msgtype for spec in topics}
     wanted = set(args.topics) if args.topics else set(types)
@@ -219,6 +226,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from vib_twin.bag.reader import Bag
     from vib_twin.systems import get_system
 
+    m = args.basquin_exponent
+    low, high = BASQUIN_EXPONENTS
+    if m is not None and not low <= m <= high:  # before the bag is read: NaN fails here too
+        raise VibTwinError(
+            f"--basquin-exponent {m!r} is invalid; valid: a number >= {low:g} and <= {high:g} "
+            "(welded steel ~3, steel 4-5, composites ~10)"
+        )
     with Bag(args.bag) as bag:
         name = (bag.config or {}).get("system")
         if name is None:
@@ -226,9 +240,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
                 f"bag {args.bag} has no /vib_twin/config topic; cannot tell which twin made it"
             )
         system = get_system(str(name))
-        options = (
-            {} if args.basquin_exponent is None else {"basquin_exponent": args.basquin_exponent}
-        )
+        options = {} if m is None else {"basquin_exponent": m}
         result = system.analyze(bag, **options)
     if bag.cut_short:  # the numbers are of what was recorded: say so, on stderr and in JSON
         result["cut_short"] = bag.cut_short
@@ -244,8 +256,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from vib_twin.systems import get_system
 
     system = get_system(args.system)
-    extra: dict[str, Any] = {"scenario": args.scenario} if args.scenario else {}
-    values = _values(system, args, extra)
+    values = _values(system, args, {"--scenario": ("scenario", args.scenario)})
     from vib_twin.sweep import run_sweep
 
     points = run_sweep(
@@ -325,13 +336,28 @@ def cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _path(text: str) -> Path:
+    """A path option's value: '' is refused (as a Path it would be the current directory)."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path; give a file")
+    return Path(text)
+
+
+class _Parser(argparse.ArgumentParser):
+    """A bad command line in one line naming the argument (its verbs' parsers too)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vib-twin", description=__doc__)
+    parser = _Parser(prog="vib-twin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("system", choices=SYSTEM_NAMES)
-        p.add_argument("--config", type=Path, help="ROS 2 params file overriding the defaults")
+        p.add_argument("--config", type=_path, help="ROS 2 params file overriding the defaults")
         keys = "override a key (vib-twin params SYSTEM lists the keys and their valid ranges)"
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help=keys)
 
@@ -343,10 +369,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run a scenario offline straight into a bag")
     common(p)
     source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument("--scenario")
-    source.add_argument("--excitation-file", type=Path)
+    source.add_argument("--scenario", help="a scenario of the twin's scenarios file")
+    source.add_argument(
+        "--excitation-file", type=_path, help="cab_seat: CSV of the mount base motion"
+    )
     p.add_argument("--out", type=Path, required=True, help="bag directory to create")
-    p.add_argument("--duration", type=float, help="s (default: the scenario's length)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        help="s of simulated time; 0 (the default) runs the whole scenario; at least 2 samples",
+    )
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
     p.add_argument("--compress", action="store_true", help="zstd-compress the storage")
     p.add_argument("--topics", nargs="+", help="record only these topics")
@@ -369,7 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--basquin-exponent",
         type=float,
-        help="reflexion_joint: S-N exponent m of the damage-equivalent loads (default 4)",
+        help="reflexion_joint yaw-test bags: S-N exponent m of the damage-equivalent loads, "
+        "1 to 30 (default 4)",
     )
     p.set_defaults(func=cmd_analyze)
 
@@ -385,7 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--jobs", type=int, help="workers (default: every core)")
     p.add_argument("--scheduler", help="dask: scheduler address, e.g. tcp://host:8786")
-    p.add_argument("--scenario")
+    p.add_argument("--scenario", help="a scenario of the twin's scenarios file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)
 

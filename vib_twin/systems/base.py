@@ -97,6 +97,10 @@ class TwinSystem(Protocol):
 
     def topics(self) -> list[TopicSpec]: ...
 
+    def shortest_run(self, values: Mapping[str, ParameterValue]) -> ShortestRun:
+        """The least ``duration`` of a run of ``values`` (:func:`check_duration`)."""
+        ...
+
     def run(self, values: Mapping[str, ParameterValue], segment_s: float | None = None) -> Run:
         """The offline run: what the live nodes would publish, as segments of about
         ``segment_s`` simulated seconds (default: :data:`DEFAULT_SEGMENT_S` for a run
@@ -231,9 +235,11 @@ def encoded(topics: Sequence[tuple[str, MessageColumns]]) -> tuple[TopicBatch, .
 
 
 def refuse_options(system: SystemName, options: Mapping[str, float]) -> None:
-    """Analysis options are per twin; a twin without them says so instead of ignoring."""
+    """Analysis options are per twin; a twin without them says so, naming the options as
+    ``vib-twin analyze`` takes them, instead of ignoring them."""
     if options:
-        raise ConfigError(f"analysis options {sorted(options)} do not apply to {system.value} bags")
+        given = ", ".join("--" + key.replace("_", "-") for key in sorted(options))
+        raise ConfigError(f"{given} does not apply to {system.value} bags: they take no options")
 
 
 def check_swept(system: SystemName, parameter: str, valid: Sequence[str]) -> None:
@@ -241,6 +247,46 @@ def check_swept(system: SystemName, parameter: str, valid: Sequence[str]) -> Non
     if parameter not in valid:
         raise ConfigError(
             f"--param {parameter!r} cannot be swept for {system.value}; valid: {', '.join(valid)}"
+        )
+
+
+def duration_spec(shortest: str) -> ParameterSpec:
+    """A twin's ``duration``: 0 runs the whole scenario; a run is ``shortest`` at least
+    (:func:`check_duration`: the minimum depends on the rates)."""
+    whole = "the whole scenario"
+    return spec("duration", 0.0, "s", 0.0, RUN_S, True, zero_means=whole, description=shortest)
+
+
+@dataclass(frozen=True)
+class ShortestRun:
+    """The least ``duration`` a twin's run is made of, and what sets it (said on refusal)."""
+
+    seconds: float
+    why: str  # e.g. "2 samples at rate_hz = 1000 Hz"
+
+
+def two_samples(step_s: float, rate: str) -> ShortestRun:
+    """The start and one step of ``step_s`` (set by ``rate``): the least any run holds."""
+    return ShortestRun(step_s, f"2 samples at {rate}")
+
+
+def check_duration(
+    system: SystemName,
+    values: Mapping[str, ParameterValue],
+    shortest: ShortestRun,
+    name: str = "duration",
+) -> None:
+    """A ``duration`` (0: the whole scenario) no shorter than ``shortest``, refused under
+    ``name``: the parameter, or the command-line option the user gave it by."""
+    duration = as_float(values, "duration")
+    # within rounding of the minimum is the minimum: the twins round duration to whole steps
+    if 0.0 < duration < shortest.seconds * (1.0 - 1e-9):
+        option = name.startswith("-")
+        given = f"{name} {duration:g} s" if option else f"{name} = {duration:g}"
+        whole = f"{name} 0" if option else f"{name} = 0"
+        raise ConfigError(
+            f"{given} is too short: {system.value} needs at least {shortest.seconds:g} s "
+            f"({shortest.why}); {whole} runs the whole scenario"
         )
 
 

@@ -52,11 +52,14 @@ from vib_twin.systems.base import (
     RUN_S,
     TIMEOUT_S,
     ReferenceMode,
+    ShortestRun,
     SweepPoint,
+    check_duration,
     check_supports_span_a_plane,
     check_swept,
     column_segments,
     config_text,
+    duration_spec,
     imu_variance_specs,
     imu_variances,
     refuse_options,
@@ -64,6 +67,7 @@ from vib_twin.systems.base import (
     scenario_named,
     scenarios_path,
     spec,
+    two_samples,
 )
 
 if TYPE_CHECKING:
@@ -94,7 +98,7 @@ SCHEMA = Schema(
             description="one sensor_msgs/Imu topic per mount, in mount order",
         ),
         spec("idle_timeout", 2.0, "s", 1e-3, TIMEOUT_S),
-        spec("duration", 0.0, "s", 0.0, RUN_S),
+        duration_spec("at least 2 samples (1 / rate_hz); a broadband record 1 / f_high"),
         spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
         spec("real_time_factor", 1.0, "", 1e-3, 1000.0, zero_means="as fast as possible"),
         spec("wait_for_subscribers", 0, "", 0, 1000),
@@ -341,8 +345,20 @@ class CabSeatTwin:
         left, right = road.tracks()
         return _Shifted(left, wheelbase), _Shifted(right, wheelbase), scenario.distance
 
+    @property
+    def shortest_run(self) -> ShortestRun:
+        """Two samples; a broadband record also a harmonic in its band (they are multiples
+        of 1 / duration: the first reaches f_high at duration = 1 / f_high)."""
+        rate = f"rate_hz = {1 / self.dt:g} Hz"
+        scenario = self.scenario
+        if scenario is not None and scenario.road == "broadband" and 1 / scenario.f_high > self.dt:
+            band = f"{scenario.name}'s band: at most f_high = {scenario.f_high:g} Hz"
+            return ShortestRun(1 / scenario.f_high, f"its lowest harmonic, 1/duration, in {band}")
+        return two_samples(self.dt, rate)
+
     def base_motion(self) -> BaseMotion:
         """Mount base motion of the configured scenario or excitation file."""
+        check_duration(SystemName.CAB_SEAT, self.values, self.shortest_run)
         duration = as_float(self.values, "duration")
         if self.scenario is None:
             measured = load_base_motion_csv(
@@ -541,13 +557,16 @@ class CabSeatSystem:
     }
 
     def scenario_names(self, values: Mapping[str, ParameterValue]) -> list[str]:
-        return sorted(CabSeatTwin(values).scenarios)
+        return sorted(load_scenarios(scenarios_path(values, "cab_seat_scenarios.yaml"))[0])
 
     def modes(self, values: Mapping[str, ParameterValue]) -> list[Mode]:
         return CabSeatTwin(values).model.modes()
 
     def reference_modes(self) -> list[ReferenceMode]:
         return list(TABLE_2)
+
+    def shortest_run(self, values: Mapping[str, ParameterValue]) -> ShortestRun:
+        return CabSeatTwin(values).shortest_run
 
     def topics(self) -> list[TopicSpec]:
         return [

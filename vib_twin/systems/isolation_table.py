@@ -52,11 +52,14 @@ from vib_twin.systems.base import (
     RUN_S,
     TIMEOUT_S,
     ReferenceMode,
+    ShortestRun,
     SweepPoint,
+    check_duration,
     check_supports_span_a_plane,
     check_swept,
     column_segments,
     config_text,
+    duration_spec,
     imu_variance_specs,
     imu_variances,
     refuse_options,
@@ -64,6 +67,7 @@ from vib_twin.systems.base import (
     scenario_named,
     scenarios_path,
     spec,
+    two_samples,
 )
 
 if TYPE_CHECKING:
@@ -82,7 +86,7 @@ SCHEMA = Schema(
         spec(
             "scenarios_file", "", description="path or '' (bounds: vib-twin params isolation_table)"
         ),
-        spec("duration", 0.0, "s", 0.0, RUN_S),
+        duration_spec("at least 2 samples (1 / rate_hz)"),
         spec("rate_hz", 1000.0, "Hz", 10.0, 100000.0),
         spec("real_time_factor", 1.0, "", 1e-3, 1000.0, zero_means="as fast as possible"),
         spec("wait_for_subscribers", 0, "", 0, 1000),
@@ -455,12 +459,18 @@ def stage_setpoints(stamps: StampArray, trajectory: StageTrajectory) -> JointSta
     return JointStateColumns(stamps, trajectory.joint_names, q, qd)
 
 
+def shortest_run(values: Mapping[str, ParameterValue]) -> ShortestRun:
+    rate = as_float(values, "rate_hz")
+    return two_samples(1.0 / rate, f"rate_hz = {rate:g} Hz")
+
+
 class IsolationTableTwin:
     """One configured isolation-table twin."""
 
     def __init__(
         self, values: Mapping[str, ParameterValue], acceleration_scale: float = 1.0
     ) -> None:
+        check_duration(SystemName.ISOLATION_TABLE, values, shortest_run(values))
         self.values = dict(values)
         self.scenario = scenario_from(self.values)
         self.parameters = parameters_from(self.values, self.scenario.masses)
@@ -558,6 +568,9 @@ class IsolationTableSystem:
 
     def reference_modes(self) -> list[ReferenceMode]:
         return []  # seed 001 states no natural frequencies
+
+    def shortest_run(self, values: Mapping[str, ParameterValue]) -> ShortestRun:
+        return shortest_run(values)
 
     def topics(self) -> list[TopicSpec]:
         return [

@@ -57,14 +57,18 @@ from vib_twin.systems.base import (
     RUN_S,
     TIMEOUT_S,
     ReferenceMode,
+    ShortestRun,
     SweepPoint,
+    check_duration,
     column_segments,
     config_text,
+    duration_spec,
     encoded,
     row_messages,
     scenarios_path,
     segment_steps,
     spec,
+    two_samples,
 )
 
 if TYPE_CHECKING:
@@ -144,7 +148,7 @@ RIG_SCHEMA = Schema(
         spec(
             "scenarios_file", "", description="path or '' (bounds: vib-twin params reflexion_joint)"
         ),
-        spec("duration", 0.0, "s", 0.0, RUN_S),
+        duration_spec("at least 2 samples (control_period; free, forced: 1 / output_rate)"),
         spec("lockstep", True),
         spec("control_period", 1e-4, "s", 1e-6, 0.1),
         spec("substeps", 10, "", 1, 1000),
@@ -451,6 +455,15 @@ def _one(columns: Callable[[StampArray, FloatArray], MessageColumns], ns: int, r
     return columns(np.array([ns], dtype=np.int64), np.array([row], dtype=np.float64)).message(0)
 
 
+def shortest_run(values: Mapping[str, ParameterValue], kind: str) -> ShortestRun:
+    """The yaw test steps control periods; a free or forced run outputs samples."""
+    if kind == "yaw_test":
+        period = as_float(values, "control_period")
+        return two_samples(period, f"control_period = {period:g} s")
+    rate = as_float(values, "output_rate")
+    return two_samples(round(1e9 / rate) * 1e-9, f"output_rate = {rate:g} Hz")
+
+
 class ReflexionJointTwin:
     """One configured pipe-joint twin: model, scenario, rig and controller settings."""
 
@@ -462,6 +475,8 @@ class ReflexionJointTwin:
         self.joint_decimation = decimation(
             self.control_ns, as_float(self.values, "joint_state_rate"), "joint_state_rate"
         )
+        shortest = shortest_run(self.values, self.scenario.kind)
+        check_duration(SystemName.REFLEXION_JOINT, self.values, shortest)
         given = as_float(self.values, "duration")
         self.duration = given if given > 0 else self.scenario.duration
         self.steps = int(round(self.duration * 1e9 / self.control_ns))
@@ -669,6 +684,9 @@ class ReflexionJointSystem:
             ReferenceMode("ball X on the seals", "ball_x", 975.0, source),
         ]
 
+    def shortest_run(self, values: Mapping[str, ParameterValue]) -> ShortestRun:
+        return shortest_run(values, scenario_from(values).kind)
+
     def topics(self) -> list[TopicSpec]:
         return [
             TopicSpec(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", SENSOR_QOS),
@@ -710,6 +728,11 @@ class ReflexionJointSystem:
         unknown = set(options) - {"basquin_exponent"}
         if unknown:
             raise ConfigError(f"analysis options {sorted(unknown)}: valid: basquin_exponent")
+        if options and REFERENCE_TOPIC not in bag.topics:  # said, not ignored
+            raise ConfigError(
+                f"--basquin-exponent applies to yaw-test bags; bag {bag.path} has no "
+                f"{REFERENCE_TOPIC} (a free or forced run)"
+            )
         return analyze_bag(bag, options.get("basquin_exponent", DEFAULT_BASQUIN_EXPONENT))
 
     def summary(self, result: dict[str, Any]) -> str:
