@@ -295,6 +295,29 @@ def test_a_basquin_exponent_for_a_bag_without_fatigue_is_named_not_ignored(
     assert message in _one_error_line(result.stderr)
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--max-deg", "1e300"], "--max-deg 1e+300 is invalid; valid: a number > 0 and <= 180 deg"),
+        (["--max-deg", "-1"], "--max-deg -1.0 is invalid; valid: a number > 0 and <= 180 deg"),
+        (
+            ["--step-deg", "1e-300"],
+            "--step-deg 1e-300 is invalid for --max-deg 10; valid: a number >= 0.002 (at most "
+            "10001 angles) and <= 10 deg",
+        ),
+        (["--step-deg", "nan"], "--step-deg nan is invalid for --max-deg 10; valid: "),
+        (["--step-deg", "11"], "--step-deg 11.0 is invalid for --max-deg 10; valid: "),
+    ],
+)
+def test_restoring_moment_angles_out_of_range_name_the_option(
+    args: list[str], message: str
+) -> None:
+    """Was a numpy 'Maximum allowed size exceeded' traceback for a huge or tiny value."""
+    result = vib_twin("restoring-moment", *args, check=False)
+    assert result.returncode == 2 and result.stdout == ""
+    assert _one_error_line(result.stderr).startswith(f"vib-twin: error: {message}")
+
+
 def test_help_says_duration_0_runs_the_whole_scenario() -> None:
     text = vib_twin("simulate", "--help", check=False).stdout
     assert "0 (the default) runs the whole scenario" in " ".join(text.split())

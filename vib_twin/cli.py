@@ -26,6 +26,7 @@ SYSTEM_NAMES = [s.value for s in SystemName]
 # S-N exponents of engineering materials and joints: welded steel ~3, steel 4-5, composites
 # ~10-20 (beyond, a load range's m-th power overflows)
 BASQUIN_EXPONENTS = (1.0, 30.0)
+MOMENT_ANGLES = 10_001  # most angles of a restoring-moment table
 
 
 def as_json(doc: Any) -> str:
@@ -288,11 +289,16 @@ def cmd_restoring_moment(args: argparse.Namespace) -> int:
 
     from vib_twin.models.reflexion_joint import ReflexionJointModel, restoring_moments
 
-    if not (args.max_deg > 0 and args.step_deg > 0):
+    top, step = args.max_deg, args.step_deg
+    if not 0 < top <= 180:
+        raise VibTwinError(f"--max-deg {top!r} is invalid; valid: a number > 0 and <= 180 deg")
+    finest = 2 * top / (MOMENT_ANGLES - 1)  # each angle is a call into the model
+    if not finest <= step <= top:
         raise VibTwinError(
-            f"--max-deg {args.max_deg!r} and --step-deg {args.step_deg!r} must both be > 0"
+            f"--step-deg {step!r} is invalid for --max-deg {top:g}; valid: a number >= "
+            f"{finest:g} (at most {MOMENT_ANGLES} angles) and <= {top:g} deg"
         )
-    degrees = np.arange(-args.max_deg, args.max_deg + 0.5 * args.step_deg, args.step_deg)
+    degrees = np.arange(-top, top + 0.5 * step, step)
     yaw, pitch = restoring_moments(ReflexionJointModel(), np.radians(degrees))
     if args.plot is not None:
         from vib_twin.analysis.plots import restoring_moment_figure
@@ -423,8 +429,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("restoring-moment", help="pressure restoring moments of the pipe joint")
-    p.add_argument("--max-deg", type=float, default=10.0, help="largest angle (deg)")
-    p.add_argument("--step-deg", type=float, default=1.0)
+    p.add_argument("--max-deg", type=float, default=10.0, help="largest angle, <= 180 (deg)")
+    p.add_argument("--step-deg", type=float, default=1.0, help="angle step (deg)")
     p.add_argument("--plot", type=Path, metavar="PNG", help="also draw Figs. 5-6 to this file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_restoring_moment)
