@@ -278,7 +278,7 @@ def _scenarios(tmp_path: Path, name: str, edit: dict[str, object], *path: str) -
          "amplitude = 1e+300 is invalid; valid: a number >= 1e-06 and <= 20 m"),
         ("isolation_table", "raster_scan", {"lines": 300}, ["raster_scan", "motion"],
          "scenario 'raster_scan': the stage's stage_y reaches 29.8 m from the table's centre; "
-         "valid: within +-20 m"),  # 299 steps of 0.1 m from -0.1 m: off the table
+         "valid: at most 20"),  # 299 steps of 0.1 m from -0.1 m: off the table
         ("reflexion_joint", "forced_fx", {"force_at_e": [1e300, 0, 0, 0, 0, 0]}, ["forced_fx"],
          "scenario 'forced_fx': force_at_e = [1e+300, 0, 0, 0, 0, 0] is invalid; valid: a "
          "number or a list of numbers (6 values) >= -1e+07 and <= 1e+07 N, N m"),

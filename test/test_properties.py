@@ -44,6 +44,7 @@ from vib_twin.excitation.measured import (
     DISPLACEMENT_HEADER,
     load_base_motion_csv,
 )
+from vib_twin.excitation.stage import StageTrajectory
 from vib_twin.models.cab_seat import CabSeatModel
 from vib_twin.models.modes import ModeKind
 from vib_twin.ros_interface import MAX_ACCELERATION
@@ -1140,6 +1141,20 @@ def _trajectory_message(case: TrajectoryCase) -> JointTrajectory:
     return msg
 
 
+def _physical(case: TrajectoryCase) -> bool:
+    """Whether the stage's reconstructed motion stays on the table (+-20 m) at most as fast
+    (10 m/s) and as hard (100 m/s^2) as a stage moves: points 1 ns apart are not."""
+    times = np.cumsum(case.increments_ns) * 1e-9
+    motion = StageTrajectory(
+        case.names, times, case.positions, case.velocities, np.zeros((len(times), 2))
+    )
+    return bool(
+        np.all(np.abs(motion.position) <= 20.0)
+        and np.all(motion.peak_speed() <= 10.0 * (1 + 1e-9))
+        and np.all(motion.peak_acceleration() <= 100.0 * (1 + 1e-9))
+    )
+
+
 @NODES
 @given(case=trajectory_cases())
 def test_table_takes_only_a_trajectory_it_can_run(nodes: Nodes, case: TrajectoryCase) -> None:
@@ -1147,7 +1162,7 @@ def test_table_takes_only_a_trajectory_it_can_run(nodes: Nodes, case: Trajectory
     node.trajectory_msg, rejected = None, node.rejected_count
     msg = _trajectory_message(case)
     node.on_trajectory(msg)
-    valid = case.defect in (None, "short_accelerations")
+    valid = case.defect in (None, "short_accelerations") and _physical(case)
     if not valid:
         assert node.trajectory_msg is None and node.rejected_count == rejected + 1
         assert node.rejected.startswith("/xy_stage/trajectory")

@@ -183,15 +183,7 @@ class TableScenario:
         """The planned stage motion (``acceleration_scale`` for sweeps of the stage's
         acceleration: every move's acceleration, and jerk, scaled by it); every position
         on the table's span."""
-        trajectory = self._planned(acceleration_scale)
-        reach = np.abs(trajectory.position).max(axis=0)
-        for joint, far in zip(trajectory.joint_names, reach, strict=True):
-            if far > SPAN_M:
-                raise ConfigError(
-                    f"scenario '{self.name}': the stage's {joint} reaches {float(far):.6g} m "
-                    f"from the table's centre; valid: within +-{SPAN_M:g} m"
-                )
-        return trajectory
+        return check_on_table(self._planned(acceleration_scale), f"scenario '{self.name}'")
 
     def _planned(self, acceleration_scale: float) -> StageTrajectory:
         where = f"scenario '{self.name}': motion"
@@ -239,6 +231,26 @@ class TableScenario:
         raise ConfigError(
             f"scenario '{self.name}': motion type = {kind!r}; valid: {', '.join(MOTION_TYPES)}"
         )
+
+
+def check_on_table(trajectory: StageTrajectory, where: str) -> StageTrajectory:
+    """``trajectory`` if the stage stays on the table's span, at most as fast and as hard
+    as a stage's move may be (:data:`MOVE_SCHEMA`), else a ConfigError naming the joint:
+    a planned scenario's and a received trajectory message's alike."""
+    limits = (
+        ("reaches", "m from the table's centre", SPAN_M, np.abs(trajectory.position).max(axis=0)),
+        ("moves at", "m/s", MOVE_SCHEMA.specs["speed"].maximum, trajectory.peak_speed()),
+        ("accelerates at", "m/s^2", MOVE_SCHEMA.specs["acceleration"].maximum,
+         trajectory.peak_acceleration()),
+    )  # fmt: skip
+    for what, unit, limit, peaks in limits:
+        for joint, peak in zip(trajectory.joint_names, peaks, strict=True):
+            if limit is not None and not peak <= limit * (1.0 + 1e-9):  # rounding at a limit
+                raise ConfigError(
+                    f"{where}: the stage's {joint} {what} {float(peak):.6g} {unit}; "
+                    f"valid: at most {limit:g}"
+                )
+    return trajectory
 
 
 def _require(raw: Mapping[str, Any], keys: Sequence[str], where: str) -> None:
@@ -413,7 +425,9 @@ def trajectory_from_message(msg: Any) -> StageTrajectory:
         dtype=float,
     )
     try:
-        return StageTrajectory(names, times, pos, vel, acc)
+        return check_on_table(StageTrajectory(names, times, pos, vel, acc), TRAJECTORY_TOPIC)
+    except ConfigError:
+        raise
     except VibTwinError as exc:
         raise VibTwinError(f"{TRAJECTORY_TOPIC}: {exc}") from None
 
