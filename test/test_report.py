@@ -32,6 +32,7 @@ from vib_twin.analysis.report import ReportOutput, compare, report
 from vib_twin.analysis.report_commands import add_report_commands
 from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
+from vib_twin.output_path import OutputPathError
 from vib_twin.systems import get_system
 
 SIMULATIONS = {
@@ -325,7 +326,7 @@ def test_bad_input_raises_naming_the_bag(bags: dict[str, Path], tmp_path: Path) 
         report([missing], tmp_path / "z")
     afile = tmp_path / "file"
     afile.write_text("")
-    with pytest.raises(AnalysisError, match="not a directory"):
+    with pytest.raises(OutputPathError, match="not a directory"):
         report([bags["cab_soft"]], afile)
 
 

@@ -7,6 +7,7 @@ assumption A(8) makes (the record represents the whole exposure).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from vib_twin.analysis.iso2631 import (
     running_rms,
 )
 from vib_twin.analysis.report_model import (
+    ANALYZE_REFUSED,
     FigureSpec,
     Headline,
     Line,
@@ -35,14 +37,19 @@ from vib_twin.analysis.report_model import (
     format_number,
 )
 from vib_twin.analysis.report_panels import (
+    empty_panel,
+    missing_topic,
     mode_markers,
     psd_figure,
     psd_line,
     psd_panel,
+    refused,
+    sample_rate,
     time_figure,
     time_panel,
 )
 from vib_twin.analysis.run import median_rate, seconds
+from vib_twin.analysis.spectra import MIN_SEGMENT_SAMPLES
 from vib_twin.bag.reader import Bag, ImuSeries
 
 # Directive 2002/44/EC, Art. 3(b): whole-body daily exposure as vibration dose value.
@@ -50,6 +57,8 @@ VDV_ACTION = 9.1  # m/s^1.75
 VDV_LIMIT = 21.0  # m/s^1.75
 NEGLIGIBLE_RMS = 1e-9  # a channel below this (units of the signal) is left out of the PSD
 PSD_MAX_HZ = 100.0  # the paper's band is 0-50 Hz; ISO 2631-1 weights up to 100 Hz
+WEIGHTED_TITLE = "seat vertical acceleration, ISO 2631-1 Wk-weighted"
+WEIGHTED_YLABEL = "weighted acceleration (m/s²)"
 _VDV_REF = f"2002/44/EC action {VDV_ACTION:g} / limit {VDV_LIMIT:g} m/s^1.75"
 _A8_REF = f"2002/44/EC action {ACTION_VALUE_MS2:g} / limit {LIMIT_VALUE_MS2:g} m/s²"
 # the seat's headlines: key in the ISO 2631-1 metrics (vdv_8h: _vdv_8h's), label, unit, reference
@@ -104,29 +113,36 @@ def _weighted_panel(series: ImuSeries, a_w: float) -> Panel:
     aw = apply_weighting(z - z.mean(), fs, Weighting.WK, start_at_rest=True)
     run = running_rms(aw, fs)
     return time_panel(
-        "seat vertical acceleration, ISO 2631-1 Wk-weighted",
-        "weighted acceleration (m/s²)",
+        WEIGHTED_TITLE,
+        WEIGHTED_YLABEL,
         (Line(t, aw, "a_w(t)"), Line(t[t.size - run.size :], run, "running r.m.s. 1 s")),
         (Marker(a_w, f"a_w {a_w:.3g} m/s²", MarkerKind.MODEL, "y"),),
     )
 
 
-def _angular_psd(cab: ImuSeries, markers: tuple[Marker, ...]) -> Panel | None:
-    """The cab's roll and pitch acceleration PSD; None if both are zero."""
-    fs = median_rate(seconds(cab.stamp_ns))
-    angular = np.gradient(cab.angular_velocity, 1.0 / fs, axis=0)
+def _angular_psd(cab: ImuSeries | None, markers: tuple[Marker, ...]) -> Panel:
+    """The cab's roll and pitch acceleration PSD (a channel that stays zero left out)."""
+    title, ylabel = "cab angular acceleration PSD", "PSD ((rad/s²)²/Hz)"
+    if cab is None:
+        return psd_panel(title, ylabel, (), markers, missing_topic(CAB_IMU))
+    n = cab.stamp_ns.size
+    fs = sample_rate(seconds(cab.stamp_ns))
+    angular = (
+        np.gradient(cab.angular_velocity, 1.0 / fs, axis=0) if n >= 2 else cab.angular_velocity
+    )
     lines = tuple(
         psd_line(angular[:, i], fs, f"cab {name} acceleration", PSD_MAX_HZ)
         for i, name in enumerate(("roll", "pitch"))
-        if float(np.sqrt(np.mean(angular[:, i] ** 2))) > NEGLIGIBLE_RMS
+        if n < MIN_SEGMENT_SAMPLES or float(np.sqrt(np.mean(angular[:, i] ** 2))) > NEGLIGIBLE_RMS
     )
-    if not lines:
-        return None
-    return psd_panel("cab angular acceleration PSD", "PSD ((rad/s²)²/Hz)", lines, markers)
+    zero = "" if lines else "cab roll and pitch accelerations are zero (a symmetric or quiet run)"
+    return psd_panel(title, ylabel, lines, markers, zero)
 
 
-def _bar(title: str, ylabel: str, value: float, label: str, action: float, limit: float) -> Panel:
-    """One exposure value as a bar against its action and limit values."""
+def _bar(
+    title: str, ylabel: str, value: float, label: str, action: float, limit: float, note: str
+) -> Panel:
+    """One exposure value as a bar against its action and limit values (NaN: ``note``)."""
     return Panel(
         title,
         "",
@@ -137,6 +153,7 @@ def _bar(title: str, ylabel: str, value: float, label: str, action: float, limit
             Marker(limit, f"limit {limit:g}", MarkerKind.LIMIT, "y"),
         ),
         kind=PanelKind.BAR,
+        note=note,
     )
 
 
@@ -156,80 +173,104 @@ def _channel_table(topics: dict[str, Any]) -> Table:
     return Table("IMU channels (vertical)", (*columns, "spectral peaks (Hz)"), rows)
 
 
+def _span(series: ImuSeries | None) -> float:
+    """Seconds from the first sample to the last (NaN without samples)."""
+    if series is None or series.stamp_ns.size == 0:
+        return math.nan
+    return float(seconds(series.stamp_ns)[-1])
+
+
 def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
-    topics = result["topics"]
+    topics = result.get("topics", {})
     iso = result.get("seat_vertical_iso2631")
-    duration = float(topics[SEAT_IMU]["duration_s"]) if SEAT_IMU in topics else 0.0
-    notes = [] if iso else [f"no {SEAT_IMU} in the bag: no ISO 2631-1 metrics"]
     info = bag.topics
-    series = {t: bag.imu(t) for t in (SEAT_IMU, CAB_IMU) if t in info}
+    series = {t: bag.imu(t) for t in (SEAT_IMU, CAB_IMU) if info.get(t, ("", 0))[1]}
+    duration = (
+        float(topics[SEAT_IMU]["duration_s"])
+        if SEAT_IMU in topics
+        else _span(series.get(SEAT_IMU, series.get(CAB_IMU)))
+    )
+    no_iso = (
+        refused(result, "ISO 2631-1 metrics")
+        if ANALYZE_REFUSED in result
+        else f"no ISO 2631-1 metrics: {missing_topic(SEAT_IMU)}"
+    )
+    notes = [] if iso or ANALYZE_REFUSED in result else [no_iso]
+    no_imu = "" if series else missing_topic(f"{SEAT_IMU} or {CAB_IMU} message")
     acc_lines = tuple(
         Line(seconds(s.stamp_ns), s.linear_acceleration[:, 2] - GRAVITY_MS2, f"{t} z")
         for t, s in series.items()
     )
-    time_panels = [
-        time_panel("vertical acceleration (specific force − g)", "acceleration (m/s²)", acc_lines)
-    ]
-    if SEAT_IMU in series and iso:
-        time_panels.append(_weighted_panel(series[SEAT_IMU], float(iso["a_w"])))
+    weighted = (
+        _weighted_panel(series[SEAT_IMU], float(iso["a_w"]))
+        if SEAT_IMU in series and iso
+        else empty_panel(WEIGHTED_TITLE, "time (s)", WEIGHTED_YLABEL, no_iso)
+    )
+    time_panels = (
+        time_panel(
+            "vertical acceleration (specific force − g)",
+            "acceleration (m/s²)",
+            acc_lines,
+            (),
+            no_imu,
+        ),
+        weighted,
+    )
     markers = mode_markers(rows)
     psd_lines = tuple(
         psd_line(
-            s.linear_acceleration[:, 2], median_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
+            s.linear_acceleration[:, 2], sample_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
         )
         for t, s in series.items()
     )
-    psd_panels = [
+    psd_panels = (
         psd_panel(
             "vertical acceleration PSD (Welch, Hann, 50 % overlap)",
             "PSD ((m/s²)²/Hz)",
             psd_lines,
             markers,
-        )
-    ]
-    if CAB_IMU in series:
-        angular = _angular_psd(series[CAB_IMU], markers)
-        if angular is None:
-            notes.append("cab roll and pitch accelerations are zero (symmetric excitation)")
-        else:
-            psd_panels.append(angular)
-    figures = [
-        time_figure("Seat and cab IMUs (REP-145, gravity removed).", tuple(time_panels)),
+            no_imu,
+        ),
+        _angular_psd(series.get(CAB_IMU), markers),
+    )
+    a8 = float(iso["a8"]) if iso else math.nan
+    vdv_8h = _vdv_8h(iso, duration) if iso else math.nan
+    why = "" if iso else no_iso
+    figures = (
+        time_figure("Seat and cab IMUs (REP-145, gravity removed).", time_panels),
         psd_figure(
             "Solid red lines: seed 000 Table 2 (measured); dotted grey: this model's modes.",
-            tuple(psd_panels),
+            psd_panels,
         ),
-    ]
-    if iso:
-        a8 = float(iso["a8"])
-        figures.append(
-            FigureSpec(
-                "exposure",
-                "Whole-body exposure against Directive 2002/44/EC",
-                "The record is taken as representative of the 8 h working day.",
-                (
-                    _bar(
-                        "daily exposure A(8)",
-                        "A(8) (m/s²)",
-                        a8,
-                        "seat A(8)",
-                        ACTION_VALUE_MS2,
-                        LIMIT_VALUE_MS2,
-                    ),
-                    _bar(
-                        "vibration dose value, 8 h",
-                        "VDV (m/s^1.75)",
-                        _vdv_8h(iso, duration),
-                        "seat VDV 8 h",
-                        VDV_ACTION,
-                        VDV_LIMIT,
-                    ),
-                ),  # fmt: skip
-            )
-        )
+        FigureSpec(
+            "exposure",
+            "Whole-body exposure against Directive 2002/44/EC",
+            "The record is taken as representative of the 8 h working day.",
+            (
+                _bar(
+                    "daily exposure A(8)",
+                    "A(8) (m/s²)",
+                    a8,
+                    "seat A(8)",
+                    ACTION_VALUE_MS2,
+                    LIMIT_VALUE_MS2,
+                    why,
+                ),
+                _bar(
+                    "vibration dose value, 8 h",
+                    "VDV (m/s^1.75)",
+                    vdv_8h,
+                    "seat VDV 8 h",
+                    VDV_ACTION,
+                    VDV_LIMIT,
+                    why,
+                ),
+            ),  # fmt: skip
+        ),
+    )
     return TwinReport(
         tuple(_headlines(topics, iso, duration)),
-        tuple(figures),
-        (_channel_table(topics),),
+        figures,
+        (_channel_table(topics),) if topics else (),
         tuple(notes),
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -9,8 +10,10 @@ from typing import Any
 import numpy as np
 
 from vib_twin.analysis.errors import AnalysisError
+from vib_twin.analysis.report_gaps import is_empty, panel_notes, plottable
 from vib_twin.analysis.report_model import FigureSpec, Marker, MarkerKind, Panel, PanelKind
 from vib_twin.models.linear import FloatArray
+from vib_twin.output_path import OutputWriteError, os_reason
 
 
 def _pyplot() -> Any:
@@ -23,11 +26,12 @@ def _pyplot() -> Any:
 
 
 def _save(fig: Any, path: Path, dpi: int, failed: str) -> None:
-    """Write ``fig`` and close it; AnalysisError ``failed``: reason if it cannot be written."""
+    """Write ``fig`` and close it; OutputWriteError ``failed (reason)`` if it cannot be
+    written (the path was checked before: this is a fault such as a full disk, exit 1)."""
     try:
         fig.savefig(path, dpi=dpi)
     except OSError as exc:
-        raise AnalysisError(f"{failed}: {exc}") from None
+        raise OutputWriteError(f"{failed} ({os_reason(exc)})") from None
     finally:
         _pyplot().close(fig)
 
@@ -80,7 +84,7 @@ def render_figure(
     for p in range(n_panels):
         _draw_panel(axes[p, 0], [s.panels[p] for s in specs], run_labels, overlay)
     fig.suptitle(specs[0].title, fontsize=13)
-    _save(fig, path, dpi, f"cannot write the figure {path}")
+    _save(fig, path, dpi, f"cannot write the figure {path.name}")
 
 
 def envelope(
@@ -104,41 +108,23 @@ def envelope(
 
 def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], overlay: bool) -> None:
     first = panels[0]
+    ax.set_title(first.title, fontsize=11)
+    ax.set_xlabel(first.xlabel)
+    ax.set_ylabel(first.ylabel)
+    notes = [
+        f"{run}: {note}" if overlay else note
+        for panel, run in zip(panels, run_labels, strict=True)
+        for note in panel_notes(panel)
+    ]
+    if all(is_empty(p) for p in panels):
+        # no log scale, no markers: matplotlib cannot place them on axes without data
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, _wrapped(notes), transform=ax.transAxes, ha="center", va="center",
+                fontsize=9, color="0.25")  # fmt: skip
+        return
     for k, (panel, run) in enumerate(zip(panels, run_labels, strict=True)):
-        suffix = f" ({run})" if overlay else ""
-        style = RUN_STYLES[k % len(RUN_STYLES)]
-        if panel.kind == PanelKind.HIST:
-            for i, line in enumerate(panel.lines):
-                ax.stairs(
-                    line.y,
-                    line.x,
-                    color=f"C{k if overlay else i}",
-                    fill=not overlay,
-                    alpha=0.55 if not overlay else 1.0,
-                    ls=style,
-                    label=line.label + suffix,
-                )
-        elif panel.kind == PanelKind.BAR:
-            width = min(0.5, 0.8 / len(panels))
-            for i, line in enumerate(panel.lines):
-                pos = i - 0.4 + width * (k + 0.5) if overlay else float(i)
-                value = float(line.y[0])
-                ax.bar(
-                    [pos], [value], width=width * 0.9, color=f"C{k}", label=run if overlay else None
-                )
-                ax.annotate(f"{value:.3g}", (pos, value), ha="center", va="bottom", fontsize=9)
-            ax.set_xticks(range(len(panel.lines)), [ln.label for ln in panel.lines])
-            ax.set_xlim(-0.8, len(panel.lines) - 0.2)
-        else:
-            for i, line in enumerate(panel.lines):
-                x, y = np.asarray(line.x), np.asarray(line.y)
-                keep = np.isfinite(x) & np.isfinite(y)
-                if panel.logx:
-                    keep &= x > 0
-                if panel.logy:
-                    keep &= y > 0
-                xs, ys = envelope(x[keep], y[keep])
-                ax.plot(xs, ys, ls=style, lw=1.0, color=f"C{i}", label=line.label + suffix)
+        _draw_lines(ax, panel, k, run if overlay else "", len(panels))
     if first.logx:
         ax.set_xscale("log")
     if first.logy:
@@ -157,13 +143,54 @@ def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], ove
             if key not in seen:
                 seen.add(key)
                 _draw_marker(ax, marker)
-    ax.set_title(first.title, fontsize=11)
-    ax.set_xlabel(first.xlabel)
-    ax.set_ylabel(first.ylabel)
     ax.grid(True, which="both" if first.logx or first.logy else "major", alpha=0.3)
     handles, _ = ax.get_legend_handles_labels()
     if handles:
         ax.legend(fontsize=8, loc="best")
+    if notes:  # what is not drawn, or drawn with a caveat, in the corner
+        box = {"facecolor": "white", "alpha": 0.8, "lw": 0}
+        ax.text(0.01, 0.99, _wrapped(notes, 110), transform=ax.transAxes, ha="left", va="top",
+                fontsize=7, color="0.3", bbox=box)  # fmt: skip
+
+
+def _wrapped(notes: Sequence[str], width: int = 80) -> str:
+    return "\n".join(textwrap.fill(n, width) for n in notes)
+
+
+def _draw_lines(ax: Any, panel: Panel, k: int, run: str, n_runs: int) -> None:
+    """Run ``k``'s lines of ``panel``, those that can be drawn (``report_gaps.plottable``)."""
+    suffix = f" ({run})" if run else ""
+    overlay = bool(run)
+    style = RUN_STYLES[k % len(RUN_STYLES)]
+    if panel.kind == PanelKind.BAR:
+        width = min(0.5, 0.8 / n_runs)
+        for i, line in enumerate(panel.lines):
+            if not plottable(panel, line)[1].size:
+                continue
+            pos = i - 0.4 + width * (k + 0.5) if overlay else float(i)
+            value = float(line.y[0])
+            ax.bar([pos], [value], width=width * 0.9, color=f"C{k}", label=run or None)
+            ax.annotate(f"{value:.3g}", (pos, value), ha="center", va="bottom", fontsize=9)
+        ax.set_xticks(range(len(panel.lines)), [ln.label for ln in panel.lines])
+        ax.set_xlim(-0.8, len(panel.lines) - 0.2)
+        return
+    for i, line in enumerate(panel.lines):
+        x, y = plottable(panel, line)
+        if not y.size:
+            continue
+        if panel.kind == PanelKind.HIST:
+            ax.stairs(
+                y,
+                x,
+                color=f"C{k if overlay else i}",
+                fill=not overlay,
+                alpha=0.55 if not overlay else 1.0,
+                ls=style,
+                label=line.label + suffix,
+            )
+        else:
+            xs, ys = envelope(x, y)
+            ax.plot(xs, ys, ls=style, lw=1.0, color=f"C{i}", label=line.label + suffix)
 
 
 def _draw_marker(ax: Any, marker: Marker) -> None:

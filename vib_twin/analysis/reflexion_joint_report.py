@@ -5,13 +5,21 @@ response (the numbers are ``analysis.reflexion_joint.analyze_bag``'s)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from vib_twin.analysis.fatigue import rainflow, range_histogram
-from vib_twin.analysis.reflexion_joint import CONSTRAINTS, JOINTS, REFERENCE, actuator_forces
+from vib_twin.analysis.reflexion_joint import (
+    CONSTRAINTS,
+    JOINTS,
+    REFERENCE,
+    WRENCH,
+    actuator_forces,
+)
 from vib_twin.analysis.report_model import (
+    ANALYZE_REFUSED,
     FigureSpec,
     FloatArray,
     Headline,
@@ -26,14 +34,17 @@ from vib_twin.analysis.report_model import (
     format_number,
 )
 from vib_twin.analysis.report_panels import (
+    missing_topic,
     mode_markers,
     psd_figure,
     psd_line,
     psd_panel,
+    refused,
+    sample_rate,
     time_figure,
     time_panel,
 )
-from vib_twin.analysis.run import median_rate, seconds
+from vib_twin.analysis.run import seconds
 from vib_twin.bag.reader import Bag
 
 SEED_002_YAW_AMPLITUDE_DEG = 10.0  # phi_d = (pi/18) sin(pi t)
@@ -109,16 +120,24 @@ def _yaw_headlines(y: dict[str, Any]) -> list[Headline]:
     return headlines
 
 
-def _rainflow_panel(signal: FloatArray, entry: dict[str, Any], title: str) -> Panel:
-    """Rainflow ranges of a force (drawn in kN) and its damage-equivalent range."""
-    del_kn = float(entry["damage_equivalent_range"]) * KN
+def _rainflow_panel(
+    signal: FloatArray | None, entry: dict[str, Any] | None, title: str, why: str
+) -> Panel:
+    """Rainflow ranges of a force (drawn in kN) and its damage-equivalent range (``entry``,
+    analyze's; None: no marker); ``signal`` None: an empty panel saying ``why``."""
+    if signal is None or signal.size == 0:
+        return Panel(title, "cycle range (kN)", "cycles", (), kind=PanelKind.HIST, note=why)
     edges, counts = range_histogram(rainflow(signal), bins=20)
+    markers: tuple[Marker, ...] = ()
+    if entry is not None:
+        del_kn = float(entry["damage_equivalent_range"]) * KN
+        markers = (Marker(del_kn, f"DEL {del_kn:.3g} kN", MarkerKind.MODEL),)
     return Panel(
         title,
         "cycle range (kN)",
         "cycles",
         (Line(edges * KN, counts, title),),
-        (Marker(del_kn, f"DEL {del_kn:.3g} kN", MarkerKind.MODEL),),
+        markers,
         kind=PanelKind.HIST,
     )
 
@@ -147,74 +166,134 @@ def _load_table(constraints: dict[str, Any], durability: dict[str, Any]) -> Tabl
     )
 
 
-def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
-    constraints = y["constraint_forces"]
-    durability = y["durability"]
-    joints = bag.joint_states(JOINTS)
-    ref = bag.joint_states(REFERENCE)
-    w_ns, force = actuator_forces(bag)
-    tw = seconds(w_ns)
-    cons = bag.joint_states(CONSTRAINTS)
-    t0 = int(joints.stamp_ns[0])
-    tj = seconds(joints.stamp_ns, t0)
-    yaw_i = joints.names.index("yaw")
-    common, ji, ri = np.intersect1d(joints.stamp_ns, ref.stamp_ns, return_indices=True)
-    error = joints.position[ji, yaw_i] - ref.position[ri, 0]
-    first = (Marker(float(y["test_period_s"]), "end of the first period", MarkerKind.EVENT),)
+def _recorded(bag: Bag, topic: str) -> bool:
+    return bool(bag.topics.get(topic, ("", 0))[1])
+
+
+def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...], why: str) -> TwinReport:
+    """The yaw test's page from ``y`` (analyze's ``yaw_test``; empty if it refused the record
+    for ``why``) and the topics the bag holds (a missing one: its panels empty, saying so)."""
+    constraints = y.get("constraint_forces", {})
+    durability = y.get("durability", {})
+    joints = bag.joint_states(JOINTS) if _recorded(bag, JOINTS) else None
+    ref = bag.joint_states(REFERENCE) if _recorded(bag, REFERENCE) else None
+    w_ns, force = actuator_forces(bag) if _recorded(bag, WRENCH) else (None, None)
+    cons = bag.joint_states(CONSTRAINTS) if _recorded(bag, CONSTRAINTS) else None
+    first_stamps = [s.stamp_ns[0] for s in (joints, ref, cons) if s is not None]
+    t0 = int(first_stamps[0]) if first_stamps else None
+    first = (
+        (Marker(float(y["test_period_s"]), "end of the first period", MarkerKind.EVENT),)
+        if "test_period_s" in y
+        else ()
+    )
     amp = (
         Marker(SEED_002_YAW_AMPLITUDE_DEG, "seed 002: +10°", MarkerKind.PAPER, "y"),
         Marker(-SEED_002_YAW_AMPLITUDE_DEG, "seed 002: −10°", MarkerKind.PAPER, "y"),
     )
-    effort = cons.effort
-    tc = seconds(cons.stamp_ns, t0)
-    c_lines = tuple(
-        Line(tc, effort[:, i] * KN, n) for i, n in enumerate(cons.names) if n.startswith("ball")
-    )
+    yaw_lines, error_lines = [], []
+    if joints is not None:
+        yaw_i = joints.names.index("yaw")
+        yaw_lines.append(
+            Line(seconds(joints.stamp_ns, t0), np.degrees(joints.position[:, yaw_i]), "yaw")
+        )
+    if ref is not None:
+        yaw_lines.append(
+            Line(seconds(ref.stamp_ns, t0), np.degrees(ref.position[:, 0]), "reference φ_d")
+        )
+    if joints is not None and ref is not None:
+        common, ji, ri = np.intersect1d(joints.stamp_ns, ref.stamp_ns, return_indices=True)
+        error = joints.position[ji, yaw_i] - ref.position[ri, 0]
+        error_lines.append(Line(seconds(common, t0), error * 1e6, "yaw − φ_d"))
+    c_lines: tuple[Line, ...] = ()
+    if cons is not None:
+        tc = seconds(cons.stamp_ns, t0)
+        c_lines = tuple(
+            Line(tc, cons.effort[:, i] * KN, n)
+            for i, n in enumerate(cons.names)
+            if n.startswith("ball")
+        )
+    f_lines: tuple[Line, ...] = ()
+    psd_force: tuple[Line, ...] = ()
+    if w_ns is not None and force is not None:
+        tw = seconds(w_ns)
+        f_lines = (Line(tw, force[:, 0] * KN, "F_X"), Line(tw, force[:, 1] * KN, "F_Z"))
+        fs_w = sample_rate(tw)
+        psd_force = (psd_line(force[:, 0], fs_w, "F_X"), psd_line(force[:, 1], fs_w, "F_Z"))
+    no_joints, no_ref = missing_topic(JOINTS), missing_topic(REFERENCE)
+    no_wrench, no_cons = missing_topic(WRENCH), missing_topic(CONSTRAINTS)
     panels = (
         time_panel(
             "yaw (seed 002 §5 test)",
             "yaw (°)",
-            (
-                Line(tj, np.degrees(joints.position[:, yaw_i]), "yaw"),
-                Line(seconds(ref.stamp_ns, t0), np.degrees(ref.position[:, 0]), "reference φ_d"),
-            ),
+            tuple(yaw_lines),
             amp + first,
+            "" if joints is not None and ref is not None else (no_ref if joints else no_joints),
         ),
         time_panel(
             "yaw tracking error",
             "error (µrad)",
-            (Line(seconds(common, t0), error * 1e6, "yaw − φ_d"),),
+            tuple(error_lines),
             first,
+            "" if error_lines else (no_ref if joints else no_joints),
         ),
         time_panel(
             "actuator forces at E (Fig. 12)",
             "force (kN)",
-            (Line(tw, force[:, 0] * KN, "F_X"), Line(tw, force[:, 1] * KN, "F_Z")),
+            f_lines,
             first,
+            "" if f_lines else no_wrench,
         ),
-        time_panel("rig constraint forces (Fig. 13)", "force (kN)", c_lines, first),
+        time_panel(
+            "rig constraint forces (Fig. 13)", "force (kN)", c_lines, first, "" if cons else no_cons
+        ),
     )
-    fs_w = median_rate(tw)
     markers = mode_markers(rows)
-    ball_x = joints.position[:, joints.names.index("ball_x")]
+    ball_x: tuple[Line, ...] = ()
+    if joints is not None:
+        tj = seconds(joints.stamp_ns, t0)
+        ball_x = (
+            psd_line(joints.position[:, joints.names.index("ball_x")], sample_rate(tj), "ball_x"),
+        )
+    no_del = refused({ANALYZE_REFUSED: why} if why else {}, "damage-equivalent range")
     hist = [
-        _rainflow_panel(force[:, 1], durability["actuator_F_Z_n"], "actuator F_Z"),
-        _rainflow_panel(force[:, 0], durability["actuator_F_X_n"], "actuator F_X"),
+        _rainflow_panel(
+            None if force is None else force[:, 1],
+            durability.get("actuator_F_Z_n"),
+            "actuator F_Z",
+            no_wrench,
+        ),
+        _rainflow_panel(
+            None if force is None else force[:, 0],
+            durability.get("actuator_F_X_n"),
+            "actuator F_X",
+            no_wrench,
+        ),
     ]
-    if "ball_z" in cons.names:
+    if cons is None or "ball_z" in cons.names:
         hist.append(
             _rainflow_panel(
-                effort[:, cons.names.index("ball_z")],
-                constraints["ball_z"],
+                None if cons is None else cons.effort[:, cons.names.index("ball_z")],
+                constraints.get("ball_z"),
                 "rig constraint ball_z",
+                no_cons,
             )
         )
-    m = float(durability["basquin_exponent"])
+    if why:  # analyze gave no damage-equivalent ranges: the histograms say why they lack one
+        hist = [p if p.note else replace(p, note=no_del) for p in hist]
+    m = float(durability.get("basquin_exponent", math.nan))
+    amplitude = (
+        f"({math.degrees(float(y['yaw_amplitude_rad'])):.3g}° amplitude; seed 002 targets 10°)"
+        if "yaw_amplitude_rad" in y
+        else "(seed 002 targets 10°)"
+    )
+    equivalent = (
+        f"over {float(durability['equivalent_cycles']):.3g} equivalent cycles (Basquin m = {m:g})"
+        if durability
+        else "(none: no analysis of the record)"
+    )
     figures = (
         time_figure(
-            f"Yaw against the reference ({math.degrees(float(y['yaw_amplitude_rad'])):.3g}° "
-            "amplitude; seed 002 targets 10°), actuator and constraint forces.",
-            panels,
+            f"Yaw against the reference {amplitude}, actuator and constraint forces.", panels
         ),
         psd_figure(
             "Solid red: seed 002's frequencies (Fig. 7); dotted grey: this model's modes.",
@@ -222,40 +301,47 @@ def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinRep
                 psd_panel(
                     "actuator force PSD",
                     "PSD (N²/Hz)",
-                    (psd_line(force[:, 0], fs_w, "F_X"), psd_line(force[:, 1], fs_w, "F_Z")),
+                    psd_force,
                     markers,
+                    "" if psd_force else no_wrench,
                 ),
                 psd_panel(
                     "ball X (seal) displacement PSD",
                     "PSD (m²/Hz)",
-                    (psd_line(ball_x, median_rate(tj), "ball_x"),),
+                    ball_x,
                     markers,
+                    "" if ball_x else no_joints,
                 ),
-            ),
+            ),  # fmt: skip
         ),
         FigureSpec(
             "rainflow",
             "Rainflow histograms (ASTM E1049-85)",
-            f"Cycle ranges in 20 bins; dotted: the damage-equivalent range over "
-            f"{float(durability['equivalent_cycles']):.3g} equivalent cycles (Basquin m = {m:g}).",
+            f"Cycle ranges in 20 bins; dotted: the damage-equivalent range {equivalent}.",
             tuple(hist),
         ),
     )
+    if not y:
+        return TwinReport((), figures)
     return TwinReport(tuple(_yaw_headlines(y)), figures, (_load_table(constraints, durability),))
 
 
 def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
-    headlines = [
-        Headline(
-            "ball_x_final_mean_m",
-            "ball X equilibrium (second half of the record)",
-            float(f["ball_x_final_mean_m"]),
-            "m",
-            1e3,
-            "mm",
-            f"seed 002 Fig. 7: {SEED_002_BALL_X_M * 1e3:g} mm",
-        ),
-    ]
+    """The joint's free or forced response from ``f`` (analyze's ``free``; empty if it
+    refused the record) and ``/rig/joint_states``."""
+    headlines = []
+    if "ball_x_final_mean_m" in f:
+        headlines.append(
+            Headline(
+                "ball_x_final_mean_m",
+                "ball X equilibrium (second half of the record)",
+                float(f["ball_x_final_mean_m"]),
+                "m",
+                1e3,
+                "mm",
+                f"seed 002 Fig. 7: {SEED_002_BALL_X_M * 1e3:g} mm",
+            )
+        )
     if "ball_x_ringing_hz" in f:
         headlines.append(
             Headline(
@@ -266,30 +352,33 @@ def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
                 reference=f"seed 002: ~{SEED_002_BALL_X_HZ:g} Hz",
             )
         )
-    joints = bag.joint_states(JOINTS)
-    t = seconds(joints.stamp_ns)
-    idx = {n: i for i, n in enumerate(joints.names)}
+    no_joints = "" if _recorded(bag, JOINTS) else missing_topic(JOINTS)
+    ball: tuple[Line, ...] = ()
+    rotation: tuple[Line, ...] = ()
+    slider: tuple[Line, ...] = ()
+    psd: tuple[Line, ...] = ()
+    if not no_joints:
+        joints = bag.joint_states(JOINTS)
+        t = seconds(joints.stamp_ns)
+        idx = {n: i for i, n in enumerate(joints.names)}
+        ball = tuple(
+            Line(t, joints.position[:, idx[n]] * 1e3, n) for n in ("ball_x", "ball_y", "ball_z")
+        )
+        rotation = tuple(
+            Line(t, np.degrees(joints.position[:, idx[n]]), n) for n in ("yaw", "pitch", "roll")
+        )
+        slider = (Line(t, joints.position[:, idx["slider_x"]], "slider_x"),)
+        psd = (psd_line(joints.position[:, idx["ball_x"]], sample_rate(t), "ball_x"),)
     panels = (
         time_panel(
             "ball translation",
             "displacement (mm)",
-            tuple(
-                Line(t, joints.position[:, idx[n]] * 1e3, n) for n in ("ball_x", "ball_y", "ball_z")
-            ),
+            ball,
             (Marker(SEED_002_BALL_X_M * 1e3, "seed 002: X̄ 0.24 mm", MarkerKind.PAPER, "y"),),
+            no_joints,
         ),
-        time_panel(
-            "joint rotation",
-            "angle (°)",
-            tuple(
-                Line(t, np.degrees(joints.position[:, idx[n]]), n) for n in ("yaw", "pitch", "roll")
-            ),
-        ),
-        time_panel(
-            "slider",
-            "slider x_G (m)",
-            (Line(t, joints.position[:, idx["slider_x"]], "slider_x"),),
-        ),
+        time_panel("joint rotation", "angle (°)", rotation, (), no_joints),
+        time_panel("slider", "slider x_G (m)", slider, (), no_joints),
     )
     figures = (
         time_figure("Joint coordinates (seed 002 housing frame).", panels),
@@ -297,10 +386,7 @@ def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
             "Solid red: seed 002's frequencies; dotted grey: this model's modes.",
             (
                 psd_panel(
-                    "ball X displacement PSD",
-                    "PSD (m²/Hz)",
-                    (psd_line(joints.position[:, idx["ball_x"]], median_rate(t), "ball_x"),),
-                    mode_markers(rows),
+                    "ball X displacement PSD", "PSD (m²/Hz)", psd, mode_markers(rows), no_joints
                 ),
             ),
         ),
@@ -309,6 +395,10 @@ def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
 
 
 def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinReport:
-    if "yaw_test" in result:
-        return _yaw_test(bag, result["yaw_test"], rows)
-    return _free_joint(bag, result["free"], rows)
+    # a yaw-test bag gets the yaw test's page even if analyze took it for a free run (no
+    # reference recorded) or refused it: a comparison with a whole test overlays its figures
+    if "yaw_test" in result or (bag.config or {}).get("scenario_kind") == "yaw_test":
+        y = result.get("yaw_test", {})
+        why = str(result.get(ANALYZE_REFUSED, "" if y else missing_topic(REFERENCE)))
+        return _yaw_test(bag, y, rows, why)
+    return _free_joint(bag, result.get("free", {}), rows)

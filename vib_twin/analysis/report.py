@@ -17,6 +17,7 @@ from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.plots import render_figure
 from vib_twin.analysis.report_content import load_run, run_slug
 from vib_twin.analysis.report_html import compare_page, index_page, png_name, run_page
+from vib_twin.output_path import OutputWriteError, check_directory, os_reason, staged_directory
 
 INDEX = "index.html"
 COMPARE = "compare.html"
@@ -29,17 +30,6 @@ class ReportOutput:
     pages: tuple[Path, ...]
     figures: tuple[Path, ...]
     main: Path
-
-
-def prepare_out(out: Path) -> Path:
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise AnalysisError(f"--out {out} exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise AnalysisError(f"--out {out}: cannot create the directory: {exc}") from None
-    return out
 
 
 def unique_slugs(bags: Sequence[Path]) -> list[str]:
@@ -55,38 +45,42 @@ def unique_slugs(bags: Sequence[Path]) -> list[str]:
     return slugs
 
 
-def _write(path: Path, text: str) -> Path:
+def _write(path: Path, text: str) -> None:
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise AnalysisError(f"cannot write {path}: {exc}") from None
-    return path
+        raise OutputWriteError(f"cannot write {path.name} ({os_reason(exc)})") from None
 
 
 def report(bags: Sequence[Path], out: Path) -> ReportOutput:
-    """One page per bag (plus an index if several) in ``out``."""
+    """One page per bag (plus an index if several) in ``out``: written beside it and moved
+    in once every page and figure is (``staged_directory``): a failure leaves nothing."""
     if not bags:
         raise AnalysisError("report: give at least one bag")
-    out = prepare_out(out)
+    out = Path(out)
+    check_directory(out, "--out")  # before reading a bag: a refusal costs nothing
     runs = [load_run(Path(b), slug) for b, slug in zip(bags, unique_slugs(bags), strict=True)]
     several = len(runs) > 1
-    pages: list[Path] = []
-    figures: list[Path] = []
-    for run in runs:
-        for fig in run.figures:
-            figures.append(out / png_name(run.slug, fig))
-            render_figure([fig], [run.slug], figures[-1])
-        pages.append(_write(out / f"{run.slug}.html", run_page(run, INDEX if several else None)))
-    main = pages[0]
-    if several:
-        main = _write(out / INDEX, index_page(runs))
-        pages.append(main)
-    return ReportOutput(tuple(pages), tuple(figures), main)
+    pages: list[str] = []
+    figures: list[str] = []
+    with staged_directory(out, "--out") as stage:
+        for run in runs:
+            for fig in run.figures:
+                figures.append(png_name(run.slug, fig))
+                render_figure([fig], [run.slug], stage / figures[-1])
+            pages.append(f"{run.slug}.html")
+            _write(stage / pages[-1], run_page(run, INDEX if several else None))
+        if several:
+            pages.append(INDEX)
+            _write(stage / INDEX, index_page(runs))
+    main = INDEX if several else pages[0]
+    return ReportOutput(tuple(out / p for p in pages), tuple(out / f for f in figures), out / main)
 
 
 def compare(bag_a: Path, bag_b: Path, out: Path) -> ReportOutput:
     """``compare.html``: the two runs' plots overlaid and the deltas of the headline numbers."""
-    out = prepare_out(out)
+    out = Path(out)
+    check_directory(out, "--out")
     slug_a, slug_b = unique_slugs([Path(bag_a), Path(bag_b)])
     a = load_run(Path(bag_a), slug_a)
     b = load_run(Path(bag_b), slug_b)
@@ -95,24 +89,29 @@ def compare(bag_a: Path, bag_b: Path, out: Path) -> ReportOutput:
             f"compare: bag {bag_a} is a {a.system} run but bag {bag_b} is {b.system}; "
             "compare two runs of the same twin"
         )
-    names_a = [f.name for f in a.figures]
     names_b = [f.name for f in b.figures]
-    figures: list[Path] = []
     shown = []
+    missing = [f"figure '{f.name}' only in A: {slug_a}" for f in a.figures if f.name not in names_b]
+    missing += [
+        f"figure '{f.name}' only in B: {slug_b}"
+        for f in b.figures
+        if f.name not in {g.name for g in a.figures}
+    ]
     for fig_a in a.figures:
         if fig_a.name not in names_b:
             continue
         fig_b = b.figures[names_b.index(fig_a.name)]
         if len(fig_a.panels) != len(fig_b.panels):
-            continue  # e.g. one run has a zero channel the other has not
-        path = out / f"compare_{fig_a.name}.png"
-        render_figure([fig_a, fig_b], [f"A: {slug_a}", f"B: {slug_b}"], path)
-        figures.append(path)
-        shown.append((path.name, fig_a))
-    missing = sorted(set(names_a) ^ set(names_b))
+            missing.append(f"figure '{fig_a.name}': the runs' panels differ; not overlaid")
+            continue
+        shown.append((f"compare_{fig_a.name}.png", fig_a, fig_b))
     if not shown:
         raise AnalysisError(
-            f"compare: bags {bag_a} and {bag_b} have no figure in common ({missing})"
+            f"compare: bags {bag_a} and {bag_b} have no figure in common ({'; '.join(missing)})"
         )
-    page = _write(out / COMPARE, compare_page(a, b, (slug_a, slug_b), shown))
-    return ReportOutput((page,), tuple(figures), page)
+    with staged_directory(out, "--out") as stage:
+        for name, fig_a, fig_b in shown:
+            render_figure([fig_a, fig_b], [f"A: {slug_a}", f"B: {slug_b}"], stage / name)
+        _write(stage / COMPARE, compare_page(a, b, (slug_a, slug_b), shown, missing))
+    page = out / COMPARE
+    return ReportOutput((page,), tuple(out / name for name, _, _ in shown), page)

@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from vib_twin.analysis.errors import AnalysisError
-from vib_twin.analysis.report_model import ModeRow, RunContent
+from vib_twin.analysis.report_model import ANALYZE_REFUSED, ModeRow, RunContent
+from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
 from vib_twin.models.modes import Mode
@@ -34,9 +35,15 @@ def load_config(bag: Bag) -> dict[str, Any]:
     """The recorded /vib_twin/config, or AnalysisError naming the bag."""
     config, bag_path = bag.config, bag.path
     if config is None:
+        part = bag_path.is_file() and (bag_path.parent / "metadata.yaml").is_file()
         raise AnalysisError(
             f"bag {bag_path} has no {CONFIG_TOPIC} topic (or it is not a YAML mapping); "
             "cannot tell which twin made it or with which parameters"
+            + (
+                f" (a split bag records it in its first file: give the bag {bag_path.parent})"
+                if part
+                else ""
+            )
         )
     for key in ("system", "parameters"):
         if key not in config:
@@ -86,6 +93,21 @@ def recorded_values(system: TwinSystem, bag: Path, parameters: dict[str, Any]) -
         raise AnalysisError(f"bag {bag}: the recorded parameters are not valid: {exc}") from None
 
 
+def analysis(system: TwinSystem, bag: Bag) -> dict[str, Any]:
+    """``system.analyze(bag)``; if it refuses the record (too short, too quiet, some of
+    the twin's topics not recorded), ``{ANALYZE_REFUSED: why}``: the page says why and
+    still shows the plots. A bag that cannot be read stays an error."""
+    try:
+        return system.analyze(bag)
+    except AnalysisError as exc:
+        return {ANALYZE_REFUSED: str(exc)}
+    except BagError as exc:
+        recorded = bag.topics
+        if all(spec.name in recorded for spec in system.topics()):
+            raise  # every topic is there: the bag itself is at fault
+        return {ANALYZE_REFUSED: str(exc)}
+
+
 def load_run(path: Path, slug: str | None = None) -> RunContent:
     """Read, analyse and prepare one bag for its page."""
     with Bag(Path(path)) as bag:
@@ -99,11 +121,20 @@ def load_run(path: Path, slug: str | None = None) -> RunContent:
                 f"bag {bag.path}: modes of the recorded parameters: {exc}"
             ) from None
         rows = mode_rows(modes, system.reference_modes())
-        result = system.analyze(bag)
+        result = analysis(system, bag)
         parts = system.report(bag, result, rows)
         shown = ("system", "scenario", "parameters", "vib_twin_version")
         extra = {k: v for k, v in config.items() if k not in shown}
-        cut = (f"This run was cut short ({bag.cut_short}): what it shows is what was recorded.",)
+        notes = []
+        if bag.cut_short:
+            notes.append(
+                f"This run was cut short ({bag.cut_short}): what it shows is what was recorded."
+            )
+        if ANALYZE_REFUSED in result:
+            notes.append(
+                f"vib-twin analyze refuses this record, so it has no headline numbers: "
+                f"{result[ANALYZE_REFUSED]}. The plots show what was recorded."
+            )
         return RunContent(
             bag=bag.path,
             slug=slug or run_slug(bag.path),
@@ -116,5 +147,5 @@ def load_run(path: Path, slug: str | None = None) -> RunContent:
             modes=rows,
             figures=parts.figures,
             tables=parts.tables,
-            notes=(cut if bag.cut_short else ()) + tuple(parts.notes),
+            notes=(*notes, *parts.notes),
         )

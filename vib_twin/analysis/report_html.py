@@ -12,6 +12,7 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+from vib_twin.analysis.report_gaps import figure_notes
 from vib_twin.analysis.report_model import (
     NOT_AVAILABLE,
     FigureSpec,
@@ -94,6 +95,8 @@ def headline_value_cell(h: Headline) -> str:
 
 
 def headline_table(headlines: Sequence[Headline]) -> str:
+    if not headlines:
+        return '<p class="note">No headline numbers (see the note below).</p>'
     rows = [
         (
             f"<td>{esc(h.label)}</td>",
@@ -137,11 +140,15 @@ def mode_table(rows: Sequence[ModeRow]) -> str:
     return table(MODE_COLUMNS, body, css_class="modes")
 
 
-def figure_html(src: str, fig: FigureSpec) -> str:
-    """The PNG ``src`` with the figure's title and caption."""
+def figure_html(src: str, fig: FigureSpec, notes: Sequence[str] = ()) -> str:
+    """The PNG ``src`` with the figure's title and caption, and below it what its panels
+    do not show and why (``report_gaps.figure_notes``), as the PNG says it."""
+    listed = "".join(f"<li>{esc(n)}</li>" for n in notes)
     return (
         f'<figure><img src="{esc(src)}" alt="{esc(fig.title)}">'
-        f"<figcaption>{esc(fig.title)}. {esc(fig.caption)}</figcaption></figure>"
+        f"<figcaption>{esc(fig.title)}. {esc(fig.caption)}"
+        + (f'<ul class="note panel-notes">{listed}</ul>' if listed else "")
+        + "</figcaption></figure>"
     )
 
 
@@ -183,7 +190,7 @@ def run_page(run: RunContent, index_link: str | None = None) -> str:
     body.append("<h2>Modes against the paper</h2>")
     body.append(mode_table(run.modes))
     body.append("<h2>Plots</h2>")
-    body += [figure_html(png_name(run.slug, f), f) for f in run.figures]
+    body += [figure_html(png_name(run.slug, f), f, figure_notes(f)) for f in run.figures]
     body.append("<h2>What ran</h2>")
     body.append(
         f"<p>system <b>{esc(run.system)}</b>, scenario <b>{esc(run.scenario)}</b>; "
@@ -255,8 +262,11 @@ def compare_page(
     a: RunContent,
     b: RunContent,
     labels: tuple[str, str],
-    figure_names: Sequence[tuple[str, FigureSpec]],
+    figure_names: Sequence[tuple[str, FigureSpec, FigureSpec]],
+    missing: Sequence[str] = (),
 ) -> str:
+    """``figure_names``: (PNG, run A's figure, run B's figure) of the overlaid figures;
+    ``missing``: what the page says of the figures only one run has."""
     la, lb = labels
     keys = [h.key for h in a.headlines] + [h.key for h in b.headlines if a.headline(h.key) is None]
     rows = []
@@ -331,5 +341,9 @@ def compare_page(
         table(COMPARE_MODE_COLUMNS, mode_rows, css_class="modes"),
         "<h2>Plots (A solid, B dashed)</h2>",
     ]
-    body += [figure_html(src, fig) for src, fig in figure_names]
+    body += [
+        figure_html(src, fa, figure_notes(fa, f"A: {la}") + figure_notes(fb, f"B: {lb}"))
+        for src, fa, fb in figure_names
+    ]
+    body += [f'<p class="note">{esc(m)}</p>' for m in missing]
     return page(f"vib_twin comparison: {la} vs {lb}", body)

@@ -19,6 +19,8 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 NOT_AVAILABLE = "—"
+# key of the result a report builder gets when ``analyze`` refused the record: its reason
+ANALYZE_REFUSED = "analyze_refused"
 
 
 class PanelKind(StrEnum):
@@ -36,9 +38,13 @@ class MarkerKind(StrEnum):
 
 @dataclass(frozen=True, eq=False)
 class Line:
+    """One curve; ``note``: what the builder knows of it that the plot must say (why it
+    is empty, the resolution a short record allowed)."""
+
     x: FloatArray
     y: FloatArray
     label: str
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,9 @@ class Marker:
 
 @dataclass(frozen=True)
 class Panel:
+    """One axes; ``note``: why it is empty or what it lacks, as the builder knows it (a
+    topic not in the bag, a number ``analyze`` could not give)."""
+
     title: str
     xlabel: str
     ylabel: str
@@ -61,6 +70,7 @@ class Panel:
     logx: bool = False
     logy: bool = False
     kind: PanelKind = PanelKind.LINE
+    note: str = ""
 
 
 @dataclass(frozen=True)

@@ -4,10 +4,12 @@ figures every run page has (time histories, power spectral densities)."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from vib_twin.analysis.report_model import (
+    ANALYZE_REFUSED,
     FigureSpec,
     FloatArray,
     Line,
@@ -16,7 +18,8 @@ from vib_twin.analysis.report_model import (
     ModeRow,
     Panel,
 )
-from vib_twin.analysis.spectra import welch_psd
+from vib_twin.analysis.run import median_rate
+from vib_twin.analysis.spectra import MIN_SEGMENT_SAMPLES, welch_psd
 
 PSD_F_MIN_HZ = 0.25  # lowest frequency drawn on the log axes (the Welch resolution)
 
@@ -36,23 +39,74 @@ def mode_markers(rows: tuple[ModeRow, ...]) -> tuple[Marker, ...]:
     return tuple(markers)
 
 
+def sample_rate(t: FloatArray) -> float:
+    """Sampling rate (Hz) of times ``t`` (s) from their median step; NaN for fewer than two
+    samples (a record of one message has none)."""
+    return median_rate(t) if t.size >= 2 else math.nan
+
+
+def record_text(n: int, fs: float) -> str:
+    """'record 3 s': ``n`` samples at ``fs`` ('record' alone without a rate)."""
+    return f"record {n / fs:.3g} s" if math.isfinite(fs) and fs > 0 else "record"
+
+
 def psd_line(signal: FloatArray, fs: float, label: str, f_max: float = math.inf) -> Line:
-    psd = welch_psd(signal, fs)
+    """The Welch PSD drawn on the spectra: 0.25 Hz resolution when the record holds a
+    segment of 1 / 0.25 Hz; a shorter one is one Hann segment of the whole record (no
+    sample left out, a coarser resolution, said in the note); too few samples: no line."""
+    n = int(np.asarray(signal).size)
+    if n < MIN_SEGMENT_SAMPLES or not math.isfinite(fs):
+        return Line(
+            np.zeros(0),
+            np.zeros(0),
+            label,
+            f"{record_text(n, fs)}: {n} samples, too few for a PSD "
+            f"({MIN_SEGMENT_SAMPLES} at least)",
+        )
+    note = ""
+    if n < math.ceil(fs / PSD_F_MIN_HZ - 1e-9):
+        psd = welch_psd(signal, fs, nperseg=n)
+        note = (
+            f"{record_text(n, fs)}: too short for a PSD at {PSD_F_MIN_HZ:g} Hz resolution "
+            f"({1 / PSD_F_MIN_HZ:g} s); one segment of the whole record, "
+            f"{psd.resolution_hz:.3g} Hz"
+        )
+    else:
+        psd = welch_psd(signal, fs)
     keep = (psd.frequency_hz >= PSD_F_MIN_HZ) & (psd.frequency_hz <= f_max)
-    return Line(np.asarray(psd.frequency_hz[keep]), np.asarray(psd.psd[keep]), label)
+    return Line(np.asarray(psd.frequency_hz[keep]), np.asarray(psd.psd[keep]), label, note)
+
+
+def empty_panel(title: str, xlabel: str, ylabel: str, why: str) -> Panel:
+    """A panel drawn empty, saying ``why``."""
+    return Panel(title, xlabel, ylabel, (), note=why)
+
+
+def missing_topic(topic: str) -> str:
+    return f"no {topic} in the bag"
+
+
+def refused(result: dict[str, Any], what: str) -> str:
+    """Why ``analyze`` gave no ``what``: its refusal, if it refused the record."""
+    reason = result.get(ANALYZE_REFUSED)
+    return f"no {what}: {reason}" if reason else f"no {what} in the analysis"
 
 
 def psd_panel(
-    title: str, ylabel: str, lines: tuple[Line, ...], markers: tuple[Marker, ...]
+    title: str, ylabel: str, lines: tuple[Line, ...], markers: tuple[Marker, ...], note: str = ""
 ) -> Panel:
     """A spectrum on log-log axes against frequency."""
-    return Panel(title, "frequency (Hz)", ylabel, lines, markers, logx=True, logy=True)
+    return Panel(title, "frequency (Hz)", ylabel, lines, markers, logx=True, logy=True, note=note)
 
 
 def time_panel(
-    title: str, ylabel: str, lines: tuple[Line, ...], markers: tuple[Marker, ...] = ()
+    title: str,
+    ylabel: str,
+    lines: tuple[Line, ...],
+    markers: tuple[Marker, ...] = (),
+    note: str = "",
 ) -> Panel:
-    return Panel(title, "time (s)", ylabel, lines, markers)
+    return Panel(title, "time (s)", ylabel, lines, markers, note=note)
 
 
 def time_figure(caption: str, panels: tuple[Panel, ...]) -> FigureSpec:

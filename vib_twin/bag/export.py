@@ -32,6 +32,7 @@ from typing import Any
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import JOINT_STATE, Bag
 from vib_twin.errors import VibTwinError
+from vib_twin.output_path import OutputWriteError, check_directory, os_reason, staged_directory
 from vib_twin.ros_interface import message_class
 
 ANGULAR_SUFFIXES = ("roll", "pitch", "yaw")
@@ -183,9 +184,11 @@ def export(
     *,
     overwrite: bool = False,
 ) -> dict[str, Path]:
-    """Write one table per topic into ``out``; topic -> written file. Existing tables are
-    refused (before anything is written) unless ``overwrite``; so is a damaged bag (every
-    chunk is checked when it is opened), not part-way through."""
+    """Write one table per topic into ``out``; topic -> written file. An unusable ``out``
+    is refused first, existing tables (before anything is written) unless ``overwrite``; so
+    is a damaged bag (every chunk is checked when it is opened), not part-way through; a
+    write that fails part-way (a full disk) leaves no table."""
+    check_directory(Path(out), "--out")  # before reading the bag: a refusal costs nothing
     with Bag(bag) as opened:
         return _export(opened, fmt, Path(out), topics, overwrite)
 
@@ -211,10 +214,8 @@ def _export(
             f"bag {bag.path}: {topic} is {available[topic][0]}, a message type not available "
             f"in this ROS 2 installation; nothing written: {advice}"
         )
-    if out.exists() and not out.is_dir():
-        raise ExportError(f"--out {out} exists and is not a directory")
-    paths = {topic: out / file_name(topic, fmt) for topic in wanted}
-    existing = [p for p in paths.values() if p.exists()]
+    paths = {topic: file_name(topic, fmt) for topic in wanted}
+    existing = [out / p for p in paths.values() if (out / p).exists()]
     if existing and not overwrite:
         raise ExportError(
             f"{existing[0]} exists already ({len(existing)} of the {len(paths)} tables); "
@@ -223,10 +224,12 @@ def _export(
     for path in existing:
         if not path.is_file():
             raise ExportError(f"{path} exists and is not a file; not overwriting it")
-    out.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
-    for topic, path in paths.items():
-        table = topic_table(bag, topic, available[topic][0])
-        (_write_csv if fmt == Format.CSV else _write_parquet)(table, path)
-        written[topic] = path
-    return written
+    write = _write_csv if fmt == Format.CSV else _write_parquet
+    # every table is written beside --out and moved in once all are: a failure leaves none
+    with staged_directory(out, "--out") as stage:
+        for topic, name in paths.items():
+            try:
+                write(topic_table(bag, topic, available[topic][0]), stage / name)
+            except OSError as exc:
+                raise OutputWriteError(f"cannot write {name} ({os_reason(exc)})") from None
+    return {topic: out / name for topic, name in paths.items()}
