@@ -288,7 +288,10 @@ def cmd_restoring_moment(args: argparse.Namespace) -> int:
     import numpy as np
 
     from vib_twin.models.reflexion_joint import ReflexionJointModel, restoring_moments
+    from vib_twin.output_path import check_file
 
+    if args.plot is not None:  # before the model: a refusal costs nothing
+        check_file(args.plot, "--plot")
     top, step = args.max_deg, args.step_deg
     if not 0 < top <= 180:
         raise VibTwinError(f"--max-deg {top!r} is invalid; valid: a number > 0 and <= 180 deg")
@@ -452,11 +455,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> None:
     from vib_twin.bag.errors import BagWriteError
+    from vib_twin.output_path import OutputWriteError
 
     args = build_parser().parse_args(argv)
     try:
         status = int(args.func(args))
-    except BagWriteError as exc:  # the bag holds what reached its files whole
+    except (BagWriteError, OutputWriteError) as exc:  # a write fault: says what was left
         print(f"vib-twin: error: {exc}", file=sys.stderr)
         status = 1
     except VibTwinError as exc:

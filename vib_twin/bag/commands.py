@@ -22,7 +22,10 @@ def cmd_bag_info(args: argparse.Namespace) -> int:
 
 def cmd_bag_reindex(args: argparse.Namespace) -> int:
     from vib_twin.bag.reindex import reindex
+    from vib_twin.output_path import check_directory
 
+    if args.bag.exists():  # it writes into the bag: refused before reading it if it cannot
+        check_directory(args.bag if args.bag.is_dir() else args.bag.parent, "bag")
     report = reindex(args.bag)
     for f in report.files:
         kept = f"; damaged original kept as {f.damaged_copy.name}" if f.damaged_copy else ""

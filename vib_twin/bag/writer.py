@@ -58,6 +58,7 @@ from vib_twin.bag import metadata
 from vib_twin.bag.errors import BagError, BagWriteError
 from vib_twin.bag.mcap_file import McapFile, RowRecords
 from vib_twin.bag.mcap_format import CHUNK_SIZE, MESSAGE_HEAD
+from vib_twin.output_path import check_directory
 from vib_twin.runs import TopicBatch
 
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
@@ -119,9 +120,11 @@ def not_a_bag(path: Path) -> str:
 
 def check_output(path: Path, overwrite: bool) -> None:
     """Refuse a new bag at ``path`` if anything is there, unless ``overwrite`` and it is a
-    bag directory (:func:`not_a_bag`)."""
+    bag directory (:func:`not_a_bag`), or where no directory can be made (/proc, a file as
+    parent, no permission: :func:`vib_twin.output_path.check_directory`)."""
     path = Path(path)
     if not (path.exists() or path.is_symlink()):
+        check_directory(path, "output bag")
         return
     if not overwrite:
         raise BagError(

@@ -25,6 +25,12 @@ GROUP_KEYS = (
 
 def run_bench(args: argparse.Namespace) -> int:
     """The verb: the benchmark's modules are imported here, not when the parser is built."""
+    from vib_twin.output_path import check_directory, check_file
+
+    if args.json is not None:  # before minutes of figures: a refusal costs nothing
+        check_file(args.json, "--json")
+    if args.bag is not None:
+        check_directory(args.bag, "--bag")
     from vib_twin.bench.commands import cmd_bench
 
     return cmd_bench(args)
