@@ -316,10 +316,10 @@ class RigSimulation:
         x, xg, ph = self.state[:3]
         if not all(math.isfinite(v) for v in self.state):
             return (
-                f"non-finite state {self.state!r}: the RK4 step control_period / substeps = "
-                f"{self.integrator.step:g} s is too coarse for the joint's stiffest mode "
-                "(contact_stiffness, contact_damping, seal_modulus, seal_height, "
-                "seal_thickness against the masses and inertias), or the PD "
+                f"non-finite state {self.state!r}: a command beyond any actuator, or an RK4 "
+                f"step control_period / substeps = {self.integrator.step:g} s too coarse for "
+                "the joint's stiffest mode (contact_stiffness, contact_damping, seal_modulus, "
+                "seal_height, seal_thickness against the masses and inertias), or a PD "
                 "(proportional_gain, derivative_gain) too strong for control_period: raise "
                 "substeps, or lower control_period or the gains"
             )
