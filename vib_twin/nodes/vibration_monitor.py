@@ -29,7 +29,7 @@ from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_QOS = QoSProfile(depth=10)  # rclpy's default profile: reliable, volatile
-# Physical bounds as the twins' (README "Parameters and their bounds"): waits up to an hour;
+# Physical bounds as the twins': waits up to an hour;
 # a settling band from below the best seismic accelerometers' noise to 1 g.
 SCHEMA = Schema(
     [

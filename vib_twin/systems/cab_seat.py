@@ -74,7 +74,7 @@ if TYPE_CHECKING:
     from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
-# Physical bounds (README "Parameters and their bounds"): tractors, loaders and trucks, from a
+# Physical bounds (`vib-twin params` lists them): tractors, loaders and trucks, from a
 # ride-on mower's cab to a mining truck's. Positions: within the machine's span about the
 # origin; masses, stiffnesses, dampings: the class's range; inertias: mass x (0.1..3 m)^2.
 SPAN_M = 10.0  # bound of every position coordinate, m

@@ -74,7 +74,7 @@ if TYPE_CHECKING:
     from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
 
-# Physical bounds (README "Parameters and their bounds"): isolated tables and machine bases,
+# Physical bounds (`vib-twin params` lists them): isolated tables and machine bases,
 # from an optical breadboard to a lithography stage's granite. Positions: within the table's
 # span about its centre of gravity; inertias: mass x (up to the span)^2.
 SPAN_M = 20.0  # bound of every position coordinate and dimension, m

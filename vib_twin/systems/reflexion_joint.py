@@ -90,7 +90,7 @@ CONTROLLER_NODE = "yaw_controller"
 SCENARIO_KINDS = ("free", "forced", "yaw_test")
 INITIAL_STATES = ("neutral", "equilibrium")
 
-# Physical bounds (README "Parameters and their bounds"): high-pressure pipe joints, from a
+# Physical bounds (`vib-twin params` lists them): high-pressure pipe joints, from a
 # hand-sized swivel to an offshore riser joint, and their test rigs. Each paper parameter:
 # (unit, lowest, highest); lengths 1 mm..10 m (seals 0.1 mm..0.1 m), masses 0.1 kg..10 t,
 # inertias 1e-4..1e4 kg m^2, pressures to 1 GPa (10 kbar), moduli rubber to diamond.
