@@ -150,12 +150,12 @@ def test_a_signal_closes_the_bag_marked_cut_short(
     bag = tmp_path / "stopped"
     run = subprocess.Popen(
         [exe("vib-twin"), "simulate", "reflexion_joint", "--scenario", "yaw_test",
-         "--duration", "3600", "--max-duration", "0.5", "--out", str(bag)],
+         "--duration", "120", "--max-duration", "1", "--out", str(bag)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 120
-        while not (bag / "stopped_6.mcap").exists():  # 3 s: more than the analysis needs
+        while not (bag / "stopped_3.mcap").exists():  # 3 s: more than the analysis needs
             assert run.poll() is None and time.monotonic() < deadline, run.communicate()
             time.sleep(0.05)
         run.send_signal(sig)

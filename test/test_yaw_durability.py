@@ -68,11 +68,6 @@ def bag_messages(bag: Path) -> Messages:
     return out
 
 
-def simulate(*argv: str) -> None:
-    args = build_parser().parse_args(["simulate", "reflexion_joint", *argv])
-    assert args.func(args) == 0
-
-
 @pytest.fixture(scope="module")
 def one_piece(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("yaw") / "one_piece"
@@ -115,9 +110,10 @@ def test_streamed_messages_are_canonical_cdr(one_piece: Path) -> None:
 
 
 def test_max_duration_splits_into_files_of_the_split_span(one_piece: Path, tmp_path: Path) -> None:
+    # the writer's split (vib-twin simulate refuses splits under a second: a short run here)
     bag = tmp_path / "split"
-    simulate("--scenario", "yaw_test", "--duration", str(DURATION), "--max-duration",
-             str(SPLIT), "--out", str(bag))  # fmt: skip
+    run = get_system("reflexion_joint").run(_values())
+    write_run(bag, run, _types(), set(_types()), max_duration_ns=round(SPLIT * 1e9))
     names = metadata.read(bag)["relative_file_paths"]
     assert names == ["split_0.mcap", "split_1.mcap", "split_2.mcap"]
     spans = [(0, 20_000_000), (20_000_000, 40_000_000), (40_000_000, 50_000_001)]
@@ -154,17 +150,17 @@ def test_max_duration_splits_into_files_of_the_split_span(one_piece: Path, tmp_p
 
 def test_batch_twin_splits_with_the_same_messages(tmp_path: Path) -> None:
     whole, split = tmp_path / "cab", tmp_path / "cab_split"
-    for bag, extra in ((whole, []), (split, ["--max-duration", "0.3"])):
+    for bag, extra in ((whole, []), (split, ["--max-duration", "1"])):
         args = build_parser().parse_args(
             ["simulate", "cab_seat", "--scenario", "bumps_both_sides_4p4kmh", "--duration",
-             "1", "--out", str(bag), *extra]
+             "3.2", "--out", str(bag), *extra]
         )  # fmt: skip
         assert args.func(args) == 0
     assert metadata.read(split)["relative_file_paths"] == [f"cab_split_{i}.mcap" for i in range(4)]
     assert bag_messages(split) == bag_messages(whole)
 
 
-@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+@pytest.mark.parametrize("value", ["0", "-5", "nan", "0.0001", "0.999"])
 def test_bad_max_duration_is_refused_before_any_bag(
     value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

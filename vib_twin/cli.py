@@ -6,15 +6,17 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 # The parser is built on every call: nothing of the models, ROS or the numerics is imported
-# here, each verb imports what it needs (`vib-twin --help` loads none of it; test_imports.py).
-from vib_twin.config import parse_overrides
+# here, each verb imports what it needs (`vib-twin --help` loads none of it; test_imports.py);
+# nor YAML: until main() takes the signals, Ctrl-C gets Python's traceback.
 from vib_twin.errors import VibTwinError
+from vib_twin.stopping import Stop, Stopped, installed
 from vib_twin.system_names import SystemName
 
 if TYPE_CHECKING:
@@ -50,6 +52,7 @@ def _values(
 ) -> Any:
     """--config, --set, then ``options`` (option -> (key, value); None: not given), each
     refused under the option the user typed."""
+    from vib_twin.config import parse_overrides
     from vib_twin.systems import load_values
 
     overrides = parse_overrides(args.set or [])
@@ -212,15 +215,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _split_ns(max_duration: float | None) -> int | None:
-    """``--max-duration`` in whole nanoseconds of bag time (None: one file)."""
-    if max_duration is None:
-        return None
-    if not (math.isfinite(max_duration) and max_duration >= 1e-9):
-        raise VibTwinError(
-            f"--max-duration {max_duration!r}: the bag time per file must be a number of "
-            "seconds >= 1e-9"
-        )
-    return round(max_duration * 1e9)
+    """``--max-duration`` in whole nanoseconds of bag time (None: one file), refused below
+    the shortest split (:data:`vib_twin.bag.writer.MIN_SPLIT_S`)."""
+    from vib_twin.bag.writer import split_duration_ns
+
+    return split_duration_ns("--max-duration", max_duration)
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
@@ -395,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-duration",
         type=float,
         metavar="S",
-        help="split the bag every S s of bag time (BAG_0.mcap, BAG_1.mcap, ...)",
+        help="split the bag every S >= 1 s of bag time (BAG_0.mcap, BAG_1.mcap, ...)",
     )
     p.add_argument(
         "--force",
@@ -454,29 +453,50 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
+    # first: from here on a signal ends in one line (vib_twin.stopping), even in the parser;
+    # main() is the program (the console script), main(argv) a call from Python
+    with installed(program=argv is None) as stop:
+        try:
+            status = _run(argv, stop)
+        except Stopped as exc:  # one that came as the command ended: its work is done
+            status = exc.status
+    sys.exit(status)
+
+
+def _run(argv: Sequence[str] | None, stop: Stop) -> int:
+    """The command's exit status; every error and signal as one line on stderr."""
     from vib_twin.bag.errors import BagWriteError
     from vib_twin.output_path import OutputWriteError
 
-    args = build_parser().parse_args(argv)
     try:
-        status = int(args.func(args))
+        args = build_parser().parse_args(argv)
+        return int(args.func(args))
+    except Stopped as exc:
+        return _stopped(exc, exc)
     except (BagWriteError, OutputWriteError) as exc:  # a write fault: says what was left
         print(f"vib-twin: error: {exc}", file=sys.stderr)
-        status = 1
-    except VibTwinError as exc:
-        print(f"vib-twin: error: {_notes(exc, str(exc))}", file=sys.stderr)
-        status = 2
-    except KeyboardInterrupt as exc:
-        print(f"vib-twin: interrupted: {_notes(exc) or 'stopped'}", file=sys.stderr)
-        status = 130
-    except SystemExit as exc:  # SIGTERM during simulate (write_run): a bag cut short
-        if _notes(exc):
-            print(f"vib-twin: terminated: {_notes(exc)}", file=sys.stderr)
-        raise
+        return 1
     except BrokenPipeError:  # `vib-twin modes cab_seat | head`: the reader has gone
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
-        status = 141  # 128 + SIGPIPE, as a shell reports it
-    sys.exit(status)
+        return 141  # 128 + SIGPIPE, as a shell reports it
+    except (Exception, KeyboardInterrupt) as exc:
+        signalled = stop.stopped()
+        if signalled is not None:  # an error the signal caused (cut into a library call)
+            return _stopped(signalled, exc)
+        if isinstance(exc, KeyboardInterrupt):  # raised without our handler (a library's)
+            return _stopped(Stopped(signal.SIGINT), exc)
+        if not isinstance(exc, VibTwinError):
+            raise
+        print(f"vib-twin: error: {_notes(exc, str(exc))}", file=sys.stderr)
+        return 2
+
+
+def _stopped(stopped: Stopped, exc: BaseException) -> int:
+    """``vib-twin: interrupted: NOTES`` (what the command left: a bag cut short, the outputs
+    complete), exit 130 / 143."""
+    what, _, name = stopped.why.partition(" ")
+    print(f"vib-twin: {what}: {_notes(exc) or f'stopped {name}'}", file=sys.stderr)
+    return stopped.status
 
 
 def _notes(exc: BaseException, text: str = "") -> str:

@@ -85,7 +85,10 @@ class Segment:
 
 @dataclass
 class Run:
-    """A run's latched messages (written first) and its segments, made lazily."""
+    """A run's latched messages (written first) and its segments, made lazily; ``seconds``,
+    the simulated time they cover if known (a streamed run: the writer checks up front from
+    its first segment that the whole bag fits the disk)."""
 
     leading: tuple[TopicBatch, ...]
     segments: Iterator[Segment]
+    seconds: float | None = None

@@ -14,19 +14,29 @@ Backends (``--backend``):
   ``dask scheduler`` plus ``dask worker`` per machine, which vibration labs can run on the
   computers they have.
 * ``serial``: in this process, one point after the other (the reference for the speed-up).
+
+A stop (Ctrl-C, which reaches the workers too, or SIGTERM of ``vib-twin``) is the main
+process's to take (:mod:`vib_twin.stopping`): the workers never take SIGINT; the pool's are
+terminated at once, the Dask points cancelled and the cluster closed, quietly (its workers'
+warnings and the cancelled tasks' errors are not the user's business then).
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from contextlib import suppress
 from enum import StrEnum
 from functools import partial
 from typing import Any
 
 from vib_twin.config import ParameterValue
 from vib_twin.errors import ConfigError
+from vib_twin.resources import check_fits
+from vib_twin.stopping import sigint_for_main_only
 from vib_twin.systems import get_system
 from vib_twin.systems.base import SweepPoint
 
@@ -57,9 +67,16 @@ def _process(
 ) -> list[SweepPoint]:
     if scheduler:
         raise ConfigError("--scheduler is for --backend dask; the process pool is local")
-    with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(points)))) as pool:
-        futures = [pool.submit(point, v) for v in points]
-        return [f.result() for f in futures]
+    with sigint_for_main_only():
+        pool = multiprocessing.Pool(max(1, min(jobs, len(points))), _dies_of_sigterm)
+    with pool:  # terminated as the block ends, by a stop or an error too: no point runs on
+        return pool.map(point, points, chunksize=1)
+
+
+def _dies_of_sigterm() -> None:
+    """A pool worker ends at once when the pool terminates it (not as the forked main
+    process's handler would have it)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _dask(
@@ -68,25 +85,46 @@ def _dask(
     from distributed import Client, LocalCluster
 
     cluster: Any = None
+    client: Any = None
     try:
-        if scheduler:
-            client = Client(scheduler, timeout="5s")
-        else:
-            cluster = LocalCluster(
-                n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None
-            )
-            client = Client(cluster)
-    except OSError as exc:
-        raise ConfigError(
-            f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc})"
-        ) from None
-    try:
+        try:
+            if scheduler:
+                client = Client(scheduler, timeout="5s")
+            else:
+                with sigint_for_main_only():
+                    cluster = LocalCluster(
+                        n_workers=jobs,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.CRITICAL,  # their errors come back as results
+                    )
+                client = Client(cluster)
+        except OSError as exc:
+            raise ConfigError(
+                f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc})"
+            ) from None
         result: list[SweepPoint] = client.gather(client.map(point, list(points), pure=False))
-        return result
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    except BaseException:  # a stop, or a point failed: the rest go unrun, quietly
+        for name in ("distributed", "asyncio", "tornado"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+        _close_quietly(client, cluster)
+        raise
+    client.close()
+    if cluster is not None:
+        cluster.close()
+    return result
+
+
+def _close_quietly(client: Any, cluster: Any) -> None:
+    """Close what was started, best effort: Dask's close can trip over workers still
+    closing (an AssertionError in distributed); and not again at exit (its atexit hook)."""
+    for part in (client, cluster):
+        if part is not None:
+            with suppress(Exception):
+                part.close()
+    if cluster is not None:
+        cluster.shutdown_on_close = False
 
 
 SWEEP_BACKENDS = {
@@ -117,6 +155,10 @@ def run_sweep(
         raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
     if not points:
         raise ConfigError("--values: give at least one value to sweep")
-    get_system(system).sweep(values, parameter, [])  # checks the parameter name up front
+    twin = get_system(system)
+    twin.sweep(values, parameter, [])  # checks the parameter name up front
+    if not (kind is SweepBackend.DASK and scheduler):  # a remote cluster's memory is its own
+        at_once = 1 if kind is SweepBackend.SERIAL else min(workers, len(points))
+        check_fits(system, twin.held_run(values, messages=False), at_once)
     point = partial(sweep_point, system, dict(values), parameter)
     return SWEEP_BACKENDS[kind](point, points, workers, scheduler)

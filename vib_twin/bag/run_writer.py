@@ -8,26 +8,27 @@ its own place. A segment is therefore written in slices at the split instants
 (:class:`_SplitPlan`): every file then holds every topic up to the same instant, the files a
 message-by-message write in time order would make.
 
-SIGINT and SIGTERM stop a run as exceptions (KeyboardInterrupt, ``SystemExit(143)``), which
-close the bag marked cut short; one that arrives while the writer is writing waits until the
-write returns (:class:`_Signals`), so the files and their counts never disagree.
+SIGINT and SIGTERM stop a run as :class:`~vib_twin.stopping.Stopped`, which closes the bag
+marked cut short; one that arrives while the writer writes waits until the write returns
+(the writer holds it: :meth:`vib_twin.stopping.Stop.held`), so the files and their counts
+never disagree.
 """
 
 from __future__ import annotations
 
-import signal
-import threading
-from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+import os
+from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
-from types import FrameType
 
 import numpy as np
 
 from vib_twin.bag.errors import BagError
+from vib_twin.bag.mcap_format import MESSAGE_HEAD
 from vib_twin.bag.metadata import QosProfile
 from vib_twin.bag.writer import BagWriter, Storage, typestore
+from vib_twin.resources import size_text
 from vib_twin.runs import Run, Segment, TopicBatch
+from vib_twin.stopping import installed
 
 
 class _SplitPlan:
@@ -38,11 +39,10 @@ class _SplitPlan:
         self.max_duration_ns = max_duration_ns
         self.lo: int | None = None  # the current file's earliest stamp
 
-    def write(self, writer: BagWriter, batches: Sequence[TopicBatch], signals: _Signals) -> None:
+    def write(self, writer: BagWriter, batches: Sequence[TopicBatch]) -> None:
         """Write the batches, sliced at the split instants they cross."""
         if self.max_duration_ns is None:  # one file: nothing to slice
-            with signals.writing():
-                writer.write_rows(batches)
+            writer.write_rows(batches)
             return
         nexts = [0] * len(batches)
 
@@ -62,55 +62,10 @@ class _SplitPlan:
                     part.append(batch if whole else batch.part(start, stop))
                     self.lo = min(self.lo, int(batch.stamp_ns[start]))
                     nexts[i] = stop
-            with signals.writing():
-                writer.write_rows(part)
+            writer.write_rows(part)
             rest = left()
             if rest:  # they open the next file, which begins at the earliest of them
                 self.lo = min(int(batches[i].stamp_ns[nexts[i]]) for i in rest)
-
-
-class _Signals:
-    """SIGINT / SIGTERM as exceptions, raised at once between writes and held while
-    :meth:`writing`."""
-
-    def __init__(self) -> None:
-        self._writing = False
-        self._pending: int | None = None
-
-    @contextmanager
-    def installed(self) -> Iterator[_Signals]:
-        if threading.current_thread() is not threading.main_thread():
-            yield self  # only the main thread takes signals
-            return
-        old = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield self
-        finally:
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
-
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self._writing:
-            self._pending = signum
-        else:
-            _raise_for(signum)
-
-    @contextmanager
-    def writing(self) -> Iterator[None]:
-        self._writing = True
-        try:
-            yield
-        finally:
-            self._writing = False
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            _raise_for(pending)
-
-
-def _raise_for(signum: int) -> None:
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise SystemExit(128 + signum)
 
 
 def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str]) -> None:
@@ -135,6 +90,41 @@ def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str
         raise BagError(f"topic {batch.topic}: a segment's stamps go backwards; cannot write it")
 
 
+# Bytes a message takes in a file besides its data: its MCAP record head and message-index
+# entry (log time, offset); a sqlite3 row and its index take about as much.
+MESSAGE_OVERHEAD = MESSAGE_HEAD.size + 16
+
+
+def _check_disk(path: Path, run: Run, batches: Sequence[TopicBatch], compress: bool) -> None:
+    """Refuse (BagError, before the bag exists) a bag the free space of its filesystem
+    cannot hold: each topic's messages (one size per topic) as many as the first segment
+    has, times the run's length over the segment's (a streamed run; one made whole is its
+    first segment). zstd shrinks a bag by what its data allow: only an uncompressed bag is
+    checked."""
+    timed = [b for b in batches if len(b)]
+    if compress or not timed:
+        return
+    lo = min(int(b.stamp_ns[0]) for b in timed)
+    hi = max(int(b.stamp_ns[-1]) for b in timed)
+    longest = max(len(b) for b in timed)
+    span = (hi - lo) * 1e-9 * (1 + 1 / max(1, longest - 1))  # to the step after its last
+    seconds = span if run.seconds is None or span <= 0 else run.seconds
+    scale = 1.0 if run.seconds is None or span <= 0 else run.seconds / span
+    need = scale * sum(len(b) * (b.part(0, 1).raw.shape[1] + MESSAGE_OVERHEAD) for b in timed)
+    where = Path(path).absolute()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    fs = os.statvfs(where)
+    free = fs.f_bavail * fs.f_frsize
+    if need > free:
+        raise BagError(
+            f"bag {path}: {seconds:g} s of this run would take about {size_text(need)} on disk "
+            f"(uncompressed); the filesystem of {where} has {size_text(free)} free: give a "
+            f"shorter duration (at most about {seconds * free / need:.3g} s here) or write "
+            "the bag elsewhere"
+        )
+
+
 def write_run(
     path: Path,
     run: Run,
@@ -156,24 +146,26 @@ def write_run(
     once leaves nothing behind. Any exception or signal later closes the bag marked cut
     short (:meth:`BagWriter.close`) and propagates. ``after_segment`` is called once each
     segment is in the writer (the durability benchmark samples time and memory there)."""
-    first = next(run.segments, None)
-    leading = [b for b in run.leading if b.topic in wanted]
-    known = typestore().fielddefs
-    for batch in leading + ([] if first is None else list(first.batches)):
-        _check(batch, msgtypes, known)
-    plan = _SplitPlan(max_duration_ns)
-    profiles = qos or {}
-    signals = _Signals()
-    with signals.installed():
+    with installed():  # as under `vib-twin`: a signal is raised, held while the writer writes
+        first = next(run.segments, None)
+        leading = [b for b in run.leading if b.topic in wanted]
+        known = typestore().fielddefs
+        firsts = [] if first is None else [b for b in first.batches if b.topic in wanted]
+        for batch in leading + ([] if first is None else list(first.batches)):
+            _check(batch, msgtypes, known)
+        _check_disk(path, run, firsts, compress)
+        plan = _SplitPlan(max_duration_ns)
+        profiles = qos or {}
         writer = BagWriter(
             path, storage, compress=compress, max_duration_ns=max_duration_ns, overwrite=overwrite
-        ).open()
+        )
         error: BaseException | None = None
         try:
+            writer.open()  # in the try: a signal just after it still closes the bag
             for batch in leading:
                 topic = batch.topic
                 writer.add_topic(topic, msgtypes[topic], profiles.get(topic, ()))
-                plan.write(writer, [batch], signals)
+                plan.write(writer, [batch])
             segment = first
             while segment is not None:
                 batches = [b for b in segment.batches if b.topic in wanted]
@@ -182,7 +174,7 @@ def write_run(
                         _check(batch, msgtypes, known)
                     topic = batch.topic
                     writer.add_topic(topic, msgtypes[topic], profiles.get(topic, ()))
-                plan.write(writer, batches, signals)
+                plan.write(writer, batches)
                 if after_segment is not None:
                     after_segment(segment, writer)
                 segment = next(run.segments, None)
@@ -190,6 +182,5 @@ def write_run(
             error = exc
             raise
         finally:
-            with signals.writing():  # a signal now waits until the bag is closed
-                writer.close(error)
+            writer.close(error)
         return sum(writer.counts.values())

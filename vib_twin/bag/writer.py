@@ -36,6 +36,7 @@ replaced (see :func:`not_a_bag`), and the old bag is removed only once the new o
 from __future__ import annotations
 
 import errno
+import math
 import os
 import re
 import shutil
@@ -60,6 +61,7 @@ from vib_twin.bag.mcap_file import McapFile, RowRecords
 from vib_twin.bag.mcap_format import CHUNK_SIZE, MESSAGE_HEAD
 from vib_twin.output_path import check_directory
 from vib_twin.runs import TopicBatch
+from vib_twin.stopping import STOP, Stopped
 
 # Jazzy, not rosbags' LATEST (Kilted), so type hashes match what Jazzy nodes offer.
 TYPESTORE_NAME = Stores.ROS2_JAZZY
@@ -78,6 +80,42 @@ _BAG_DIRECTORY = re.compile(r"\.reindex_.+")  # reindex's temporary bag
 # full: metadata.yaml, the end of the file (a summary if it fits)
 RESERVE_FILE = ".space_reserve"
 RESERVE_BYTES = 64 * 1024
+# The shortest split a user may ask for (--max-duration, --max-size of `vib-twin simulate`
+# and the recorder): shorter ones make a file per sample or per message (--max-duration
+# 0.0001 of a 1 kHz run: 2,001 files, hundreds of times slower). A second is never below a
+# sample period either: the schemas bound every twin's to 0.1 s at most (rate_hz >= 10 Hz,
+# control_period <= 0.1 s). A file holds at least one MCAP chunk (CHUNK_SIZE, 1 MiB), the
+# writer's unit of compression, CRC and flushing: below that a file is mostly its own
+# header, schemas, summary and footer (rosbag2 has a minimum too, 84 KiB for sqlite3).
+MIN_SPLIT_S = 1.0
+MIN_SPLIT_BYTES = CHUNK_SIZE
+_LONGEST_SPLIT_NS = 2**62  # beyond any stamp (146 years): one file; keeps stamp sums in int64
+
+
+def split_duration_ns(option: str, seconds: float | None) -> int | None:
+    """``seconds`` of bag time per file in whole nanoseconds (None: one file); BagError
+    naming ``option`` if it is not a number of seconds >= MIN_SPLIT_S."""
+    if seconds is None:
+        return None
+    if not (math.isfinite(seconds) and seconds >= MIN_SPLIT_S):  # NaN fails both
+        raise BagError(
+            f"{option} {seconds!r}: a bag file spans at least {MIN_SPLIT_S:g} s of bag time "
+            f"(shorter splits make a file per sample); valid: a number of seconds >= "
+            f"{MIN_SPLIT_S:g}, or no {option} for one file"
+        )
+    return round(min(seconds * 1e9, _LONGEST_SPLIT_NS))
+
+
+def split_size(option: str, size: int | None) -> int | None:
+    """``size`` bytes per file (None: one file); BagError naming ``option`` below
+    MIN_SPLIT_BYTES."""
+    if size is not None and size < MIN_SPLIT_BYTES:
+        raise BagError(
+            f"{option} {size!r}: a bag file holds at least {MIN_SPLIT_BYTES} bytes (1 MiB, "
+            f"one MCAP chunk); valid: an integer >= {MIN_SPLIT_BYTES}, or no {option} for "
+            "one file"
+        )
+    return size
 
 
 def typestore() -> Typestore:
@@ -456,17 +494,22 @@ class BagWriter:
         metadata.write(self.path, self.closed_files, self.storage.value, self._custom_data())
 
     def open(self) -> BagWriter:
-        with new_bag_directory(self.path, self.overwrite):
-            try:
-                self._start_file()
-            except _WRITE_ERRORS as exc:
-                raise BagError(f"cannot create bag {self.path}: {exc}") from None
-        self._reserve = _reserve_space(self.path / RESERVE_FILE)
-        self._open = True
+        with STOP.held():  # a signal comes once the bag is open, for close to end it
+            with new_bag_directory(self.path, self.overwrite):
+                try:
+                    self._start_file()
+                except _WRITE_ERRORS as exc:
+                    raise BagError(f"cannot create bag {self.path}: {exc}") from None
+            self._reserve = _reserve_space(self.path / RESERVE_FILE)
+            self._open = True
         return self
 
     def __enter__(self) -> BagWriter:
-        return self.open()
+        try:
+            return self.open()
+        except BaseException as exc:  # a signal as it opened: __exit__ would not run
+            self.close(exc)
+            raise
 
     def __exit__(
         self,
@@ -498,10 +541,11 @@ class BagWriter:
         a stopped bag refuses more with the same error."""
         if self.failure is not None:
             raise self.failure
-        try:
-            yield
-        except _WRITE_ERRORS as exc:
-            raise self._stop(exc) from exc
+        with STOP.held():  # a signal waits until the files and the counts agree
+            try:
+                yield
+            except _WRITE_ERRORS as exc:
+                raise self._stop(exc) from exc
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._topics
@@ -637,12 +681,14 @@ class BagWriter:
         if error is not None and not isinstance(error, BagWriteError):
             self.cut_short = _why_stopped(error)
         self._open = False
-        try:
-            self._finish_file()
-        except _WRITE_ERRORS as exc:
-            raise self._stop(exc) from exc
-        finally:
-            self._free_reserve()
+        # the last file and metadata.yaml whatever signal comes (raised after a whole close)
+        with STOP.held(raise_after=error is None):
+            try:
+                self._finish_file()
+            except _WRITE_ERRORS as exc:
+                raise self._stop(exc) from exc
+            finally:
+                self._free_reserve()
         if self.cut_short and error is not None:
             error.add_note(self._cut_short_line())
 
@@ -752,6 +798,9 @@ def _shared(batches: Sequence[TopicBatch]) -> bool:
 
 
 def _why_stopped(error: BaseException) -> str:
+    signalled = error if isinstance(error, Stopped) else STOP.stopped()
+    if signalled is not None:  # the signal, or an error it caused in a library call
+        return signalled.why
     if isinstance(error, KeyboardInterrupt):
         return "interrupted (SIGINT)"
     if isinstance(error, SystemExit):

@@ -34,7 +34,14 @@ from rclpy.qos import DurabilityPolicy
 from vib_twin.bag.cache import Batch, BatchCache, CacheStats
 from vib_twin.bag.errors import BagWriteError
 from vib_twin.bag.metadata import qos_profile
-from vib_twin.bag.writer import BagWriter, Storage
+from vib_twin.bag.writer import (
+    MIN_SPLIT_BYTES,
+    MIN_SPLIT_S,
+    BagWriter,
+    Storage,
+    split_duration_ns,
+    split_size,
+)
 from vib_twin.errors import VibTwinError
 from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, summary_line
@@ -241,13 +248,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-duration",
         type=float,
         metavar="S",
-        help="split the bag: start a new file after S s of bag time, > 0 (default: no split)",
+        help=f"split the bag: start a new file after S s of bag time, >= {MIN_SPLIT_S:g} "
+        "(default: no split)",
     )
     parser.add_argument(
         "--max-size",
         type=int,
         metavar="BYTES",
-        help="split the bag: a new file at BYTES bytes, > 0 (default: no split)",
+        help=f"split the bag: a new file at BYTES bytes, >= {MIN_SPLIT_BYTES} (1 MiB; "
+        "default: no split)",
     )
     parser.add_argument(
         "--max-cache-size",
@@ -281,9 +290,12 @@ def _parse(argv: list[str]) -> argparse.Namespace:
         parser.error("give topics to record or --all")
     if args.compress and args.storage != Storage.MCAP.value:
         parser.error("--compress needs -s mcap (sqlite3 has no chunk compression)")
-    for name in ("max_duration", "max_size", "max_cache_size", "max_cache_messages"):
+    # the shortest splits, as vib-twin simulate's: one line, exit 2, nothing written yet
+    args.max_duration_ns = split_duration_ns("--max-duration", args.max_duration)
+    split_size("--max-size", args.max_size)
+    for name in ("max_cache_size", "max_cache_messages"):
         value = getattr(args, name)
-        if value is not None and value <= 0:
+        if value <= 0:
             parser.error(f"--{name.replace('_', '-')} {value!r}: must be > 0")
     if not args.flush_interval > 0:
         parser.error(f"--flush-interval {args.flush_interval!r}: must be > 0")
@@ -309,7 +321,7 @@ def _build(argv: list[str]) -> BagRecorderNode:
         args.output,
         Storage(args.storage),
         compress=args.compress,
-        max_duration_ns=None if args.max_duration is None else int(args.max_duration * 1e9),
+        max_duration_ns=args.max_duration_ns,
         max_size_bytes=args.max_size,
         flush_interval_s=args.flush_interval,
         overwrite=args.force,

@@ -37,9 +37,10 @@ from vib_twin.nodes.common import (
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic, topics_of
 from vib_twin.nodes.ros_args import ros_parameter
 from vib_twin.nodes.take import Inbox
+from vib_twin.resources import check_fits
 from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp_ns
 from vib_twin.systems import SystemName, get_system
-from vib_twin.systems.cab_seat import CabSeatTwin, MountStream
+from vib_twin.systems.cab_seat import CabSeatTwin, MountStream, held_run
 
 INTERFACE = NodeInterface(
     executable="cab_seat_sim",
@@ -183,6 +184,7 @@ class CabSeatSimNode(_CabSeatNode):
                 "base_excitation:=mount_imu or a params file's /**, cab_seat_sim or "
                 "/cab_seat_sim section; give it there"
             )
+        check_fits("cab_seat_sim", held_run(self.twin, "base motion"))  # before it is made
         self.motion = self.twin.base_motion()
         self.stepper = self.twin.model.stepper(self.motion.dt, self.motion.displacement[0])
         self.sample_count = int(self.motion.time.size)

@@ -5,13 +5,11 @@ from __future__ import annotations
 import ctypes
 import gc
 import os
-import signal
 import sys
 import tempfile
 import time
 from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Collection, Iterable, Sequence
-from types import FrameType
 from typing import Any, NoReturn, Protocol
 
 import rclpy
@@ -35,24 +33,27 @@ from vib_twin.nodes.ros_args import (
 )
 from vib_twin.nodes.take import Inbox
 from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
+from vib_twin.stopping import STOP
 
 
 class StopFlag:
-    """Set by SIGINT/SIGTERM; loops poll it so nodes stop within their spin timeout.
+    """SIGINT/SIGTERM recorded (:data:`vib_twin.stopping.STOP`, polled: the one mechanism of
+    every command and node); loops poll it so nodes stop within their spin timeout.
 
     rclpy's own handlers are not installed: they shut the context down under our feet,
     and we need to finish the bag or the publish queue first.
     """
 
     def __init__(self) -> None:
-        self.requested = False
-        self.signal_name = ""
-        signal.signal(signal.SIGINT, self._handle)
-        signal.signal(signal.SIGTERM, self._handle)
+        STOP.install(raising=False)
 
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        self.requested = True
-        self.signal_name = signal.Signals(signum).name
+    @property
+    def requested(self) -> bool:
+        return STOP.requested
+
+    @property
+    def signal_name(self) -> str:
+        return STOP.signal_name
 
 
 def log(node: Node) -> Any:

@@ -31,6 +31,7 @@ from vib_twin.system_names import SystemName
 if TYPE_CHECKING:
     from vib_twin.analysis.report_model import ModeRow, TwinReport
     from vib_twin.bag.reader import Bag
+    from vib_twin.resources import HeldRun
 
 T = TypeVar("T")
 
@@ -106,6 +107,14 @@ class TwinSystem(Protocol):
         ``segment_s`` simulated seconds (default: :data:`DEFAULT_SEGMENT_S` for a run
         simulated as it is written, one segment for a run simulated whole). Bad input fails
         here or at the first segment, before a bag is made of it."""
+        ...
+
+    def held_run(
+        self, values: Mapping[str, ParameterValue], messages: bool = True
+    ) -> HeldRun | None:
+        """What a run of ``values`` holds in memory at its peak if it is simulated whole
+        (``messages``: with every message's columns, as :meth:`run` makes them; else one
+        point of :meth:`sweep`); None if it streams (:mod:`vib_twin.resources`)."""
         ...
 
     def sweep(

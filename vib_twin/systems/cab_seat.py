@@ -35,6 +35,7 @@ from vib_twin.models.cab_seat import (
 from vib_twin.models.constants import STANDARD_GRAVITY
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.modes import Mode
+from vib_twin.resources import HeldRun, check_fits
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
@@ -518,6 +519,42 @@ def _whole_run(twin: CabSeatTwin) -> tuple[StampArray, tuple[tuple[str, MessageC
     return stamps, twin.sample_columns(stamps, z, zdot, zddot, motion.displacement, motion.velocity)
 
 
+def held_run(twin: CabSeatTwin, part: str = "messages") -> HeldRun | None:
+    """What the run holds at its peak (:mod:`vib_twin.resources`), per sample, with m
+    mounts and n DOFs: the base motion (time, q, q': 1 + 2 m), made over a road from the
+    tractor body's (the front and rear road positions 2, the wheels' road and its rate
+    4 + 4, the body's modal history and z, z', z'' 6 + 9); then the response (z, z', z'':
+    3 n), for a sweep point (``part`` "response") with the modal history (2 n) and one
+    output product (n), for the bag (``part`` "messages", :func:`_whole_run`) with the
+    stamps, the IMU columns (quaternion 4, angular velocity 3, two specific forces 3 + 3)
+    and the second force's temporaries (f, two sines and cosines, three components: 8).
+    ``part`` "base motion": what the live node computes first. A broadband base motion
+    holds blocks of 2048 samples by its harmonics besides (three at once: the last
+    block's phases, the next one's and their sum), 1 / duration apart in its band. None
+    for an excitation file: the run is the file's length, and the file is read whole."""
+    scenario = twin.scenario
+    if scenario is None:
+        return None
+    broadband = scenario.road == "broadband"
+    seconds = as_float(twin.values, "duration")
+    whole = seconds <= 0.0
+    if whole:
+        seconds = scenario.duration if broadband else twin._roads(scenario)[2] / scenario.speed
+    m, n = twin.model.n_mounts, len(DOF_NAMES)
+    base = 1 + 2 * m
+    tractor = 0 if broadband else 2 + 4 + 4 + 6 + 9
+    floats = {
+        "base motion": base + tractor,
+        "response": base + max(tractor, 3 * n + 2 * n + n),
+        "messages": base + max(tractor, 3 * n + 1 + 4 + 3 + 3 + 3 + 8),
+    }[part]
+    # bytes per simulated second: 3 blocks x 8 bytes x the harmonics per second of duration
+    harmonics = 3 * 2048 * 8 * (scenario.f_high - scenario.f_low) if broadband else 0.0
+    rate = f"rate_hz = {1 / twin.dt:g} Hz"
+    held = "its base motion is made whole first" if part == "base motion" else ""
+    return HeldRun(seconds, 1 / twin.dt, floats, rate, harmonics, whole, held)
+
+
 class _Shifted:
     """A road profile seen from a point ``offset`` metres further along (rear wheels start
     on the road too)."""
@@ -582,9 +619,15 @@ class CabSeatSystem:
         """The whole base motion and response first (bad input fails here), then its
         messages encoded a segment at a time."""
         twin = CabSeatTwin(values)
+        check_fits(self.name.value, held_run(twin))  # before it allocates
         _, topics = _whole_run(twin)
         config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text()))
         return Run((config,), column_segments(topics, segment_s, twin.dt))
+
+    def held_run(
+        self, values: Mapping[str, ParameterValue], messages: bool = True
+    ) -> HeldRun | None:
+        return held_run(CabSeatTwin(values), "messages" if messages else "response")
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

@@ -34,6 +34,7 @@ from vib_twin.models.isolation_table import (
 )
 from vib_twin.models.linear import FloatArray
 from vib_twin.models.modes import Mode
+from vib_twin.resources import HeldRun, check_fits
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
@@ -473,6 +474,21 @@ def stage_setpoints(stamps: StampArray, trajectory: StageTrajectory) -> JointSta
     return JointStateColumns(stamps, trajectory.joint_names, q, qd)
 
 
+def held_run(twin: IsolationTableTwin, trajectory: StageTrajectory, messages: bool) -> HeldRun:
+    """What the run holds at its peak (:mod:`vib_twin.resources`), per sample: the
+    simulation's time and its rows of x, x', x'' (1 + 3 x 6 DOFs); with its ``messages``
+    (:meth:`IsolationTableTwin.run_columns`) also the stamps, the stage's setpoints (q, q'
+    per stage joint), gravity added to the translations (3) and the rotation matrices as
+    they are made (:func:`rpy_matrices`: three axis rotations and two products, 5 x 9), else
+    (a sweep point) the settling analysis of one DOF at a time (its copies of time and
+    response, their masks and differences: about 10)."""
+    rate = as_float(twin.values, "rate_hz")
+    floats = 1 + 3 * len(DOF_NAMES)
+    floats += 1 + 2 * len(trajectory.joint_names) + 3 + 5 * 9 if messages else 10
+    whole = as_float(twin.values, "duration") <= 0.0
+    return HeldRun(twin.duration(trajectory), rate, floats, f"rate_hz = {rate:g} Hz", 0.0, whole)
+
+
 def shortest_run(values: Mapping[str, ParameterValue]) -> ShortestRun:
     rate = as_float(values, "rate_hz")
     return two_samples(1.0 / rate, f"rate_hz = {rate:g} Hz")
@@ -601,12 +617,21 @@ class IsolationTableSystem:
         a segment at a time; the configuration and the planned trajectory lead."""
         twin = IsolationTableTwin(values)
         trajectory = twin.planned_trajectory()
+        check_fits(
+            self.name.value, held_run(twin, trajectory, messages=True)
+        )  # before it allocates
         topics = twin.run_columns(trajectory)
         leading = (
             one_message(CONFIG_TOPIC, 0, config_message(twin.config_text())),
             one_message(TRAJECTORY_TOPIC, 0, trajectory_message(trajectory)),
         )
         return Run(leading, column_segments(topics, segment_s, twin.dt))
+
+    def held_run(
+        self, values: Mapping[str, ParameterValue], messages: bool = True
+    ) -> HeldRun | None:
+        twin = IsolationTableTwin(values)
+        return held_run(twin, twin.planned_trajectory(), messages)
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]

@@ -39,6 +39,7 @@ from vib_twin.models.reflexion_joint import (
     paper_parameters,
 )
 from vib_twin.models.yaw_test import PdPositionLaw, YawReference, YawTestController
+from vib_twin.resources import HeldRun, check_fits
 from vib_twin.ros_interface import (
     CONFIG_TOPIC,
     LATCHED_QOS,
@@ -512,6 +513,22 @@ class ReflexionJointTwin:
         )  # fmt: skip
 
 
+def held_run(twin: ReflexionJointTwin) -> HeldRun | None:
+    """What a free or forced run holds at its peak (:mod:`vib_twin.resources`), per
+    output sample (:func:`free_segments`): the output times and their differences (checked
+    to be uniform), the integrator's state (14), the stamps; a forced run also its force as
+    an ndarray of 6 per sample (its object, about 128 bytes, and its data: 22 values) and
+    the list of them (1), then stacked (6). None for the yaw test: it streams."""
+    kind = twin.scenario.kind
+    if kind == "yaw_test":
+        return None
+    rate = as_float(twin.values, "output_rate")
+    period = round(1e9 / rate) * 1e-9  # as free_segments steps
+    floats = 1 + 1 + 2 * N_DOF + 1 + (22 + 1 + 6 if kind == "forced" else 0)
+    whole = as_float(twin.values, "duration") <= 0.0
+    return HeldRun(twin.duration, 1 / period, floats, f"output_rate = {rate:g} Hz", 0.0, whole)
+
+
 def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator[Segment]:
     """The unconstrained 7-DOF joint (free or forced) by the model's compiled DOP853, whole
     (here, before the first segment: bad input fails before a bag exists), then encoded a
@@ -705,6 +722,7 @@ class ReflexionJointSystem:
         duration takes the memory of one segment."""
         twin = ReflexionJointTwin(values)
         if twin.scenario.kind != "yaw_test":
+            check_fits(self.name.value, held_run(twin))  # before it allocates
             config = one_message(CONFIG_TOPIC, 0, config_message(twin.config_text()))
             return Run((config,), free_segments(twin, segment_s))
         prefix = f"{CONTROLLER_NODE}."  # the yaw test's config names the controller's keys too
@@ -713,7 +731,12 @@ class ReflexionJointSystem:
         controller = controller_from(values, prefix)
         loop = YawTestLoop(twin, controller, as_float(values, prefix + "reference_rate"))
         steps = segment_steps(segment_s, twin.control_ns * 1e-9)
-        return Run((config,), yaw_test_segments(loop, steps))
+        return Run((config,), yaw_test_segments(loop, steps), twin.duration)
+
+    def held_run(
+        self, values: Mapping[str, ParameterValue], messages: bool = True
+    ) -> HeldRun | None:
+        return held_run(ReflexionJointTwin(values))
 
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
