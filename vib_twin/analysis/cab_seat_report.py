@@ -48,7 +48,7 @@ from vib_twin.analysis.report_panels import (
     time_figure,
     time_panel,
 )
-from vib_twin.analysis.run import median_rate, seconds
+from vib_twin.analysis.run import seconds
 from vib_twin.analysis.spectra import MIN_SEGMENT_SAMPLES
 from vib_twin.bag.reader import Bag, ImuSeries
 
@@ -108,7 +108,7 @@ def _vdv_8h(iso: dict[str, Any], duration: float) -> float:
 def _weighted_panel(series: ImuSeries, a_w: float) -> Panel:
     """The seat's Wk-weighted vertical acceleration and its 1 s running r.m.s."""
     t = seconds(series.stamp_ns)
-    fs = median_rate(t)
+    fs = sample_rate(series.stamp_ns)
     z = series.linear_acceleration[:, 2]
     aw = apply_weighting(z - z.mean(), fs, Weighting.WK, start_at_rest=True)
     run = running_rms(aw, fs)
@@ -126,7 +126,7 @@ def _angular_psd(cab: ImuSeries | None, markers: tuple[Marker, ...]) -> Panel:
     if cab is None:
         return psd_panel(title, ylabel, (), markers, missing_topic(CAB_IMU))
     n = cab.stamp_ns.size
-    fs = sample_rate(seconds(cab.stamp_ns))
+    fs = sample_rate(cab.stamp_ns)
     angular = (
         np.gradient(cab.angular_velocity, 1.0 / fs, axis=0) if n >= 2 else cab.angular_velocity
     )
@@ -218,9 +218,7 @@ def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
     )
     markers = mode_markers(rows)
     psd_lines = tuple(
-        psd_line(
-            s.linear_acceleration[:, 2], sample_rate(seconds(s.stamp_ns)), f"{t} z", PSD_MAX_HZ
-        )
+        psd_line(s.linear_acceleration[:, 2], sample_rate(s.stamp_ns), f"{t} z", PSD_MAX_HZ)
         for t, s in series.items()
     )
     psd_panels = (

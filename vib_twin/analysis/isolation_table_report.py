@@ -3,6 +3,7 @@ criteria (the numbers are ``analysis.isolation_table.analyze_bag``'s)."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -94,9 +95,8 @@ VC_F_HIGH_HZ = 80.0  # the VC curves' highest band
 VC_MIN_RATE_HZ = 180.0  # twice the upper edge of the 80 Hz band
 
 
-def _vc_line(t: FloatArray, velocity: FloatArray, mask: NDArray[np.bool_], label: str) -> Line:
+def _vc_line(fs: float, velocity: FloatArray, mask: NDArray[np.bool_], label: str) -> Line:
     """The worst axis's one-third-octave velocity of the samples in ``mask``, or why not."""
-    fs = sample_rate(t)
     n = int(mask.sum())
     duration = n / fs if n else 0.0
     if n < 16:
@@ -125,6 +125,7 @@ def _vc_line(t: FloatArray, velocity: FloatArray, mask: NDArray[np.bool_], label
 
 def _vc_figure(
     t: FloatArray | None,
+    fs: float,
     velocity: FloatArray | None,
     move_end: float | None,
     settling: float | None,
@@ -136,8 +137,8 @@ def _vc_figure(
     if t is not None and velocity is not None and move_end is not None:
         after = "worst axis, after settling"
         lines = (
-            _vc_line(t, velocity, t <= move_end, "worst axis, during the move"),
-            _vc_line(t, velocity, t > move_end + settling, after)
+            _vc_line(fs, velocity, t <= move_end, "worst axis, during the move"),
+            _vc_line(fs, velocity, t > move_end + settling, after)
             if settling is not None
             else Line(np.zeros(0), np.zeros(0), after, f"{after}: the table never settles"),
         )
@@ -191,12 +192,13 @@ def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
         events.append(Marker(move_end + settling, "settled", MarkerKind.EVENT))
     info = bag.topics
     t = velocity = None
+    fs = math.nan
     if info.get(TABLE_JOINTS, ("", 0))[1]:
         table = bag.joint_states(TABLE_JOINTS)
         t, velocity, names = seconds(table.stamp_ns), table.velocity, table.names
         translation = tuple(Line(t, table.position[:, i] * 1e6, names[i]) for i in range(3))
         rotation = tuple(Line(t, table.position[:, i] * 1e6, names[i]) for i in range(3, 6))
-        fs = sample_rate(t)
+        fs = sample_rate(table.stamp_ns)
         psd = tuple(psd_line(table.velocity[:, i], fs, names[i]) for i in range(3))
         no_table = ""
     else:
@@ -245,7 +247,7 @@ def report(bag: Bag, result: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
                 ),
             ),
         ),
-        _vc_figure(t, velocity, move_end, settling, no_table or no_move_end),
+        _vc_figure(t, fs, velocity, move_end, settling, no_table or no_move_end),
     )
     refusal = ANALYZE_REFUSED in result
     return TwinReport(

@@ -217,7 +217,7 @@ def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...], why: str) 
     if w_ns is not None and force is not None:
         tw = seconds(w_ns)
         f_lines = (Line(tw, force[:, 0] * KN, "F_X"), Line(tw, force[:, 1] * KN, "F_Z"))
-        fs_w = sample_rate(tw)
+        fs_w = sample_rate(w_ns)
         psd_force = (psd_line(force[:, 0], fs_w, "F_X"), psd_line(force[:, 1], fs_w, "F_Z"))
     no_joints, no_ref = missing_topic(JOINTS), missing_topic(REFERENCE)
     no_wrench, no_cons = missing_topic(WRENCH), missing_topic(CONSTRAINTS)
@@ -250,10 +250,8 @@ def _yaw_test(bag: Bag, y: dict[str, Any], rows: tuple[ModeRow, ...], why: str) 
     markers = mode_markers(rows)
     ball_x: tuple[Line, ...] = ()
     if joints is not None:
-        tj = seconds(joints.stamp_ns, t0)
-        ball_x = (
-            psd_line(joints.position[:, joints.names.index("ball_x")], sample_rate(tj), "ball_x"),
-        )
+        ball = joints.position[:, joints.names.index("ball_x")]
+        ball_x = (psd_line(ball, sample_rate(joints.stamp_ns), "ball_x"),)
     no_del = refused({ANALYZE_REFUSED: why} if why else {}, "damage-equivalent range")
     hist = [
         _rainflow_panel(
@@ -368,7 +366,7 @@ def _free_joint(bag: Bag, f: dict[str, Any], rows: tuple[ModeRow, ...]) -> TwinR
             Line(t, np.degrees(joints.position[:, idx[n]]), n) for n in ("yaw", "pitch", "roll")
         )
         slider = (Line(t, joints.position[:, idx["slider_x"]], "slider_x"),)
-        psd = (psd_line(joints.position[:, idx["ball_x"]], sample_rate(t), "ball_x"),)
+        psd = (psd_line(joints.position[:, idx["ball_x"]], sample_rate(joints.stamp_ns), "ball_x"),)
     panels = (
         time_panel(
             "ball translation",

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vib_twin.analysis.report_model import (
     ANALYZE_REFUSED,
@@ -18,7 +19,6 @@ from vib_twin.analysis.report_model import (
     ModeRow,
     Panel,
 )
-from vib_twin.analysis.run import median_rate
 from vib_twin.analysis.spectra import MIN_SEGMENT_SAMPLES, welch_psd
 
 PSD_F_MIN_HZ = 0.25  # lowest frequency drawn on the log axes (the Welch resolution)
@@ -39,10 +39,12 @@ def mode_markers(rows: tuple[ModeRow, ...]) -> tuple[Marker, ...]:
     return tuple(markers)
 
 
-def sample_rate(t: FloatArray) -> float:
-    """Sampling rate (Hz) of times ``t`` (s) from their median step; NaN for fewer than two
-    samples (a record of one message has none)."""
-    return median_rate(t) if t.size >= 2 else math.nan
+def sample_rate(stamp_ns: NDArray[np.int64]) -> float:
+    """Sampling rate (Hz) from the median step of the stamps, in whole nanoseconds as
+    ``analyze`` takes it (a step in float seconds makes 400 Hz 399.99999..., below a 400 Hz
+    minimum); NaN for fewer than two samples (a record of one message has none)."""
+    stamps = np.asarray(stamp_ns, dtype=np.int64)
+    return 1e9 / float(np.median(np.diff(stamps))) if stamps.size >= 2 else math.nan
 
 
 def record_text(n: int, fs: float) -> str:
