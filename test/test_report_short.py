@@ -4,10 +4,11 @@ and a report that fails leaves nothing behind.
 
 The bags: a 3 s cab run over one side's bumps (the issue's bag: its PSD panels crashed on a
 log axis), the cab's first second (before the bump: every signal flat), 0.1 s (too short for
-ISO 2631-1, which ``analyze`` refuses), a second at 400 Hz, the seat's IMU alone; the table's first second (its
-move ends later: ``analyze`` refuses), its IMU alone, a run that ends before the table
-settles, the first file of a split run; the yaw test's first second (shorter than its
-period: refused) and 0.1 s, and the joint at rest (a scenario starting at its equilibrium).
+ISO 2631-1, which ``analyze`` refuses), a second at 400 Hz, the seat's IMU alone; the
+table's first second (its move ends later: ``analyze`` refuses), its IMU alone, a run that
+ends before the table settles, the first file of a split run; the yaw test's first second
+(shorter than its period: refused) and 0.1 s, and the joint at rest (a scenario starting at
+its equilibrium).
 """
 
 from __future__ import annotations
