@@ -203,10 +203,14 @@ def test_option_node_help_has_usage_options_with_defaults_and_topics(
     [("cab_seat_sim", ["--ros-args", "-p", "duration:=0.1"]), ("bag_recorder", ["-a"])],
 )
 def test_without_help_the_same_environment_stops_rclpy_init(name: str, args: list[str]) -> None:
-    """The control: what ``--help`` exits 0 under, a node that initialises rclpy cannot."""
+    """The control: what ``--help`` exits 0 under, a node that goes on to start cannot (its
+    check of ROS_DOMAIN_ID comes just before ``rclpy.init``, which refuses it too)."""
     result = _run(exe(name), *args)
-    assert result.returncode != 0
-    assert "ROS_DOMAIN_ID is not an integral number" in result.stderr, result.stderr
+    assert result.returncode == 2
+    assert result.stderr == (
+        f"error: ROS_DOMAIN_ID={REFUSED_DOMAIN!r} is not a ROS domain ID: valid are the "
+        "integers 0-232 (0-101 are safe on Linux), or unset for domain 0\n"
+    )
 
 
 def test_an_argument_outside_ros_args_is_refused_in_one_line() -> None:

@@ -502,3 +502,27 @@ def test_a_key_given_twice_in_a_config_file_is_refused_and_layers_stay_normal(
         result.stderr
         == f"vib-twin: error: {scenarios}: key 'road' is given twice (lines 2 and 3)\n"
     )
+
+
+@pytest.mark.parametrize("interface", INTERFACES, ids=lambda i: i.executable)
+@pytest.mark.parametrize("domain", ["robot", "233", "-1"])
+def test_every_node_refuses_a_bad_ros_domain_id_as_the_launch_scripts_do(
+    interface: NodeInterface, domain: str, tmp_path: Path
+) -> None:
+    """The launch scripts' words (valid 0-232), not rcl's "not an integral number" (which
+    also let 233 through to fail later in the middleware); nothing written."""
+    own = (
+        ["-o", str(tmp_path / "bag"), "/seat/imu"] if interface.executable == "bag_recorder" else []
+    )
+    if interface.executable == "bag_player":
+        own = [str(ROOT / "bags" / "reference" / "cab_seat_bumps_both_sides_400hz")]
+    env = {**os.environ, "ROS_DOMAIN_ID": domain}
+    result = subprocess.run(
+        [exe(interface.executable), *own], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == (
+        f"error: ROS_DOMAIN_ID={domain!r} is not a ROS domain ID: valid are the integers "
+        "0-232 (0-101 are safe on Linux), or unset for domain 0\n"
+    )
+    assert not (tmp_path / "bag").exists()

@@ -220,8 +220,9 @@ def _write_reservation(lock_dir: Path, domain: int, tag: str) -> bool:
     return True
 
 
-def parse_domain_id(text: str) -> int:
-    """A ROS_DOMAIN_ID value as rmw takes it: an integer 0-232."""
+def parse_domain_id(text: str, unset: str = "for a free private domain") -> int:
+    """A ROS_DOMAIN_ID value as rmw takes it: an integer 0-232; ``unset`` says what
+    leaving it unset gives the caller (a launch script: a free domain; a node: 0)."""
     try:
         domain = int(text.strip())
     except ValueError:
@@ -229,8 +230,7 @@ def parse_domain_id(text: str) -> int:
     if not 0 <= domain <= MAX_DOMAIN_ID:
         raise RosDomainError(
             f"ROS_DOMAIN_ID={text!r} is not a ROS domain ID: valid are the integers "
-            f"0-{MAX_DOMAIN_ID} (0-{FREE_CHOICE[-1]} are safe on Linux), or unset "
-            "for a free private domain"
+            f"0-{MAX_DOMAIN_ID} (0-{FREE_CHOICE[-1]} are safe on Linux), or unset {unset}"
         )
     return domain
 

@@ -32,6 +32,7 @@ from vib_twin.nodes.ros_args import (
     split_ros_args,
 )
 from vib_twin.nodes.take import Inbox
+from vib_twin.ros_domain import parse_domain_id
 from vib_twin.ros_interface import CONFIG_TOPIC, TopicSpec, config_message, message_class
 from vib_twin.stopping import STOP
 
@@ -610,6 +611,8 @@ def run_main(
             ros_args = argv[:1] + ros
         try:
             check_ros_args(ros, interface.executable, interface.schema)
+            if os.environ.get("ROS_DOMAIN_ID", "").strip():  # rcl: "not an integral number"
+                parse_domain_id(os.environ["ROS_DOMAIN_ID"], unset="for domain 0")
         except VibTwinError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
