@@ -458,8 +458,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     with installed(program=argv is None) as stop:
         try:
             status = _run(argv, stop)
-        except Stopped as exc:  # one that came as the command ended: its work is done
-            status = exc.status
+        except Stopped as exc:  # one that came as _run began or ended (outside its try)
+            status = _stopped(exc, exc)
     sys.exit(status)
 
 

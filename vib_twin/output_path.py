@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from vib_twin.errors import VibTwinError
+from vib_twin.stopping import STOP
 
 STAGE_PREFIX = ".vib_twin_writing_"
 
@@ -122,17 +123,20 @@ def staged_directory(out: Path, name: str) -> Iterator[Path]:
     except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
         _remove_made(made)
+        left = "is removed again" if made else "is as it was"
         if isinstance(exc, OSError | OutputWriteError):
             why = f"writing failed ({os_reason(exc)})" if isinstance(exc, OSError) else str(exc)
-            left = "is removed again" if made else "is as it was"
             raise OutputWriteError(
                 f"{name} {out}: {why}; nothing was written ({out} {left})"
             ) from None
+        if isinstance(exc, KeyboardInterrupt) or STOP.requested:  # a signal: say so
+            exc.add_note(f"{name} {out}: nothing was written ({out} {left})")
         raise
-    try:
-        _move_in(stage, out, name)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    with STOP.held():  # all the files or none: a signal waits until they are in place
+        try:
+            _move_in(stage, out, name)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def _move_in(stage: Path, out: Path, name: str) -> None:

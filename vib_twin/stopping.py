@@ -12,11 +12,18 @@ One process-wide record of the stop (:data:`STOP`), taken one of two ways:
 
 Only the first signal is raised: a second one while the program stops (closing a bag,
 stopping workers) is recorded, not raised again, so the stop under way finishes.
+
+Before either, while a console script starts (its imports: rclpy, numpy, a second or so
+for a node), a signal ends it at once in one line (:func:`while_starting`, from the
+package's ``__init__``): nothing has been made yet, and Python's own handling would print
+a traceback of whatever it was importing.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -24,6 +31,20 @@ from types import FrameType
 from typing import Any
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# the console scripts (setup.py; test_interrupts.py checks the two lists agree)
+PROGRAMS = frozenset(
+    {
+        "vib-twin",
+        "cab_seat_sim",
+        "bag_recorder",
+        "isolation_table_sim",
+        "stage_trajectory",
+        "joint_rig_sim",
+        "yaw_controller",
+        "bag_player",
+        "vibration_monitor",
+    }
+)
 
 
 class Stopped(KeyboardInterrupt):
@@ -118,7 +139,7 @@ def installed(program: bool = False) -> Iterator[Stop]:
     try:
         yield STOP
     finally:
-        STOP._raising = False
+        STOP.signum, STOP._raising = None, False  # no stale stop for what runs next
         for sig, handler in old.items():
             signal.signal(sig, signal.SIG_IGN if program else handler)
 
@@ -133,3 +154,20 @@ def sigint_for_main_only() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def while_starting() -> None:
+    """In a console script of vib_twin (by ``sys.argv[0]``), until its main takes the
+    signals: SIGINT or SIGTERM ends it at once, in one line, with status 128 + the signal.
+    Anything else importing vib_twin (a test, a notebook) keeps its own handling."""
+    name = os.path.basename(sys.argv[0]) if sys.argv else ""
+    if name not in PROGRAMS or threading.current_thread() is not threading.main_thread():
+        return
+
+    def starting(signum: int, frame: FrameType | None) -> None:
+        why = Stopped(signum).why
+        os.write(2, f"{name}: {why} while starting; nothing was done\n".encode())
+        os._exit(128 + signum)  # nothing to close: no node, bag or output exists yet
+
+    for sig in SIGNALS:
+        signal.signal(sig, starting)

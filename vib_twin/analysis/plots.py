@@ -14,6 +14,7 @@ from vib_twin.analysis.report_gaps import is_empty, panel_notes, plottable
 from vib_twin.analysis.report_model import FigureSpec, Marker, MarkerKind, Panel, PanelKind
 from vib_twin.models.linear import FloatArray
 from vib_twin.output_path import OutputWriteError, os_reason
+from vib_twin.stopping import STOP
 
 
 def _pyplot() -> Any:
@@ -29,7 +30,8 @@ def _save(fig: Any, path: Path, dpi: int, failed: str) -> None:
     """Write ``fig`` and close it; OutputWriteError ``failed (reason)`` if it cannot be
     written (the path was checked before: this is a fault such as a full disk, exit 1)."""
     try:
-        fig.savefig(path, dpi=dpi)
+        with STOP.held():  # a signal waits for the whole file: never half a PNG left
+            fig.savefig(path, dpi=dpi)
     except OSError as exc:
         raise OutputWriteError(f"{failed} ({os_reason(exc)})") from None
     finally:

@@ -57,6 +57,7 @@ from vib_twin.bag.mcap_format import (
     records,
 )
 from vib_twin.bag.writer import BagWriter, Storage, typestore
+from vib_twin.stopping import STOP
 
 # a message record's content before its data: channel id, sequence, log time, publish time
 _MESSAGE = struct.Struct("<HIQQ")
@@ -451,7 +452,12 @@ def reindex(bag: Path) -> ReindexReport:
     does)."""
     given = Path(bag)
     bag, files, alone = storage_files(given)
-    found = [_find(path) for path in files]  # reads only
+    try:
+        found = [_find(path) for path in files]  # reads only
+    except BaseException as exc:
+        if isinstance(exc, KeyboardInterrupt) or STOP.requested:  # a signal: say so
+            exc.add_note(f"bag {given}: reindex stopped while reading; nothing was changed")
+        raise
     if not any(f.recoverable or (f.meta and f.meta.message_count) for f in found):
         reasons = "; ".join(
             f"{f.path.name} holds no complete message ({f.reason})" if f.reason
@@ -465,6 +471,43 @@ def reindex(bag: Path) -> ReindexReport:
             f"bag {given}: {', '.join(taken)} exists already; move it away before reindexing "
             "again (nothing was changed)"
         )
+    done = _Progress()
+    try:
+        return _rebuild(given, bag, files, alone, found, done)
+    except BaseException as exc:  # a signal, a failure: the bag as it was, never half-rebuilt
+        if done.finished:  # a signal as it ended: it is rebuilt
+            exc.add_note(f"bag {given}: reindexed in full before it stopped")
+            raise
+        with STOP.held(raise_after=False):
+            for f in reversed(done.set_aside):
+                f.path.unlink(missing_ok=True)  # our output; the user's file back
+                f.damaged.rename(f.path)
+        if isinstance(exc, KeyboardInterrupt) or STOP.requested:  # not the temporary bag's note
+            exc.__notes__ = [
+                f"bag {given}: reindex stopped before it finished; the bag is as it was"
+            ]
+        raise
+
+
+@dataclass
+class _Progress:
+    """How far :func:`_rebuild` got: the files renamed ``*.damaged`` so far (put back if it
+    does not finish), and whether it finished."""
+
+    set_aside: list[_Found] = field(default_factory=list)
+    finished: bool = False
+
+
+def _rebuild(
+    given: Path,
+    bag: Path,
+    files: list[Path],
+    alone: bool,
+    found: list[_Found],
+    done: _Progress,
+) -> ReindexReport:
+    """:func:`reindex`'s changes: each damaged file set aside (noted in ``done``) and
+    rewritten, then ``metadata.yaml``."""
     reports: list[FileReport] = []
     metas: list[metadata.FileMeta] = []
     for f in found:
@@ -476,15 +519,12 @@ def reindex(bag: Path) -> ReindexReport:
             )
             metas.append(f.meta)
             continue
-        f.path.rename(f.damaged)
+        with STOP.held():  # renamed and noted together
+            f.path.rename(f.damaged)
+            done.set_aside.append(f)
         report = FileReport(f.path, False, 0, f.damaged, f.reason)
         if f.recoverable:
-            try:
-                meta, counts = _rewrite(f.damaged, f.path, bag)
-            except BaseException:
-                f.path.unlink(missing_ok=True)  # our partial output; the user's file back:
-                f.damaged.rename(f.path)
-                raise
+            meta, counts = _rewrite(f.damaged, f.path, bag)
             # the first pass's reason: it also read the summary (the second one does not)
             report = FileReport(f.path, True, sum(counts.values()), f.damaged, f.reason, counts)
             if report.messages:
@@ -493,6 +533,7 @@ def reindex(bag: Path) -> ReindexReport:
                 f.path.unlink()
         reports.append(report)
     if alone:
+        done.finished = True
         return ReindexReport(given, reports, None, None)
     # a bag rebuilt from damaged files does not hold its whole run: it is marked cut short
     marks = [_cut_short_mark(bag)]
@@ -507,11 +548,13 @@ def reindex(bag: Path) -> ReindexReport:
     mark = "; ".join(m for m in marks if m)
     target = bag / metadata.METADATA_FILE
     backup = None
-    if target.exists():
-        backup = _free_name(target.with_name(target.name + ".bak"))
-        target.replace(backup)
     storage = Storage.SQLITE3 if files[0].suffix == ".db3" else Storage.MCAP
-    metadata.write(bag, metas, storage.value, {metadata.CUT_SHORT: mark} if mark else None)
+    with STOP.held():  # the old metadata.yaml kept and the new one written, or neither
+        if target.exists():
+            backup = _free_name(target.with_name(target.name + ".bak"))
+            target.replace(backup)
+        metadata.write(bag, metas, storage.value, {metadata.CUT_SHORT: mark} if mark else None)
+        done.finished = True
     return ReindexReport(given, reports, target, backup)
 
 

@@ -480,11 +480,11 @@ def held_run(twin: IsolationTableTwin, trajectory: StageTrajectory, messages: bo
     (:meth:`IsolationTableTwin.run_columns`) also the stamps, the stage's setpoints (q, q'
     per stage joint), gravity added to the translations (3) and the rotation matrices as
     they are made (:func:`rpy_matrices`: three axis rotations and two products, 5 x 9), else
-    (a sweep point) the settling analysis of one DOF at a time (its copies of time and
-    response, their masks and differences: about 10)."""
+    (a sweep point) the settling analysis's copies of the time and of one DOF's response
+    (2)."""
     rate = as_float(twin.values, "rate_hz")
     floats = 1 + 3 * len(DOF_NAMES)
-    floats += 1 + 2 * len(trajectory.joint_names) + 3 + 5 * 9 if messages else 10
+    floats += 1 + 2 * len(trajectory.joint_names) + 3 + 5 * 9 if messages else 2
     whole = as_float(twin.values, "duration") <= 0.0
     return HeldRun(twin.duration(trajectory), rate, floats, f"rate_hz = {rate:g} Hz", 0.0, whole)
 
