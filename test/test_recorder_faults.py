@@ -367,10 +367,15 @@ def small_filesystem(tmp_path: Path) -> Iterator[Path]:
 
 
 def test_run_writer_on_a_really_full_filesystem(small_filesystem: Path) -> None:
-    """``vib-twin simulate``'s path: the recorder's failure, a bag of the whole chunks."""
+    """``vib-twin simulate``'s path: the recorder's failure, a bag of the whole chunks. (A
+    run of unknown length whose first segment fits: a whole run too big for the disk is
+    refused before its bag exists.)"""
     bag = small_filesystem / "bag"
-    with pytest.raises(BagWriteError) as failed:
+    with pytest.raises(BagError, match=r"would take about 11.\d MiB on disk \(uncompressed\)"):
         write_run(bag, _run(200_000), CLOCKS, CLOCKS)  # ~9 MB
+    assert not bag.exists()
+    with pytest.raises(BagWriteError) as failed:
+        write_run(bag, _run(200_000, 2000), CLOCKS, CLOCKS)
     error = str(failed.value)
     assert error.startswith(
         f"bag {bag}: no space left writing {bag}/bag.mcap ([Errno 28] No space left on device)"
@@ -474,11 +479,16 @@ def _snapshot(path: Path) -> object:
 CLOCKS = {"/clock": CLOCK}
 
 
-def _run(n: int) -> Run:
-    """A run of ``n`` clock messages, 1 ms apart, in one segment."""
+def _run(n: int, segment: int | None = None) -> Run:
+    """A run of ``n`` clock messages, 1 ms apart, in segments of ``segment`` (None: one)."""
     stamps = np.arange(n, dtype=np.int64) * MS
-    batch = TopicBatch("/clock", stamps, encode_bytes(ClockColumns(stamps)))
-    return Run((), iter([Segment((batch,), n)]))
+    step = segment or n
+
+    def batch(part: np.ndarray) -> TopicBatch:
+        return TopicBatch("/clock", part, encode_bytes(ClockColumns(part)))
+
+    parts = [stamps[k : k + step] for k in range(0, n, step)]
+    return Run((), iter([Segment((batch(part),), len(part)) for part in parts]))
 
 
 def test_an_existing_output_is_refused_without_overwrite(tmp_path: Path) -> None:
