@@ -95,12 +95,14 @@ def _check(batch: TopicBatch, msgtypes: Mapping[str, str], known: Collection[str
 MESSAGE_OVERHEAD = MESSAGE_HEAD.size + 16
 
 
-def _check_disk(path: Path, run: Run, batches: Sequence[TopicBatch], compress: bool) -> None:
+def _check_disk(
+    path: Path, run: Run, batches: Sequence[TopicBatch], compress: bool, overwrite: bool
+) -> None:
     """Refuse (BagError, before the bag exists) a bag the free space of its filesystem
-    cannot hold: each topic's messages (one size per topic) as many as the first segment
-    has, times the run's length over the segment's (a streamed run; one made whole is its
-    first segment). zstd shrinks a bag by what its data allow: only an uncompressed bag is
-    checked."""
+    cannot hold (with a bag it replaces, which goes as it starts): each topic's messages
+    (one size per topic) as many as the first segment has, times the run's length over the
+    segment's (a streamed run; one made whole is its first segment). zstd shrinks a bag by
+    what its data allow: only an uncompressed bag is checked."""
     timed = [b for b in batches if len(b)]
     if compress or not timed:
         return
@@ -116,6 +118,8 @@ def _check_disk(path: Path, run: Run, batches: Sequence[TopicBatch], compress: b
         where = where.parent
     fs = os.statvfs(where)
     free = fs.f_bavail * fs.f_frsize
+    if overwrite and path.is_dir() and not path.is_symlink():
+        free += sum(f.stat().st_size for f in path.iterdir() if f.is_file())
     if need > free:
         raise BagError(
             f"bag {path}: {seconds:g} s of this run would take about {size_text(need)} on disk "
@@ -153,7 +157,7 @@ def write_run(
         firsts = [] if first is None else [b for b in first.batches if b.topic in wanted]
         for batch in leading + ([] if first is None else list(first.batches)):
             _check(batch, msgtypes, known)
-        _check_disk(path, run, firsts, compress)
+        _check_disk(Path(path), run, firsts, compress, overwrite)
         plan = _SplitPlan(max_duration_ns)
         profiles = qos or {}
         writer = BagWriter(
