@@ -468,18 +468,24 @@ def test_the_joint_rig_s_samples_are_checked_alike(
 
 
 @pytest.mark.parametrize(
-    "damage",
-    [_no_metadata, _bytes(_cut(2 / 3)), _empty_split_file],
-    ids=["no metadata.yaml", "cut short", "a split file holding nothing"],
+    "kind",
+    [
+        "metadata.yaml missing",
+        ".mcap cut in the middle",
+        "a split file holding nothing",
+        "a sqlite3 bag left mid-transaction",
+        "0-byte .mcap",
+    ],
 )
 def test_bag_player_refuses_as_analyze_and_plays_once_the_advice_is_followed(
-    damage: Callable[[Path], Path],
+    kind: str,
     sources: dict[str, Path],
     tmp_path: Path,
     ros_env: dict[str, str],
 ) -> None:
-    bag = tmp_path / "mcap"
-    shutil.copytree(sources["mcap"], bag)
+    storage, damage, outcome = KINDS[kind]
+    bag = tmp_path / storage
+    shutil.copytree(sources[storage], bag)
     damage(bag)
     line = one_error(["analyze", str(bag)])
 
@@ -492,6 +498,9 @@ def test_bag_player_refuses_as_analyze_and_plays_once_the_advice_is_followed(
     refused = play()
     assert refused.returncode == 2, refused.stderr
     assert refused.stderr.splitlines() == [f"error: {line}"]
+    if outcome == "nothing":  # no advice to follow: the file holds nothing
+        assert HINT.search(line) is None and "nothing in it can be recovered" in line, line
+        return
     hint = HINT.search(line)
     assert hint is not None and hint.group(1) == str(bag), line
     assert run("bag", "reindex", hint.group(1))[0] == 0
