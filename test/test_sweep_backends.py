@@ -39,3 +39,25 @@ def test_bad_sweep_requests_fail_before_any_worker_starts() -> None:
     bad = vib_twin(*ARGS[:5], "-5", "--backend", "process", check=False)
     assert bad.returncode == 2 and "mount_stiffness" in bad.stderr
     assert ">= 100 and <= 1e+09 N/m" in bad.stderr
+
+
+@pytest.mark.parametrize(
+    ("system", "scenario", "parameter", "bad"),
+    [
+        ("cab_seat", "bumps_both_sides_4p4kmh", "mount_stiffness", 1e12),
+        ("isolation_table", "lcd_inspection_diagonal", "stage_acceleration", 1e9),
+    ],
+)
+def test_every_point_is_checked_before_any_runs(
+    system: str, scenario: str, parameter: str, bad: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A bad last point is refused naming it, with no point run (no backend called)."""
+    import vib_twin.sweep as sweep
+
+    def never(*args: object) -> None:
+        raise AssertionError("a point ran before every point was checked")
+
+    monkeypatch.setattr(sweep, "SWEEP_BACKENDS", dict.fromkeys(sweep.SWEEP_BACKENDS, never))
+    values = load_values(get_system(system), None, {"scenario": scenario})
+    with pytest.raises(ConfigError, match=rf"^--values: {parameter} = {bad!r} is invalid"):
+        run_sweep(system, values, parameter, [1.0 if "acc" in parameter else 2e6, bad], "serial")

@@ -33,7 +33,7 @@ from enum import StrEnum
 from functools import partial
 from typing import Any
 
-from vib_twin.config import ParameterValue
+from vib_twin.config import ParameterValue, coerce
 from vib_twin.errors import ConfigError
 from vib_twin.resources import check_fits
 from vib_twin.stopping import sigint_for_main_only
@@ -156,7 +156,9 @@ def run_sweep(
     if not points:
         raise ConfigError("--values: give at least one value to sweep")
     twin = get_system(system)
-    twin.sweep(values, parameter, [])  # checks the parameter name up front
+    swept = twin.sweep_spec(parameter)
+    for value in points:  # every point before any runs: a bad last one costs nothing
+        coerce(swept, value, "--values")
     if not (kind is SweepBackend.DASK and scheduler):  # a remote cluster's memory is its own
         at_once = 1 if kind is SweepBackend.SERIAL else min(workers, len(points))
         check_fits(system, twin.held_run(values, messages=False), at_once)

@@ -117,6 +117,11 @@ class TwinSystem(Protocol):
         point of :meth:`sweep`); None if it streams (:mod:`vib_twin.resources`)."""
         ...
 
+    def sweep_spec(self, parameter: str) -> ParameterSpec:
+        """What a point of a sweep of ``parameter`` may be (refuses a parameter that
+        cannot be swept), so every point is checked before any runs."""
+        ...
+
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]: ...

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 
-from vib_twin.config import ParameterValue, Schema, as_float, read_yaml
+from vib_twin.config import ParameterSpec, ParameterValue, Schema, as_float, read_yaml
 from vib_twin.errors import ConfigError
 from vib_twin.excitation.broadband import BroadbandBaseAcceleration
 from vib_twin.excitation.measured import (
@@ -629,12 +629,16 @@ class CabSeatSystem:
     ) -> HeldRun | None:
         return held_run(CabSeatTwin(values), "messages" if messages else "response")
 
+    def sweep_spec(self, parameter: str) -> ParameterSpec:
+        check_swept(self.name, parameter, ("mount_stiffness", "mount_damping"))
+        return SCHEMA.specs[parameter]
+
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]:
         from vib_twin.analysis.cab_seat import response_total_power
 
-        check_swept(self.name, parameter, ("mount_stiffness", "mount_damping"))
+        self.sweep_spec(parameter)
         result = []
         for value in points:
             twin = CabSeatTwin(

@@ -12,7 +12,15 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from vib_twin.config import ParameterValue, Schema, as_float, as_floats, coerce, read_yaml
+from vib_twin.config import (
+    ParameterSpec,
+    ParameterValue,
+    Schema,
+    as_float,
+    as_floats,
+    coerce,
+    read_yaml,
+)
 from vib_twin.errors import ConfigError, VibTwinError
 from vib_twin.excitation.stage import (
     STAGE_JOINTS,
@@ -633,12 +641,16 @@ class IsolationTableSystem:
         twin = IsolationTableTwin(values)
         return held_run(twin, twin.planned_trajectory(), messages)
 
+    def sweep_spec(self, parameter: str) -> ParameterSpec:
+        check_swept(self.name, parameter, SWEEP_PARAMETERS)
+        return STAGE_ACCELERATION if parameter == "stage_acceleration" else SCHEMA.specs[parameter]
+
     def sweep(
         self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
     ) -> list[SweepPoint]:
         from vib_twin.analysis.isolation_table import response_metrics
 
-        check_swept(self.name, parameter, SWEEP_PARAMETERS)
+        self.sweep_spec(parameter)
         result = []
         for value in points:
             scale = 1.0

@@ -25,7 +25,14 @@ import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from vib_twin.config import ParameterValue, Schema, as_float, as_floats, read_yaml
+from vib_twin.config import (
+    ParameterSpec,
+    ParameterValue,
+    Schema,
+    as_float,
+    as_floats,
+    read_yaml,
+)
 from vib_twin.errors import ConfigError
 from vib_twin.models.errors import ModelError
 from vib_twin.models.joint_rig import RigOutputs, RigSimulation, RigState
@@ -738,12 +745,16 @@ class ReflexionJointSystem:
     ) -> HeldRun | None:
         return held_run(ReflexionJointTwin(values))
 
-    def sweep(
-        self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
-    ) -> list[SweepPoint]:
+    def sweep_spec(self, parameter: str) -> ParameterSpec:
         raise ConfigError(
             "reflexion_joint has no design sweep yet; run scenarios with --set instead"
         )
+
+    def sweep(
+        self, values: Mapping[str, ParameterValue], parameter: str, points: Sequence[float]
+    ) -> list[SweepPoint]:
+        self.sweep_spec(parameter)  # refuses: the joint has no sweep
+        return []
 
     def analyze(self, bag: Bag, **options: float) -> dict[str, Any]:
         from vib_twin.analysis.reflexion_joint import DEFAULT_BASQUIN_EXPONENT, analyze_bag
