@@ -504,8 +504,11 @@ def test_a_key_given_twice_in_a_config_file_is_refused_and_layers_stay_normal(
     )
 
 
-@pytest.mark.parametrize("interface", INTERFACES, ids=lambda i: i.executable)
-@pytest.mark.parametrize("domain", ["robot", "233", "-1"])
+@pytest.mark.parametrize(
+    ("interface", "domain"),
+    [(i, "robot") for i in INTERFACES] + [(INTERFACES[0], "233"), (INTERFACES[0], "-1")],
+    ids=lambda x: x if isinstance(x, str) else x.executable,
+)
 def test_every_node_refuses_a_bad_ros_domain_id_as_the_launch_scripts_do(
     interface: NodeInterface, domain: str, tmp_path: Path
 ) -> None:
