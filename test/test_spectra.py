@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from scipy import signal
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.spectra import (
@@ -41,13 +42,27 @@ def test_segment_length_rule() -> None:
     # 0.25 Hz when the record holds such a segment (not rounded to a power of two)...
     assert segment_length(60_000, 1000.0, 0.25) == 4000
     assert welch_psd(np.zeros(60_000) + tone(1.0, 5.0, 60.0), FS).resolution_hz == 0.25
-    # ...else the longest power of two not longer than the record.
-    assert segment_length(3000, 1000.0, 0.25) == 2048
+    # ...else one segment of the whole record: no sample left out.
+    assert segment_length(3000, 1000.0, 0.25) == 3000
     assert segment_length(4096, 1000.0, 0.25) == 4000
-    assert segment_length(100, 1000.0, 0.25) == 64
+    assert segment_length(100, 1000.0, 0.25) == 100
     short = welch_psd(tone(1.0, 5.0, 3.0), FS)
-    assert short.nperseg == 2048
-    assert short.resolution_hz == pytest.approx(1000.0 / 2048)
+    assert short.nperseg == 3000
+    assert short.resolution_hz == pytest.approx(1000.0 / 3000)
+
+
+def test_a_short_record_s_psd_holds_its_tail() -> None:
+    """A 3 s record quiet but for a 10 Hz burst in its last 0.8 s (a bump at the end): its
+    one segment's PSD integrates to the Hann-windowed mean square of the whole record
+    (Parseval), where a power-of-two segment of 2048 samples saw nothing."""
+    t = np.arange(3000) / FS
+    x = np.where(t >= 2.2, np.sin(2 * np.pi * 10.0 * t), 0.0)
+    psd = welch_psd(x, FS)
+    w = signal.get_window("hann", x.size)
+    xd = x - x.mean()
+    windowed = float(np.sum((w * xd) ** 2) / np.sum(w**2))
+    assert float(np.sum(psd.psd) * psd.resolution_hz) == pytest.approx(windowed, rel=1e-9)
+    assert windowed > 0.01
     assert welch_psd(tone(1.0, 5.0, 3.0), FS, nperseg=500).resolution_hz == 2.0
 
 

@@ -65,16 +65,14 @@ def psd_line(signal: FloatArray, fs: float, label: str, f_max: float = math.inf)
             f"{record_text(n, fs)}: {n} samples, too few for a PSD "
             f"({MIN_SEGMENT_SAMPLES} at least)",
         )
+    psd = welch_psd(signal, fs)  # a record shorter than 1 / resolution: one whole segment
     note = ""
-    if n < math.ceil(fs / PSD_F_MIN_HZ - 1e-9):
-        psd = welch_psd(signal, fs, nperseg=n)
+    if psd.nperseg == n and n < math.ceil(fs / PSD_F_MIN_HZ - 1e-9):
         note = (
             f"{record_text(n, fs)}: too short for a PSD at {PSD_F_MIN_HZ:g} Hz resolution "
             f"({1 / PSD_F_MIN_HZ:g} s); one segment of the whole record, "
             f"{psd.resolution_hz:.3g} Hz"
         )
-    else:
-        psd = welch_psd(signal, fs)
     keep = (psd.frequency_hz >= PSD_F_MIN_HZ) & (psd.frequency_hz <= f_max)
     return Line(np.asarray(psd.frequency_hz[keep]), np.asarray(psd.psd[keep]), label, note)
 

@@ -140,16 +140,17 @@ class Psd:
 
 def segment_length(n_samples: int, fs: float, resolution_hz: float) -> int:
     """Welch segment length: ceil(fs / resolution_hz) if the record holds one such segment,
-    else the longest power of two not longer than the record.
+    else the whole record (one segment, a coarser resolution).
 
-    Not rounded to a power of two in the first case, so the resolution is the one asked for
-    (0.25 Hz at fs = 1 kHz is 4000 samples); the power-of-two fallback keeps short records
-    on a fast FFT size while still using as long a segment as the record allows.
+    Not rounded to a power of two, so the resolution is the one asked for (0.25 Hz at
+    fs = 1 kHz is 4000 samples). A shorter record is one segment of all its samples: a
+    power-of-two segment would leave its tail out (the last 0.95 s of a 3 s record, where
+    a bump may be).
     """
     wanted = math.ceil(fs / resolution_hz - 1e-9)
     if wanted <= n_samples:
         return max(wanted, MIN_SEGMENT_SAMPLES)
-    return 1 << (n_samples.bit_length() - 1)
+    return n_samples
 
 
 def welch_psd(
