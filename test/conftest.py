@@ -55,6 +55,18 @@ def ros_env() -> Iterator[dict[str, str]]:
     localhost-only discovery keep a test run from talking to another run, to another test
     session or to a robot on the network.
     """
+    yield from _isolated_env()
+
+
+@pytest.fixture(scope="session")
+def refusing_node_env() -> Iterator[dict[str, str]]:
+    """``ros_env`` for a node that must refuse its input and exit before it takes part in a
+    DDS graph (it sends or awaits nothing): not marked ``live``, so it runs with the other
+    tests; its own domain keeps a node that wrongly starts from meeting another test's."""
+    yield from _isolated_env()
+
+
+def _isolated_env() -> Iterator[dict[str, str]]:
     env = dict(os.environ)
     env["PATH"] = f"{BIN}{os.pathsep}{env.get('PATH', '')}"
     domain = reserve_free_domain()

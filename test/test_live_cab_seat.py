@@ -327,11 +327,11 @@ def test_recorder_and_sim_exit_promptly_on_a_signal(
     ],
 )
 def test_sim_refuses_bad_parameters_with_one_line(
-    args: list[str], fragments: list[str], ros_env: dict[str, str]
+    args: list[str], fragments: list[str], refusing_node_env: dict[str, str]
 ) -> None:
     result = subprocess.run(
         [exe("cab_seat_sim"), "--ros-args", *args],
-        env=ros_env,
+        env=refusing_node_env,
         capture_output=True,
         text=True,
         timeout=30,

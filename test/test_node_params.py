@@ -184,12 +184,12 @@ def test_a_node_refuses_bad_ros_args_in_one_line_before_rclpy_starts(
     ],
 )
 def test_what_rcl_alone_refuses_is_one_line_too(
-    args: list[str], start: str, ros_env: dict[str, str]
+    args: list[str], start: str, refusing_node_env: dict[str, str]
 ) -> None:
     """rcl's own log line ("Failed to parse global arguments") is held back: one line."""
     result = subprocess.run(
         [exe("stage_trajectory"), "--ros-args", *args],
-        env=ros_env, capture_output=True, text=True, timeout=60,
+        env=refusing_node_env, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert result.returncode == 2
     assert result.stderr.startswith(start) and result.stderr.count("\n") == 1, result.stderr
@@ -432,12 +432,12 @@ def test_a_launch_script_gives_one_file_of_several_sections_to_two_nodes(
 
 
 def test_bag_recorder_refuses_an_invalid_topic_at_once(
-    tmp_path: Path, ros_env: dict[str, str]
+    tmp_path: Path, refusing_node_env: dict[str, str]
 ) -> None:
     out = tmp_path / "B"
     result = subprocess.run(
         [exe("bag_recorder"), "-o", str(out), "/seat/imu", "bad topic"],
-        env=ros_env, capture_output=True, text=True, timeout=60,
+        env=refusing_node_env, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert result.returncode == 2
     assert result.stderr == (
@@ -464,14 +464,14 @@ def test_bag_recorder_refuses_an_invalid_topic_at_once(
     ],
 )
 def test_bag_player_refuses_an_invalid_topic_name_in_one_line(
-    args: list[str], line: str, tmp_path: Path, ros_env: dict[str, str]
+    args: list[str], line: str, tmp_path: Path, refusing_node_env: dict[str, str]
 ) -> None:
     bag = tmp_path / "bag"
     vib_twin("simulate", "cab_seat", "--scenario", "flat_6kmh", "--duration", "0.1",
              "--out", str(bag))  # fmt: skip
     result = subprocess.run(
         [exe("bag_player"), str(bag), *args, "--discovery-settle", "0"],
-        env=ros_env, capture_output=True, text=True, timeout=60,
+        env=refusing_node_env, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert (result.returncode, result.stderr) == (2, line + "\n")
 

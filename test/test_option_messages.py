@@ -335,12 +335,12 @@ def test_help_says_duration_0_runs_the_whole_scenario() -> None:
     ],
 )
 def test_a_node_refuses_a_duration_too_short_naming_the_parameter(
-    ros_env: dict[str, str], node: str, duration: str, minimum: str
+    refusing_node_env: dict[str, str], node: str, duration: str, minimum: str
 ) -> None:
     """Before it starts: the same check as simulate's, the words naming the parameter."""
     result = subprocess.run(
         [exe(node), "--ros-args", "-p", f"duration:={duration}"],
-        env=ros_env,
+        env=refusing_node_env,
         capture_output=True,
         text=True,
         timeout=60,

@@ -178,10 +178,12 @@ def test_a_params_file_and_a_scenario_override_are_bounded_alike(tmp_path: Path)
         cab_seat.CabSeatTwin(load_values(get_system("cab_seat"), None, given))
 
 
-def test_a_node_refuses_the_same_value_with_the_same_words(ros_env: dict[str, str]) -> None:
+def test_a_node_refuses_the_same_value_with_the_same_words(
+    refusing_node_env: dict[str, str],
+) -> None:
     result = subprocess.run(
         [exe("cab_seat_sim"), "--ros-args", "-p", "seat_mass:=1e308"],
-        env=ros_env,
+        env=refusing_node_env,
         capture_output=True,
         text=True,
         timeout=60,
@@ -226,14 +228,14 @@ def test_a_csv_beyond_physical_motion_is_refused_naming_file_line_and_column(
 
 
 def test_the_cab_node_refuses_such_an_excitation_file(
-    tmp_path: Path, ros_env: dict[str, str]
+    tmp_path: Path, refusing_node_env: dict[str, str]
 ) -> None:
     rows = _rows(8)
     rows[5][1] = -1e300
     csv = _csv(tmp_path / "mounts.csv", "t,q1,q2,q3,q4", rows)
     result = subprocess.run(
         [exe("cab_seat_sim"), "--ros-args", "-p", f"excitation_file:={csv}"],
-        env=ros_env,
+        env=refusing_node_env,
         capture_output=True,
         text=True,
         timeout=60,
