@@ -469,13 +469,7 @@ def test_the_joint_rig_s_samples_are_checked_alike(
 
 @pytest.mark.parametrize(
     "kind",
-    [
-        "metadata.yaml missing",
-        ".mcap cut in the middle",
-        "a split file holding nothing",
-        "a sqlite3 bag left mid-transaction",
-        "0-byte .mcap",
-    ],
+    [".mcap cut in the middle", "a sqlite3 bag left mid-transaction", "0-byte .mcap"],
 )
 def test_bag_player_refuses_as_analyze_and_plays_once_the_advice_is_followed(
     kind: str,

@@ -167,7 +167,7 @@ def test_bytes_that_do_not_decode_never_reach_or_stop_a_node(
     try:
         player = subprocess.run(
             [exe("bag_player"), str(bad), "--rate", "4", "--topics", "/seat/imu",
-             "--wait-for-subscribers", "1"],
+             "--wait-for-subscribers", "1", "--discovery-settle", "0"],
             env=ros_env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert player.returncode == 0, player.stderr  # the player sends bytes, as recorded
