@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
 
+from vib_twin.bag.cdr import SAMPLE_LIMITS
 from vib_twin.errors import VibTwinError
 
 FloatArray = NDArray[np.float64]  # as vib_twin.models.linear's, without importing the models
@@ -49,10 +50,11 @@ INPUT_QOS = reliable_qos(10000)
 # Once-per-run data (configuration, planned trajectories): late joiners still get it.
 LATCHED_QOS = reliable_qos(1, DurabilityPolicy.TRANSIENT_LOCAL)
 CONFIG_TOPIC = "/vib_twin/config"
-# Largest |linear_acceleration| (m/s^2) a received Imu may carry: 1e5 g, beyond shock
-# accelerometers. Above it a sample is corrupt, and a finite 1e308 would still overflow a
-# twin's state or a monitor's sums of squares for the rest of the run.
-MAX_ACCELERATION = 1e6
+# Largest |linear_acceleration| (m/s^2) a received Imu may carry: the bound the bag reader
+# holds a recorded sample to (1e5 g, beyond shock accelerometers). Above it a sample is
+# corrupt, and a finite 1e308 would still overflow a twin's state or a monitor's sums of
+# squares for the rest of the run.
+MAX_ACCELERATION = SAMPLE_LIMITS["linear_acceleration"][0]
 
 
 @dataclass(frozen=True)
