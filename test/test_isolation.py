@@ -242,11 +242,15 @@ def look():
         for topic, most in publishers[domain].items():
             publishers[domain][topic] = max(most, node.count_publishers(topic))
     time.sleep(0.05)
+def every_publisher_seen():
+    return all(all(publishers[d].values()) for d in runs)
 deadline = time.monotonic() + 90
 while not all(clocks.values()) and time.monotonic() < deadline:
     look()
-until = time.monotonic() + 1.0  # both sims are publishing now: keep looking
-while time.monotonic() < until:
+# Both sims are publishing now. Keep looking for at least 1 s, and until every publisher
+# was discovered: under load one participant's discovery can lag another's by seconds.
+until = time.monotonic() + 1.0
+while time.monotonic() < until or (not every_publisher_seen() and time.monotonic() < deadline):
     look()
 print(json.dumps({d: {"topics": sorted(topics[d]), "nodes": sorted(node_names[d]),
                       "publishers": publishers[d], "clock_messages": clocks[d]} for d in runs}))
