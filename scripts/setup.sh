@@ -17,7 +17,9 @@ WANT="$(cat "$ROOT/requirements.txt" "$ROOT/requirements-dev.txt" "$ROOT/setup.p
 # uv installs the same pinned set as pip ten times faster (downloads in parallel). uv reads
 # no pip configuration: pip's find-links and certificate variables are handed to it; where
 # pip is configured to use another index, pip itself installs, as it does whenever uv is
-# unavailable or fails.
+# unavailable or fails. Bytecode is compiled at install, as pip does: where
+# PYTHONDONTWRITEBYTECODE is set, every process would otherwise compile numpy, scipy and rclpy
+# from source again at import.
 UV_VERSION=0.13.15
 pip_has_index() {
   [ -n "${PIP_INDEX_URL:-}${PIP_EXTRA_INDEX_URL:-}${PIP_NO_INDEX:-}" ] && return 0
@@ -30,7 +32,7 @@ install_with_uv() {
   local links=() link
   for link in ${PIP_FIND_LINKS:-}; do links+=(--find-links "$link"); done
   local uv=(env ${PIP_CERT:+SSL_CERT_FILE="${SSL_CERT_FILE:-$PIP_CERT}"} "$VENV/bin/uv" pip
-    install --quiet --python "$VENV/bin/python" "${links[@]}")
+    install --quiet --compile-bytecode --python "$VENV/bin/python" "${links[@]}")
   "${uv[@]}" -r "$ROOT/requirements-dev.txt" && "${uv[@]}" --no-deps -e "$ROOT"
 }
 install_with_pip() {
