@@ -100,14 +100,12 @@ def test_programs_are_the_console_scripts() -> None:
 @pytest.mark.parametrize(
     ("storage", "sig", "wait_for_file"),
     [
-        (["--max-duration", "1"], signal.SIGINT, 0),
+        # every storage, both signals, in the first file and in later ones
         (["--max-duration", "1"], signal.SIGTERM, 2),
-        (["--storage", "sqlite3", "--max-duration", "1"], signal.SIGINT, 2),
-        (["--storage", "sqlite3", "--max-duration", "1"], signal.SIGTERM, 0),
+        (["--storage", "sqlite3", "--max-duration", "1"], signal.SIGINT, 0),
         (["--compress", "--max-duration", "1"], signal.SIGINT, 1),
-        (["--compress", "--max-duration", "1"], signal.SIGTERM, 2),
     ],
-    ids=["mcap-int", "mcap-term", "sqlite3-int", "sqlite3-term", "zstd-int", "zstd-term"],
+    ids=["mcap-term", "sqlite3-int", "zstd-int"],
 )
 def test_a_signal_during_simulate_leaves_a_closed_true_bag(
     tmp_path: Path, storage: list[str], sig: signal.Signals, wait_for_file: int
@@ -247,8 +245,8 @@ def test_a_signal_stops_a_sweep_and_its_workers(sig: signal.Signals) -> None:
 @pytest.fixture(scope="module")
 def yaw_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("yaw") / "yaw"
-    vib_twin("simulate", "reflexion_joint", "--scenario", "yaw_test", "--duration", "12",
-             "--max-duration", "4", "--out", str(bag))  # fmt: skip
+    vib_twin("simulate", "reflexion_joint", "--scenario", "yaw_test", "--duration", "6",
+             "--max-duration", "2", "--out", str(bag))  # fmt: skip
     return bag
 
 

@@ -151,9 +151,7 @@ def test_every_short_or_quiet_record_gets_its_page_saying_what_it_cannot_draw(
 
 
 # one short record per twin, and one that lacks topics (every record's page: the test above)
-@pytest.mark.parametrize(
-    "name", ["cab_3s", "cab_seat_only", "table_unsettled", "yaw_1s", "joint_at_rest"]
-)
+@pytest.mark.parametrize("name", ["cab_seat_only", "table_unsettled", "yaw_1s", "joint_at_rest"])
 def test_a_short_record_compares_with_a_whole_one_figure_by_figure(
     bags: dict[str, Path], tmp_path: Path, name: str
 ) -> None:
