@@ -253,3 +253,34 @@ def test_periodic_profile_validation() -> None:
         PeriodicProfile(step=0.1, samples=np.array([0.0, 1.0, math.nan, 0.0]))
     with pytest.raises(ExcitationError, match=r"PeriodicProfile.step = 0 m is invalid"):
         PeriodicProfile(step=0, samples=np.zeros(8))
+
+
+@pytest.mark.parametrize(("duration", "dt"), [(2.0, 1e-3), (1.37, 1 / 400)])
+def test_broadband_base_motion_is_the_sum_of_its_harmonics(duration: float, dt: float) -> None:
+    """The inverse FFT equals the harmonic sum written out (a = A cos(wt + p), v = A/w
+    sin(wt + p), q = -A/w^2 cos(wt + p) on the record's grid k / (steps dt)), to the sum's
+    rounding; and the acceleration's periodogram is the flat PSD on every harmonic."""
+    from vib_twin.excitation.broadband import BroadbandBaseAcceleration
+
+    psd, f_low, f_high, seed = 0.0051, 1.0, 50.0, 7
+    motion = BroadbandBaseAcceleration(psd, f_low, f_high, seed).mount_base_motion(2, duration, dt)
+    steps = round(duration / dt)
+    df = 1.0 / (steps * dt)
+    k = np.arange(np.ceil(f_low / df), np.floor(f_high / df) + 1)
+    omega, amplitude = 2 * np.pi * k * df, np.sqrt(2 * psd * df)
+    phases = np.random.default_rng(seed).uniform(0.0, 2 * np.pi, size=(2, k.size))
+    t = np.arange(steps + 1) * dt
+    for i in range(2):
+        arg = np.outer(t, omega) + phases[i]
+        q = np.cos(arg) @ (-amplitude / omega**2)
+        v = np.sin(arg) @ (amplitude / omega)
+        for got, want in ((motion.displacement[:, i], q), (motion.velocity[:, i], v)):
+            # each route rounds about k.size terms of its largest magnitude
+            bound = 8 * k.size * np.finfo(float).eps * np.max(np.abs(want))
+            assert np.max(np.abs(got - want)) <= bound
+        # the acceleration i w V_k of the periodic velocity: A / 2 on every harmonic (the
+        # flat PSD, sqrt(2 psd df) each), nothing elsewhere
+        spectrum = np.abs(np.fft.rfft(motion.velocity[:steps, i])) / steps
+        on = k.astype(int)
+        np.testing.assert_allclose(spectrum[on] * omega, amplitude / 2, rtol=1e-9)
+        assert np.max(np.delete(spectrum, on)) <= 1e-9 * np.max(spectrum)

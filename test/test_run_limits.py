@@ -149,10 +149,7 @@ def test_the_memory_estimate_is_what_a_run_holds(
     """What a run holds more for each second more is within 10 % below to 60 % above the
     estimate (a refusal may err on the side of caution, a little)."""
     system = get_system(system_name)
-    # the broadband record's harmonics are 1/duration apart: its cost grows as duration^2
-    short, long = {"reflexion_joint": (2.0, 6.0), "broadband_mounts": (5.0, 15.0)}.get(
-        system_name if system_name == "reflexion_joint" else scenario, (10.0, 30.0)
-    )
+    short, long = (2.0, 6.0) if system_name == "reflexion_joint" else (10.0, 30.0)
     runs = {}
     for seconds in (short, long):
         values = load_values(system, None, {"scenario": scenario, "duration": seconds})

@@ -27,19 +27,17 @@ _UNITS = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB")
 class HeldRun:
     """What a run held whole needs: ``seconds`` simulated, at ``samples_per_s`` samples a
     second (``rate``: what sets them, for the message), each holding ``floats_per_sample``
-    float64 values at the run's peak, and ``bytes_per_s`` more per simulated second that
-    do not scale with the samples (a broadband excitation's harmonics)."""
+    float64 values at the run's peak."""
 
     seconds: float
     samples_per_s: float
     floats_per_sample: float
     rate: str
-    bytes_per_s: float = 0.0
     whole_scenario: bool = False  # duration 0: the scenario's own length
     held: str = ""  # what is held whole ('': the run, simulated whole)
 
     def bytes_for(self, seconds: float) -> float:
-        return seconds * (self.samples_per_s * self.floats_per_sample * FLOAT + self.bytes_per_s)
+        return seconds * self.samples_per_s * self.floats_per_sample * FLOAT
 
     @property
     def bytes(self) -> float:

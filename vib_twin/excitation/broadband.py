@@ -43,23 +43,27 @@ class BroadbandBaseAcceleration:
                 f"broadband f_high = {self.f_high:g} Hz must be below the Nyquist frequency "
                 f"{0.5 / dt:g} Hz of rate_hz"
             )
-        n = int(round(duration / dt)) + 1
+        steps = int(round(duration / dt))
+        n = steps + 1
         time = np.arange(n, dtype=np.float64) * dt
-        df = 1.0 / duration  # harmonics on the record's own frequency grid
-        freqs = np.arange(np.ceil(self.f_low / df), np.floor(self.f_high / df) + 1) * df
+        df = 1.0 / (steps * dt)  # harmonics on the record's own frequency grid
+        k = np.arange(np.ceil(self.f_low / df), np.floor(self.f_high / df) + 1).astype(np.int64)
         amplitude = np.sqrt(2.0 * self.psd * df)
-        omega = 2 * np.pi * freqs
+        omega = 2 * np.pi * k * df
         rng = np.random.default_rng(self.seed)
-        phases = rng.uniform(0.0, 2 * np.pi, size=(mounts, freqs.size))
+        phases = rng.uniform(0.0, 2 * np.pi, size=(mounts, k.size))
         displacement = np.empty((n, mounts))
         velocity = np.empty((n, mounts))
-        # a = A cos(wt + p)  ->  v = A/w sin(wt + p),  q = -A/w^2 cos(wt + p)
-        block = 2048  # samples per block: bounds memory to block x harmonics
-        for start in range(0, n, block):
-            t = time[start : start + block]
-            for i in range(mounts):
-                arg = np.outer(t, omega) + phases[i]
-                displacement[start : start + block, i] = np.cos(arg) @ (-amplitude / omega**2)
-                velocity[start : start + block, i] = np.sin(arg) @ (amplitude / omega)
+        # a = A cos(wt + p)  ->  v = A/w sin(wt + p),  q = -A/w^2 cos(wt + p). On this grid
+        # w t_j = 2 pi k j / steps, so each sum of harmonics is one inverse real FFT over
+        # the record (exact, O(n log n)), periodic: the last sample repeats the first.
+        for i in range(mounts):
+            rotation = np.exp(1j * phases[i]) * (steps / 2.0)
+            spectrum = np.zeros(steps // 2 + 1, dtype=np.complex128)
+            spectrum[k] = rotation * (-amplitude / omega**2)
+            displacement[:steps, i] = np.fft.irfft(spectrum, steps)
+            spectrum[k] = rotation * (-1j * amplitude / omega)
+            velocity[:steps, i] = np.fft.irfft(spectrum, steps)
+        displacement[steps], velocity[steps] = displacement[0], velocity[0]
         # start at rest on the base's initial position: the mean offset is irrelevant
         return BaseMotion(time=time, displacement=displacement, velocity=velocity)

@@ -529,9 +529,9 @@ def held_run(twin: CabSeatTwin, part: str = "messages") -> HeldRun | None:
     stamps, the IMU columns (quaternion 4, angular velocity 3, two specific forces 3 + 3)
     and the second force's temporaries (f, two sines and cosines, three components: 8).
     ``part`` "base motion": what the live node computes first. A broadband base motion
-    holds blocks of 2048 samples by its harmonics besides (three at once: the last
-    block's phases, the next one's and their sum), 1 / duration apart in its band. None
-    for an excitation file: the run is the file's length, and the file is read whole."""
+    is made one mount at a time by an inverse FFT (its spectrum, the transform and its
+    work space: 3). None for an excitation file: the run is the file's length, and the
+    file is read whole."""
     scenario = twin.scenario
     if scenario is None:
         return None
@@ -542,17 +542,15 @@ def held_run(twin: CabSeatTwin, part: str = "messages") -> HeldRun | None:
         seconds = scenario.duration if broadband else twin._roads(scenario)[2] / scenario.speed
     m, n = twin.model.n_mounts, len(DOF_NAMES)
     base = 1 + 2 * m
-    tractor = 0 if broadband else 2 + 4 + 4 + 6 + 9
+    tractor = 3 if broadband else 2 + 4 + 4 + 6 + 9
     floats = {
         "base motion": base + tractor,
         "response": base + max(tractor, 3 * n + 2 * n + n),
         "messages": base + max(tractor, 3 * n + 1 + 4 + 3 + 3 + 3 + 8),
     }[part]
-    # bytes per simulated second: 3 blocks x 8 bytes x the harmonics per second of duration
-    harmonics = 3 * 2048 * 8 * (scenario.f_high - scenario.f_low) if broadband else 0.0
     rate = f"rate_hz = {1 / twin.dt:g} Hz"
     held = "its base motion is made whole first" if part == "base motion" else ""
-    return HeldRun(seconds, 1 / twin.dt, floats, rate, harmonics, whole, held)
+    return HeldRun(seconds, 1 / twin.dt, floats, rate, whole, held)
 
 
 class _Shifted:

@@ -494,7 +494,7 @@ def held_run(twin: IsolationTableTwin, trajectory: StageTrajectory, messages: bo
     floats = 1 + 3 * len(DOF_NAMES)
     floats += 1 + 2 * len(trajectory.joint_names) + 3 + 5 * 9 if messages else 2
     whole = as_float(twin.values, "duration") <= 0.0
-    return HeldRun(twin.duration(trajectory), rate, floats, f"rate_hz = {rate:g} Hz", 0.0, whole)
+    return HeldRun(twin.duration(trajectory), rate, floats, f"rate_hz = {rate:g} Hz", whole)
 
 
 def shortest_run(values: Mapping[str, ParameterValue]) -> ShortestRun:

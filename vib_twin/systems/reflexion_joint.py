@@ -533,7 +533,7 @@ def held_run(twin: ReflexionJointTwin) -> HeldRun | None:
     period = round(1e9 / rate) * 1e-9  # as free_segments steps
     floats = 1 + 1 + 2 * N_DOF + 1 + (22 + 1 + 6 if kind == "forced" else 0)
     whole = as_float(twin.values, "duration") <= 0.0
-    return HeldRun(twin.duration, 1 / period, floats, f"output_rate = {rate:g} Hz", 0.0, whole)
+    return HeldRun(twin.duration, 1 / period, floats, f"output_rate = {rate:g} Hz", whole)
 
 
 def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator[Segment]:
