@@ -149,6 +149,17 @@ def fresh_venv(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Ite
     shutil.copytree(repo_root, source, ignore=NOT_SOURCE)
     venv = root / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    uv = Path(sys.executable).parent / "uv"  # scripts/setup.sh's, where it installed with uv
+    if uv.exists():
+        # The pinned runtime requirements first, by uv (seconds, not pip's minute of
+        # downloads and compiling; Python compiles what it imports, as for any user); the
+        # user's pip command below then resolves them again, finds them satisfied, and
+        # builds and installs the checkout.
+        subprocess.run(
+            [str(uv), "pip", "install", "--quiet", "--python",
+             str(venv / "bin" / "python"), "-r", str(source / "requirements.txt")],
+            cwd=root, env=fresh_env(venv), check=True, timeout=600,
+        )  # fmt: skip
     result = subprocess.run(
         [
             str(venv / "bin" / "python"),
@@ -173,7 +184,8 @@ def fresh_venv(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> Ite
 
 def fresh_env(venv: Path) -> dict[str, str]:
     """The environment of a user of ``venv`` alone: this suite's venv off PATH, no overrides."""
-    skip = {"VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME", "VIB_TWIN_CONFIG_DIR", "AMENT_PREFIX_PATH"}
+    skip = {"VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME", "VIB_TWIN_CONFIG_DIR", "AMENT_PREFIX_PATH",
+            "PYTHONDONTWRITEBYTECODE"}  # fmt: skip
     env = {key: value for key, value in os.environ.items() if key not in skip}
     ours = str(Path(sys.executable).parent)
     path = [p for p in env.get("PATH", "").split(os.pathsep) if p and p != ours]
