@@ -160,6 +160,16 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from vib_twin.calibration.command import calibrate
+    from vib_twin.systems import get_system
+
+    system = get_system(args.system)
+    doc, text = calibrate(system, _values(system, args, {}), args.modes, args.param, args.out)
+    print(as_json(doc) if args.json else text)
+    return 0
+
+
 def _unpaired(modes: list[Mode], dominant: str) -> str:
     """Why a paper mode has no model mode: what the model's modes of that DOF are."""
     same = [
@@ -373,6 +383,19 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("calibrate", help="fit schema parameters to measured modes")
+    common(p)
+    p.add_argument("--modes", type=_path, required=True, help="identify --json output or YAML")
+    p.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        help="NAME, or 'NAME[i,j]' for elements of a vector (one factor per --param)",
+    )
+    p.add_argument("--out", type=_path, help="params file of the calibrated parameter set")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("simulate", help="run a scenario offline straight into a bag")
     common(p)
