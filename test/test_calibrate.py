@@ -148,3 +148,31 @@ def test_a_modes_file_that_pairs_with_nothing_is_one_line(tmp_path: Path) -> Non
     path.write_text("modes: []\n")
     result = calibrate("--modes", str(path), "--param", "mount_stiffness", check=False)
     assert result.returncode == 2 and "non-empty list under 'modes'" in result.stderr
+
+
+def test_a_seat_stiffness_interval_is_that_of_a_one_dof_oscillator(tmp_path: Path) -> None:
+    """The seat on the far stiffer cab is nearly a 1-DOF oscillator on a fixed base, whose pole
+    is |s| = sqrt(k/m) whatever its damping: d ln f / d ln k = 1/2, so a 1 % sigma on f gives
+    sd(ln k) = 2 %, the 95 % interval exp(+-1.96 x 0.02); the cab's coupling moves it < 1 %."""
+    path = tmp_path / "seat.yaml"
+    path.write_text("modes:\n  - {frequency_hz: 4.0, frequency_std_hz: 0.04, dominant: seat_z}\n")
+    doc = calibrate("--modes", str(path), "--param", "seat_stiffness")
+    (p,) = doc["parameters"]
+    lo, hi = p["factor_ci95"]
+    assert math.log(hi / lo) / 2 == pytest.approx(1.959964 * 2 * 0.01, rel=0.01)
+    assert math.sqrt(lo * hi) == pytest.approx(p["factor"], rel=1e-9)  # symmetric in ln
+
+
+def test_damping_ratios_with_a_stated_sigma_fit_the_mount_damping(tmp_path: Path) -> None:
+    truth = 1.6
+    modes = json.loads(
+        vib_twin("modes", "cab_seat", "--set", f"mount_damping={truth * 1558.7!r}", "--json").stdout
+    )
+    for m in modes["modes"]:
+        m["damping_std"] = 0.002
+    path = tmp_path / "damped.json"
+    path.write_text(json.dumps(modes))
+    doc = calibrate("--modes", str(path), "--param", "mount_damping")
+    assert doc["parameters"][0]["factor"] == pytest.approx(truth, rel=1e-6)
+    # frequency_std_hz absent: 1 % default, not stated
+    assert doc["fit"]["sigma"].startswith("default 1 %")

@@ -5,9 +5,10 @@ Residual per paired mode: r = (f_model - f_meas) / sigma_f, with f_model = |s| /
 model's pole (:func:`pole_hz`), and (zeta_model - zeta_meas) / sigma_zeta where the file
 states both. The unknowns are x_j = ln(factor_j), so the intervals are those of the factors'
 logarithms: cov(x) = (J^T J)^-1 with J = dr/dx at the optimum (standardised residuals), and
-where any sigma is the stated default and there are more residuals than groups, scaled by
-the reduced chi^2 ||r||^2 / (m - n) (the scatter about the fit stands in for the unknown
-noise level). factor_ci95 = exp(x +- 1.96 sd(x)).
+where any sigma is the default (1 % of f, not stated) and there are more residuals than
+groups, scaled by max(1, ||r||^2 / (m - n)): a scatter about the fit larger than the default
+widens the intervals, a smaller one (exact data) does not narrow them below what the
+default states. factor_ci95 = exp(x +- 1.96 sd(x)).
 """
 
 from __future__ import annotations
@@ -155,7 +156,7 @@ class ModalFit:
         r = self.residual(x)
         j = self.jacobian(x)
         chi2 = float(r @ r)
-        scale = chi2 / (m - n) if not self.stated and m > n else 1.0
+        scale = max(1.0, chi2 / (m - n)) if not self.stated and m > n else 1.0
         covariance = np.linalg.pinv(j.T @ j) * scale
         sd = np.sqrt(np.diag(covariance))
         correlation = covariance / np.outer(sd, sd)
@@ -191,7 +192,7 @@ class ModalFit:
             "stated"
             if self.stated
             else f"default {100 * DEFAULT_FREQUENCY_SIGMA:g} % of f where not stated"
-            + (", scaled by the reduced chi^2" if m > n else " (no residual dof to scale by)")
+            + (", scaled by max(1, reduced chi^2)" if m > n else " (no residual dof to scale by)")
         )
         return {
             "parameters": parameters,
