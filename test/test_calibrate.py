@@ -176,3 +176,12 @@ def test_damping_ratios_with_a_stated_sigma_fit_the_mount_damping(tmp_path: Path
     assert doc["parameters"][0]["factor"] == pytest.approx(truth, rel=1e-6)
     # frequency_std_hz absent: 1 % default, not stated
     assert doc["fit"]["sigma"].startswith("default 1 %")
+
+
+def test_frequency_order_pairing_skips_a_model_mode_the_band_missed() -> None:
+    from vib_twin.calibration.measured_modes import in_order
+
+    # Table 2's cab modes without the seat's: each onto its own, the 2.19 Hz seat mode left
+    assert in_order([16.12, 22.87, 34.87], [2.19, 17.40, 22.59, 36.10]) == [1, 2, 3]
+    assert in_order([2.18, 34.87], [2.19, 17.40, 22.59, 36.10]) == [0, 3]
+    assert in_order([1.0, 2.0, 3.0], [1.0, 2.0]) == [None, None, None]

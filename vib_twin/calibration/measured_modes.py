@@ -115,7 +115,8 @@ def mac(a: Mapping[str, float], b: Mapping[str, float]) -> float:
 def pair_modes(measured: Sequence[MeasuredMode], model: Sequence[Mode]) -> list[int | None]:
     """For each measured mode, the index of its oscillatory model mode: by ``dominant`` DOF
     first, then by MAC (> 0.5) over the shape names the model's DOFs share, the rest in
-    ascending frequency order; each model mode taken once; None if none is left."""
+    ascending frequency order (:func:`in_order`); each model mode taken once; None if none
+    is left."""
     oscillatory = [i for i, m in enumerate(model) if m.oscillatory]
     pairs: list[int | None] = [None] * len(measured)
     free = list(oscillatory)
@@ -134,9 +135,37 @@ def pair_modes(measured: Sequence[MeasuredMode], model: Sequence[Mode]) -> list[
         (k for k, m in enumerate(measured) if m.dominant is None and pairs[k] is None),
         key=lambda k: measured[k].frequency_hz,
     )
-    for k, i in zip(rest, sorted(free, key=lambda i: pole_hz(model[i])), strict=False):
-        pairs[k] = i
+    ordered = sorted(free, key=lambda i: pole_hz(model[i]))
+    chosen = in_order(
+        [measured[k].frequency_hz for k in rest], [pole_hz(model[i]) for i in ordered]
+    )
+    for k, j in zip(rest, chosen, strict=True):
+        pairs[k] = None if j is None else ordered[j]
     return pairs
+
+
+def in_order(measured: Sequence[float], model: Sequence[float]) -> list[int | None]:
+    """Ascending measured frequencies onto ascending model ones in the same order, gaps
+    allowed (a band that missed a mode): the assignment of least sum of (ln f / f_model)^2,
+    by dynamic programming; None for all if there are more measured than model modes."""
+    m, n = len(measured), len(model)
+    if m > n:
+        return [None] * m
+    cost = np.full((m + 1, n + 1), np.inf)
+    cost[0, :] = 0.0
+    for a in range(1, m + 1):
+        for b in range(a, n + 1):
+            take = cost[a - 1, b - 1] + math.log(measured[a - 1] / model[b - 1]) ** 2
+            cost[a, b] = min(cost[a, b - 1], take)
+    chosen: list[int | None] = [None] * m
+    a, b = m, n
+    while a > 0:
+        if b > a and cost[a, b] == cost[a, b - 1]:
+            b -= 1
+        else:
+            chosen[a - 1] = b - 1
+            a, b = a - 1, b - 1
+    return chosen
 
 
 def check_paired(path: Path, measured: Sequence[MeasuredMode], model: Sequence[Mode]) -> None:
