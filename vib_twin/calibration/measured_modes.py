@@ -37,7 +37,10 @@ class MeasuredMode:
 
 def read_modes(path: Path) -> list[MeasuredMode]:
     """The ``modes`` list of ``path`` (JSON is YAML); ConfigError naming the file and entry."""
-    doc = read_yaml(path)
+    try:
+        doc = read_yaml(path)
+    except ConfigError as exc:
+        raise ConfigError(f"--modes {exc}") from None
     entries = doc.get("modes") if isinstance(doc, Mapping) else None
     if not isinstance(entries, list) or not entries:
         raise ConfigError(f"--modes {path}: expected a non-empty list under 'modes'")
