@@ -43,13 +43,14 @@ cab_seat_sim:
     mount_stiffness: [3693500.0, 3693500.0, 3693500.0, 3693500.0]  # N/m (3,693.5 kN/m)
     mount_damping: [1558.7, 1558.7, 1558.7, 1558.7]                # N s/m
 
-    # IMU covariances (REP-145). The twin publishes noise-free values; the covariances are
-    # those of the accelerometer/gyro it stands in for, so fusion downstream treats the twin
-    # like the real sensor: 0.01 m/s^2, 0.001 rad/s, 0.001 rad standard deviations.
+    # IMU covariances (REP-145): those of the accelerometer/gyro the twin stands in for, so
+    # fusion downstream treats the twin like the real sensor: 0.01 m/s^2, 0.001 rad/s,
+    # 0.001 rad standard deviations. The values are noise-free unless noise_seed >= 0.
     imu:
       linear_acceleration_variance: 1.0e-4
       angular_velocity_variance: 1.0e-6
       orientation_variance: 1.0e-6
+    noise_seed: -1                      # >= 0: white noise of these variances, from this seed
 
     # Tractor body on tyres, between road and mounts. The paper gives none of these
     # (it measured the mount motion); they are typical of a 47 hp 4WD tractor:

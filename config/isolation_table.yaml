@@ -33,6 +33,7 @@ isolation_table_sim:
       linear_acceleration_variance: 1.0e-8   # (1e-4 m/s^2)^2: a seismic accelerometer
       angular_velocity_variance: 1.0e-10
       orientation_variance: 1.0e-10
+    noise_seed: -1                      # >= 0: white noise of these variances, from this seed
 
 # stage_trajectory: publishes the scenario's move; run with the same scenario as the table
 stage_trajectory:

@@ -21,6 +21,8 @@ joint_rig_sim:
     max_ball_x: 0.005                   # m; the same for the ball's X travel
     wait_for_subscribers: 0             # start when every data topic has this many subscribers
     wait_timeout: 10.0                  # s to wait for them and for the controller
+    noise_seed: -1                      # >= 0: position_noise drawn from this seed
+    position_noise: 0.0                 # m or rad std on /rig/joint_states positions; 0 = none
 
     slider_mass: 189.6                  # kg, m1
     ball_mass: 102.1                    # kg, m2

@@ -197,6 +197,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "--scenario": ("scenario", args.scenario),
         "--excitation-file": ("excitation_file", excitation),
         "--duration": ("duration", args.duration),
+        "--noise-seed": ("noise_seed", args.noise_seed),
     }
     values = _values(system, args, options)
     topics = system.topics()
@@ -409,6 +410,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration",
         type=float,
         help="s of simulated time; 0 (the default) runs the whole scenario; at least 2 samples",
+    )
+    p.add_argument(
+        "--noise-seed",
+        type=int,
+        metavar="N",
+        help="add white sensor noise of the stated variances, reproducible from N >= 0",
     )
     p.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
     p.add_argument("--compress", action="store_true", help="zstd-compress the storage")

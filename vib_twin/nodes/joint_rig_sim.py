@@ -116,7 +116,8 @@ class JointRigNode(TwinNode):
     def publish_outputs(self, due: tuple[int, RigOutputs] | None) -> None:
         if due is None:
             return
-        for topic, msg in rig_messages(self.twin.stamp_ns(due[0]), due[1]):
+        outputs = self.twin.measured_outputs(due[1])
+        for topic, msg in rig_messages(self.twin.stamp_ns(due[0]), outputs):
             publisher = self.publishers_by_topic[topic]
             if publisher.get_subscription_count():
                 publisher.publish(msg)

@@ -26,6 +26,7 @@ from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
 from vib_twin.ros_interface import MessageColumns, TopicSpec, Values, rows
 from vib_twin.runs import Run, Segment, TopicBatch
+from vib_twin.sensor_noise import NO_NOISE, SEED_MAX
 from vib_twin.system_names import SystemName
 
 if TYPE_CHECKING:
@@ -148,6 +149,12 @@ def imu_variance_specs(acceleration: float, rate: float, orientation: float) -> 
         spec("imu.angular_velocity_variance", rate, "(rad/s)^2", 0.0, 100.0),
         spec("imu.orientation_variance", orientation, "rad^2", 0.0, 10.0),
     ]
+
+
+def noise_seed_spec() -> ParameterSpec:
+    """``noise_seed``: white sensor noise of the stated variances, reproducible from the seed
+    (:mod:`vib_twin.sensor_noise`); -1, the default, publishes the model's values as they are."""
+    return spec("noise_seed", NO_NOISE, "", NO_NOISE, SEED_MAX, description="-1: no noise")
 
 
 def spec(

@@ -48,6 +48,7 @@ from vib_twin.ros_interface import (
     config_message,
 )
 from vib_twin.runs import Run, StampArray, one_message
+from vib_twin.sensor_noise import run_noise
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     RUN_S,
@@ -63,6 +64,7 @@ from vib_twin.systems.base import (
     duration_spec,
     imu_variance_specs,
     imu_variances,
+    noise_seed_spec,
     refuse_options,
     row_messages,
     scenario_named,
@@ -122,6 +124,7 @@ SCHEMA = Schema(
         spec("mount_stiffness", [3693500.0] * 4, "N/m", 100.0, 1e9),
         spec("mount_damping", [1558.7] * 4, "N*s/m", 0.0, 1e6),
         *imu_variance_specs(1e-4, 1e-6, 1e-6),
+        noise_seed_spec(),
         spec("tractor.wheelbase", 2.0, "m", 0.5, SPAN_M),
         spec("tractor.front_axle_x", 0.75, "m", -SPAN_M, SPAN_M),
         spec("tractor.front_track", 1.25, "m", 0.5, 5.0),
@@ -313,6 +316,7 @@ class CabSeatTwin:
         self.tractor = tractor_from(self.values)
         self.dt = 1.0 / as_float(self.values, "rate_hz")
         self.dt_ns = 1e9 / as_float(self.values, "rate_hz")
+        self.noise = run_noise(self.values)  # drawn on in sample order
 
     def _scenario(self) -> Scenario | None:
         if self.values["excitation_file"] or self.values["base_excitation"] == "mount_imu":
@@ -421,10 +425,14 @@ class CabSeatTwin:
         seat_f = imu_specific_force(zddot[:, 3], roll, pitch)
         mounts = tuple(f"mount_{i + 1}" for i in range(q.shape[1]))
         seat_frame, cab_frame = str(self.values["seat_frame"]), str(self.values["cab_frame"])
+        seat = ImuColumns(stamps, seat_frame, quat, gyro, seat_f, variances)
+        cab = ImuColumns(stamps, cab_frame, quat, gyro, cab_f, variances)
+        if self.noise is not None:
+            seat, cab = self.noise.imu(SEAT_IMU_TOPIC, seat), self.noise.imu(CAB_IMU_TOPIC, cab)
         return (
             (CLOCK_TOPIC, ClockColumns(stamps)),
-            (SEAT_IMU_TOPIC, ImuColumns(stamps, seat_frame, quat, gyro, seat_f, variances)),
-            (CAB_IMU_TOPIC, ImuColumns(stamps, cab_frame, quat, gyro, cab_f, variances)),
+            (SEAT_IMU_TOPIC, seat),
+            (CAB_IMU_TOPIC, cab),
             (JOINT_TOPIC, JointStateColumns(stamps, DOF_NAMES, z, zdot)),
             (MOUNT_TOPIC, JointStateColumns(stamps, mounts, q, qdot)),
         )

@@ -56,6 +56,7 @@ from vib_twin.ros_interface import (
     stamp,
 )
 from vib_twin.runs import Run, StampArray, one_message
+from vib_twin.sensor_noise import run_noise
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     RUN_S,
@@ -71,6 +72,7 @@ from vib_twin.systems.base import (
     duration_spec,
     imu_variance_specs,
     imu_variances,
+    noise_seed_spec,
     refuse_options,
     row_messages,
     scenario_named,
@@ -120,6 +122,7 @@ SCHEMA = Schema(
         spec("isolator_damping", 5700.0, "N*s/m", 0.0, 1e7),
         spec("preload_stiffness", True),
         *imu_variance_specs(1e-8, 1e-10, 1e-10),
+        noise_seed_spec(),
     ]
 )
 STAGE_SCHEMA = Schema(SCHEMA.specs[k] for k in ("scenario", "scenarios_file", "rate_hz"))
@@ -515,6 +518,7 @@ class IsolationTableTwin:
         self.acceleration_scale = acceleration_scale
         self.dt = 1.0 / as_float(self.values, "rate_hz")
         self.dt_ns = 1e9 / as_float(self.values, "rate_hz")
+        self.noise = run_noise(self.values)  # drawn on in sample order
 
     def planned_trajectory(self) -> StageTrajectory:
         """The scenario's move, as it travels on /xy_stage/trajectory (ns time stamps)."""
@@ -558,6 +562,8 @@ class IsolationTableTwin:
         imu = ImuColumns(
             stamps, frame, rpy_quaternions(x[:, 3:]), v[:, 3:], specific_force, variances
         )
+        if self.noise is not None:
+            imu = self.noise.imu(TABLE_IMU_TOPIC, imu)
         return (
             (CLOCK_TOPIC, ClockColumns(stamps)),
             (TABLE_IMU_TOPIC, imu),

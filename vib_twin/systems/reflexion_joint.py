@@ -60,6 +60,7 @@ from vib_twin.ros_interface import (
     config_message,
 )
 from vib_twin.runs import Run, Segment, StampArray, one_message
+from vib_twin.sensor_noise import NO_NOISE, noise_seed, run_noise
 from vib_twin.system_names import SystemName
 from vib_twin.systems.base import (
     RUN_S,
@@ -72,6 +73,7 @@ from vib_twin.systems.base import (
     config_text,
     duration_spec,
     encoded,
+    noise_seed_spec,
     row_messages,
     scenarios_path,
     segment_steps,
@@ -168,6 +170,9 @@ RIG_SCHEMA = Schema(
         spec("max_ball_x", 0.005, "m", 1e-6, 1.0),
         spec("wait_for_subscribers", 0, "", 0, 1000),
         spec("wait_timeout", 10.0, "s", 1e-3, TIMEOUT_S),
+        noise_seed_spec(),
+        # std of the noise on the published joint positions (m or rad): up to 2x max_ball_x
+        spec("position_noise", 0.0, "m, rad", 0.0, 0.01, zero_means="no noise"),
         *(
             spec(name, float(value), *_PAPER_BOUNDS[name])
             for name, value in asdict(paper_parameters()).items()
@@ -488,6 +493,26 @@ class ReflexionJointTwin:
         given = as_float(self.values, "duration")
         self.duration = given if given > 0 else self.scenario.duration
         self.steps = int(round(self.duration * 1e9 / self.control_ns))
+        self.position_noise = as_float(self.values, "position_noise")
+        if self.position_noise > 0.0 and noise_seed(self.values) == NO_NOISE:
+            raise ConfigError(
+                f"position_noise = {self.position_noise:g} needs a noise_seed >= 0 "
+                "(simulate --noise-seed N); position_noise = 0 publishes no noise"
+            )
+        self.noise = run_noise(self.values)  # drawn on in output order
+
+    def measured_position(self, position: FloatArray) -> FloatArray:
+        """The published joint positions (rows of outputs): with ``position_noise``."""
+        if self.noise is None:
+            return position
+        return self.noise.positions(JOINT_TOPIC, position, self.position_noise)
+
+    def measured_outputs(self, out: RigOutputs) -> RigOutputs:
+        """What the live rig publishes of one output: :meth:`measured_position` of its row."""
+        if self.noise is None or self.position_noise == 0.0:
+            return out
+        row = self.measured_position(np.array([out.position], dtype=np.float64))[0]
+        return replace(out, position=tuple(float(v) for v in row))
 
     def initial_state(self) -> FloatArray:
         """14 values [x, x'] of the scenario's start."""
@@ -553,7 +578,10 @@ def free_segments(twin: ReflexionJointTwin, segment_s: float | None) -> Iterator
         (
             JOINT_TOPIC,
             JointStateColumns(
-                stamps, JOINT_NAMES, result.state[:, :N_DOF], result.state[:, N_DOF:]
+                stamps,
+                JOINT_NAMES,
+                twin.measured_position(result.state[:, :N_DOF]),
+                result.state[:, N_DOF:],
             ),
         )
     ]
@@ -659,7 +687,7 @@ class YawTestLoop:
             np.array(reference_stamps, dtype=np.int64),
             _table(references, 6),
             np.array(output_stamps, dtype=np.int64),
-            _table(positions, 7),
+            twin.measured_position(_table(positions, 7)),
             _table(velocities, 7),
             _table(constraints, 4),
         )
