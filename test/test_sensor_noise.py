@@ -10,12 +10,13 @@ minus the noise-free run's (the model's response is the same: the noise is only 
 from __future__ import annotations
 
 import math
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from conftest import vib_twin
+from conftest import assert_same_numbers, cab_seat_rounding, vib_twin
 
 from vib_twin.bag.reader import Bag
 from vib_twin.models.cab_seat import imu_specific_force, orientation_quaternion
@@ -262,3 +263,35 @@ def test_orientation_noise_keeps_unit_quaternions_for_large_rotations() -> None:
     turned = small_rotations(q, r)
     assert np.max(np.abs(np.linalg.norm(turned, axis=1) - 1.0)) < 4 * EPS
     assert np.max(np.abs(rotation_vectors(q, turned) - r)) < 1e-12
+
+
+def test_live_cab_node_publishes_simulates_noise(
+    tmp_path: Path, ros_env: dict[str, str], repo_root: Path
+) -> None:
+    """Real nodes: cab_seat_sim with ``-p noise_seed:=5`` records the IMU rows that
+    ``simulate --noise-seed 5`` writes, to the rounding by which the stepped live model and
+    the offline modal history differ (test_live_cab_seat: ~1e-9 of the largest value, ~1e-8
+    m/s^2 here); the noise (0.01 m/s^2, 0.001 rad std) is ~1e6 times that."""
+    from test_live_cab_seat import imu_rows, read_bag
+
+    scenario, duration = CAB["scenario"], "0.5"
+    live_out, offline_out = tmp_path / "live", tmp_path / "offline"
+    env = ros_env | {"VIB_TWIN_SIM_ARGS": f"-p noise_seed:=5 -p duration:={duration}"}
+    result = subprocess.run(
+        ["bash", str(repo_root / "launch" / "cab_seat.sh"), scenario, str(live_out)],
+        env=env, capture_output=True, text=True, timeout=120, cwd=repo_root,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    args = ["--scenario", scenario, "--duration", duration, "--noise-seed", "5"]
+    vib_twin("simulate", "cab_seat", *args, "--out", str(offline_out))
+    clean_out = tmp_path / "clean"
+    vib_twin("simulate", "cab_seat", *args[:4], "--out", str(clean_out))
+    live, offline, clean = read_bag(live_out), read_bag(offline_out), read_bag(clean_out)
+    for topic in (SEAT_IMU_TOPIC, CAB_IMU_TOPIC):
+        a, b, c = (imu_rows(bag[topic]) for bag in (live, offline, clean))
+        assert a.shape == b.shape and len(a) == 501
+        np.testing.assert_array_equal(a[:, 0], b[:, 0])
+        rounding = cab_seat_rounding(len(a), scenario=scenario)
+        assert_same_numbers(a[:, 1:], b[:, 1:], topic, rounding=rounding)
+        # and every value carries noise: none is the noise-free run's
+        assert np.min(np.abs(b[:, 1:7] - c[:, 1:7])) > 0.0
