@@ -263,6 +263,52 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_identify(args: argparse.Namespace) -> int:
+    from vib_twin.analysis.identify_bag import (
+        INPUT_TOPICS,
+        default_band,
+        identify_channels,
+        imu_topics,
+        read_channels,
+        summary,
+    )
+    from vib_twin.bag.reader import Bag
+    from vib_twin.systems import get_system, load_values
+
+    if (args.window is None) != (args.step is None):
+        raise VibTwinError("--window S and --step S go together; give both or neither")
+    if args.band is not None and not 0 < args.band[0] < args.band[1]:
+        raise VibTwinError(
+            f"--band {args.band[0]:g} {args.band[1]:g} is invalid; valid: 0 < FMIN < FMAX"
+        )
+    with Bag(args.bag) as bag:
+        name = args.system or (bag.config or {}).get("system")
+        if name is None:
+            raise VibTwinError(
+                f"bag {args.bag} has no /vib_twin/config topic; name its twin with --system"
+            )
+        system = get_system(str(name))
+        band = args.band
+        if band is None:
+            hz = [
+                m.frequency_hz
+                for m in system.modes(load_values(system, None, {}))
+                if m.frequency_hz
+            ]
+            band = default_band(hz)
+        topics = imu_topics(bag, args.topics)
+        channels = read_channels(bag, topics, tuple(band), INPUT_TOPICS.get(str(name)))
+    window = None if args.window is None else (args.window, args.step)
+    result = identify_channels(channels, tuple(band), window)
+    results = result if isinstance(result, list) else [result]
+    if args.json:
+        docs = [r.as_dict() for r in results]
+        print(as_json(docs if isinstance(result, list) else docs[0]))
+    else:
+        print("\n\n".join(summary(r) for r in results))
+    return 0
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from vib_twin.systems import get_system
 
@@ -443,6 +489,16 @@ def build_parser() -> argparse.ArgumentParser:
         "1 to 30 (default 4)",
     )
     p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("identify", help="modes, damping and shapes identified from a bag")
+    p.add_argument("bag", type=Path)
+    p.add_argument("--topics", nargs="+", help="Imu topics (default: every one in the bag)")
+    p.add_argument("--band", type=float, nargs=2, metavar=("FMIN", "FMAX"), help="Hz")
+    p.add_argument("--window", type=float, metavar="S", help="identify per window of S s")
+    p.add_argument("--step", type=float, metavar="S", help="windows every S s")
+    p.add_argument("--system", choices=SYSTEM_NAMES, help="the twin (a bag without config)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_identify)
 
     p = sub.add_parser("sweep", help="total power against a design parameter")
     common(p)

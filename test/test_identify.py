@@ -1,0 +1,216 @@
+"""``vib-twin identify`` (issue 16): modes identified from a simulated cab bag against the
+model's own poles.
+
+The bag: the cab driven by independent broadband base motion at its four mounts
+(scenario ``broadband_mounts``, 1-50 Hz, 30 s) with white IMU noise at the twin's stated
+variances (``noise_seed``). The truth is independent of the identification: the poles s of
+(M, C, K) from a state-space eigen-solution here, f = |s| / 2 pi, zeta = -Re s / |s|, and the
+complex mode shapes carried to the IMU channels through the project's sensor functions
+(linearised about rest by central differences).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import scipy.linalg
+from conftest import vib_twin
+
+from vib_twin.analysis import identification
+from vib_twin.analysis.identify_bag import INPUT_TOPICS, read_channels
+from vib_twin.bag.reader import Bag
+from vib_twin.models.cab_seat import body_angular_velocity, imu_specific_force
+from vib_twin.systems import get_system, load_values
+from vib_twin.systems.cab_seat import CabSeatTwin
+
+BAND = (3.0, 46.0)
+# The identification's own bias at this rate and record, beyond its scatter: decimation's
+# filter and the finite lag span (the B7 study: |bias| <= 0.03 % in f, 1e-4 in zeta at
+# 100 Hz for these modes; here 167 Hz). Bounded by 0.05 % of f and 0.001 in zeta.
+F_BIAS, Z_BIAS = 5e-4, 1e-3
+
+
+def _truth() -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Poles (upper half plane, by |s|) and sensor-space shapes "TOPIC AXIS" -> (modes,)."""
+    system = get_system("cab_seat")
+    model = CabSeatTwin(load_values(system, None, {})).model
+    m, c, k = model.mass_matrix, model.damping_matrix, model.stiffness_matrix
+    n = m.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]])
+    lam, vec = scipy.linalg.eig(a)
+    keep = lam.imag > 0
+    lam, phi = lam[keep], vec[:n, keep]
+    order = np.argsort(np.abs(lam))
+    lam, phi = lam[order], phi[:, order]
+
+    def sensors(z: np.ndarray, zd: np.ndarray, zdd: np.ndarray) -> dict[str, float]:
+        roll, pitch = z[1:2], z[2:3]
+        gyro = body_angular_velocity(roll, zd[2:3], zd[1:2])[0]
+        out = {}
+        for topic, vertical in (("/cab/imu", zdd[0:1]), ("/seat/imu", zdd[3:4])):
+            f = imu_specific_force(vertical, roll, pitch)[0]
+            for j, axis in enumerate("xyz"):
+                out[f"{topic} {axis}"] = float(f[j])
+                out[f"{topic} gyro {axis}"] = float(gyro[j])
+        return out
+
+    h = 1e-6
+    zero = np.zeros(n)
+    rest = sensors(zero, zero, zero)
+    shapes = {name: np.zeros(lam.size, complex) for name in rest}
+    for which, factor in ((0, np.ones_like(lam)), (1, lam), (2, lam**2)):
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = h
+            plus = [zero, zero, zero]
+            minus = [zero, zero, zero]
+            plus[which], minus[which] = e, -e
+            hi, lo = sensors(*plus), sensors(*minus)
+            for name in rest:
+                shapes[name] += (hi[name] - lo[name]) / (2 * h) * factor * phi[i]
+    return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam), shapes
+
+
+TRUE_F, TRUE_Z, TRUE_SHAPES = _truth()
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("identify")
+    out = {"whole": root / "whole", "split": root / "split"}
+    for name, extra in (("whole", []), ("split", ["--max-duration", "1"])):
+        vib_twin(
+            "simulate", "cab_seat", "--scenario", "broadband_mounts",
+            "--set", "noise_seed=11", "--out", str(out[name]), *extra,
+        )  # fmt: skip
+    return out
+
+
+def _run(*args: str) -> Any:
+    return json.loads(vib_twin("identify", *args, "--json").stdout)
+
+
+@pytest.fixture(scope="module")
+def field_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """8 s of the cab and mount topics, no /vib_twin/config: a field bag."""
+    bag = tmp_path_factory.mktemp("field") / "field"
+    vib_twin(
+        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", "8",
+        "--topics", "/cab/imu", "/cab/mounts", "--out", str(bag), "--set", "noise_seed=2",
+    )  # fmt: skip
+    return bag
+
+
+@pytest.fixture(scope="module")
+def identified(bags: dict[str, Path]) -> Any:
+    return _run(str(bags["whole"]), "--band", *map(str, BAND))
+
+
+def _weights(bag: Path) -> dict[str, float]:
+    """1 / r.m.s. of each channel: a MAC over mixed units (m/s^2, rad/s)."""
+    with Bag(bag) as b:
+        ch = read_channels(b, ["/cab/imu", "/seat/imu"], BAND, None)
+    return {n: 1 / float(np.std(ch.y[:, j])) for j, n in enumerate(ch.names)}
+
+
+def _pair(f: float) -> int:
+    return int(np.argmin(np.abs(TRUE_F - f) / TRUE_F))
+
+
+def test_input_output_modes_match_the_models_poles_within_their_sigma(
+    bags: dict[str, Path], identified: Any
+) -> None:
+    doc = identified
+    assert doc["method"].startswith("covariance SSI, input-output")
+    found = {_pair(m["frequency_hz"]): m for m in doc["modes"]}
+    assert len(found) == len(doc["modes"])  # no mode twice, none spurious
+    # roll, pitch, heave (f 17-36 Hz, zeta 0.02-0.05) are well excited; the seat mode
+    # (zeta 0.70) is too damped for 30 s (B7: found at 120 s)
+    assert {1, 2, 3} <= set(found)
+    w = _weights(bags["whole"])
+    for index, mode in found.items():
+        f0, z0 = TRUE_F[index], TRUE_Z[index]
+        sf, sz = mode["frequency_std_hz"], mode["damping_std"]
+        assert 0 < sf < 0.01 * f0 and 0 < sz < 0.2 * z0, mode
+        assert abs(mode["frequency_hz"] - f0) < 4 * sf + F_BIAS * f0, (index, mode, f0)
+        assert abs(mode["damping_ratio"] - z0) < 4 * sz + Z_BIAS, (index, mode, z0)
+        names = list(mode["shape"])
+        got = np.array([mode["shape"][n] * w[n] for n in names])
+        assert max(abs(v) for v in mode["shape"].values()) == 1.0
+        # the model's complex shape made real the same way: rotated to its largest
+        # component (physical units), the real part (a gyro 90 deg from an accelerometer
+        # drops out of both)
+        model = np.array([TRUE_SHAPES[n][index] for n in names])
+        want = identification.real_shape(model) * np.array([w[n] for n in names])
+        mac = np.dot(want, got) ** 2 / (np.dot(want, want) * np.dot(got, got))
+        assert mac > 0.9, (index, mac)
+
+
+def test_output_only_path_finds_the_well_excited_modes(bags: dict[str, Path]) -> None:
+    """The same bag without its input: the mounts' forces are not white, so output-only
+    carries a bias of about one sigma (B7: up to 0.4 %); within 4 sigma + 1 %."""
+    with Bag(bags["whole"]) as b:
+        ch = read_channels(b, ["/cab/imu", "/seat/imu"], BAND, None)
+    result = identification.identify(ch.y, ch.rate_hz, BAND, ch.names, None)
+    assert result.method.startswith("covariance SSI, output-only")
+    found = {_pair(m.frequency_hz): m for m in result.modes}
+    assert {1, 3} <= set(found)
+    for index, m in found.items():
+        f0 = TRUE_F[index]
+        assert abs(m.frequency_hz - f0) < 4 * m.frequency_std_hz + 0.01 * f0, (index, m)
+        assert abs(m.damping_ratio - TRUE_Z[index]) < 4 * m.damping_std + 0.01, (index, m)
+
+
+def test_a_split_bag_identifies_as_its_whole(bags: dict[str, Path], identified: Any) -> None:
+    """30 files of 1 s: the same samples, the same decimation over the whole topic."""
+    split = _run(str(bags["split"]), "--band", *map(str, BAND))
+    assert len(split["modes"]) == len(identified["modes"])
+    for a, b in zip(split["modes"], identified["modes"], strict=True):
+        for key in ("frequency_hz", "damping_ratio", "frequency_std_hz", "damping_std"):
+            assert a[key] == pytest.approx(b[key], rel=1e-9), key
+
+
+def test_windows_give_one_result_each(bags: dict[str, Path]) -> None:
+    docs = _run(str(bags["whole"]), "--band", *map(str, BAND), "--window", "15", "--step", "7.5")
+    assert isinstance(docs, list) and len(docs) == 3  # 0-15, 7.5-22.5, 15-30 s
+    for doc in docs:
+        assert any(abs(m["frequency_hz"] - TRUE_F[3]) < 0.01 * TRUE_F[3] for m in doc["modes"])
+
+
+def test_input_topic_is_the_cabs_mounts() -> None:
+    assert INPUT_TOPICS["cab_seat"] == "/cab/mounts"
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--band", "3", "600"], "Nyquist"),
+        (["--band", "10", "5"], "--band 10 5"),
+        (["--window", "9", "--step", "5"], "longer than the record"),
+        (["--window", "10"], "--step"),
+        (["--topics", "/cab/mounts"], "sensor_msgs/msg/Imu"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(field_bag: Path, args: list[str], fragment: str) -> None:
+    r = vib_twin("identify", str(field_bag), "--system", "cab_seat", *args, check=False)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and fragment in r.stderr, r.stderr
+
+
+def test_a_field_bag_without_config_needs_system(field_bag: Path, tmp_path: Path) -> None:
+    bag = field_bag
+    r = vib_twin("identify", str(bag), check=False)
+    assert r.returncode == 2 and "--system" in r.stderr
+    no_imu = tmp_path / "no_imu"
+    vib_twin(
+        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", "2",
+        "--topics", "/cab/mounts", "--out", str(no_imu),
+    )  # fmt: skip
+    r = vib_twin("identify", str(no_imu), "--system", "cab_seat", check=False)
+    assert r.returncode == 2 and "no sensor_msgs/msg/Imu topic" in r.stderr, r.stderr
+    doc = json.loads(vib_twin("identify", str(bag), "--system", "cab_seat", "--json").stdout)
+    assert any(abs(m["frequency_hz"] - TRUE_F[3]) < 0.01 * TRUE_F[3] for m in doc["modes"])

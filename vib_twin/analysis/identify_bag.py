@@ -1,0 +1,139 @@
+"""A bag's channels for :mod:`vib_twin.analysis.identification`, and ``vib-twin identify``'s run.
+
+The IMU topics are read one at a time and decimated at once (zero-phase, over the whole
+topic: a split bag gives the same samples as its unsplit original), so what is held is one
+topic at the recorded rate and the decimated record. Channels are named "TOPIC AXIS":
+linear acceleration ``x y z``, angular velocity ``gyro x``, ``gyro y``, ``gyro z``; a channel
+that is constant (an axis the motion does not reach, noise-free) is left out. The input, where
+the twin records its excitation: the cab's /cab/mounts base displacements.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from vib_twin.analysis.cab_seat import sample_rate
+from vib_twin.analysis.identification import (
+    FloatArray,
+    Identification,
+    IdentificationError,
+    decimate,
+    decimation_factor,
+    identify,
+    windows,
+)
+from vib_twin.bag.reader import IMU, JOINT_STATE, Bag
+
+# the topic holding each twin's measured excitation (JointState positions)
+INPUT_TOPICS = {"cab_seat": "/cab/mounts"}
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Channels:
+    y: FloatArray  # (N, l) decimated
+    names: list[str]
+    u: FloatArray | None  # (N, m) decimated, or None: output-only
+    rate_hz: float  # decimated
+    recorded_hz: float
+
+
+def imu_topics(bag: Bag, topics: Sequence[str] | None) -> list[str]:
+    held = bag.topics
+    if topics:
+        for t in topics:
+            if t not in held:
+                raise IdentificationError(
+                    f"--topics {t}: bag {bag.path} has no such topic; it has {sorted(held)}"
+                )
+            if held[t][0] != IMU:
+                raise IdentificationError(
+                    f"--topics {t} is {held[t][0]}; identify reads {IMU} topics"
+                )
+        return list(topics)
+    found = sorted(t for t, (kind, n) in held.items() if kind == IMU and n)
+    if not found:
+        raise IdentificationError(f"bag {bag.path} has no {IMU} topic to identify modes from")
+    return found
+
+
+def read_channels(
+    bag: Bag, topics: Sequence[str], band: tuple[float, float], input_topic: str | None
+) -> Channels:
+    """The IMU channels (and the input) of ``bag``, decimated for ``band``."""
+    ys: list[FloatArray] = []
+    names: list[str] = []
+    stamps0 = None
+    q = 1
+    fs = 0.0
+    for topic in topics:
+        series = bag.imu(topic, ("angular_velocity", "linear_acceleration"))
+        if stamps0 is None:
+            stamps0 = series.stamp_ns
+            fs = sample_rate(stamps0, f"bag {bag.path}: {topic}")
+            if band[1] >= fs / 2:
+                raise IdentificationError(
+                    f"--band {band[0]:g} {band[1]:g}: FMAX must be below the Nyquist frequency "
+                    f"{fs / 2:g} Hz of {topic} ({fs:g} Hz)"
+                )
+            q = decimation_factor(fs, band[1])
+        elif not np.array_equal(series.stamp_ns, stamps0):
+            raise IdentificationError(
+                f"bag {bag.path}: {topic} is not stamped as {topics[0]}; identify needs "
+                "synchronous IMU topics (give them one at a time with --topics)"
+            )
+        block = np.hstack([series.linear_acceleration, series.angular_velocity])
+        labels = [f"{topic} {a}" for a in AXES] + [f"{topic} gyro {a}" for a in AXES]
+        spread = block.std(axis=0)
+        keep = spread > 1e-9 * max(1.0, float(np.abs(block).max(initial=0.0)))
+        ys.append(decimate(block[:, keep], q))
+        names += [n for n, k in zip(labels, keep, strict=True) if k]
+    u = None
+    if input_topic is not None and bag.topics.get(input_topic, ("", 0))[1]:
+        if bag.topics[input_topic][0] != JOINT_STATE:
+            raise IdentificationError(f"bag {bag.path}: {input_topic} is not {JOINT_STATE}")
+        joints = bag.joint_states(input_topic)
+        if stamps0 is None or not np.array_equal(joints.stamp_ns, stamps0):
+            raise IdentificationError(
+                f"bag {bag.path}: {input_topic} is not stamped as {topics[0]}; identify needs "
+                "the input sampled with the outputs"
+            )
+        u = decimate(joints.position, q)
+    if not names:
+        raise IdentificationError(f"bag {bag.path}: every channel of {list(topics)} is constant")
+    return Channels(np.hstack(ys), names, u, fs / q, fs)
+
+
+def default_band(frequencies_hz: Sequence[float]) -> tuple[float, float]:
+    """From the twin's modes: 0.7 x the lowest to 1.3 x the highest."""
+    return 0.7 * min(frequencies_hz), 1.3 * max(frequencies_hz)
+
+
+def identify_channels(
+    ch: Channels, band: tuple[float, float], window: tuple[float, float] | None
+) -> Identification | list[Identification]:
+    if window is None:
+        return identify(ch.y, ch.rate_hz, band, ch.names, ch.u)
+    spans = windows(ch.y.shape[0], ch.rate_hz, *window)
+    return [
+        identify(ch.y[w], ch.rate_hz, band, ch.names, None if ch.u is None else ch.u[w])
+        for w in spans
+    ]
+
+
+def summary(result: Identification) -> str:
+    lines = [f"{result.method}; {result.rate_hz:g} Hz, {result.block_rows} block rows"]
+    lines.append("  f (Hz)   sigma f    zeta    sigma zeta  largest components")
+    for m in result.modes:
+        top = sorted(m.shape.items(), key=lambda kv: -abs(kv[1]))[:3]
+        shape = ", ".join(f"{k} {v:+.2f}" for k, v in top)
+        lines.append(
+            f"{m.frequency_hz:9.3f} {m.frequency_std_hz:9.4f} {m.damping_ratio:8.4f} "
+            f"{m.damping_std:10.5f}  {shape}"
+        )
+    if not result.modes:
+        lines.append(f"  no stable mode in {result.band[0]:g}-{result.band[1]:g} Hz")
+    return "\n".join(lines)
