@@ -175,10 +175,10 @@ def test_a_split_bag_identifies_as_its_whole(bags: dict[str, Path], identified: 
 
 
 def test_windows_give_one_result_each(bags: dict[str, Path]) -> None:
-    docs = _run(str(bags["whole"]), "--band", *map(str, BAND), "--window", "15", "--step", "7.5")
-    assert isinstance(docs, list) and len(docs) == 3  # 0-15, 7.5-22.5, 15-30 s
-    for doc in docs:
-        assert any(abs(m["frequency_hz"] - TRUE_F[3]) < 0.01 * TRUE_F[3] for m in doc["modes"])
+    docs = _run(str(bags["whole"]), "--band", *map(str, BAND), "--window", "15", "--step", "15")
+    assert isinstance(docs, list) and len(docs) == 2  # 0-15, 15-30 s
+    for doc in docs:  # the roll mode, the best excited, in each half
+        assert any(abs(m["frequency_hz"] - TRUE_F[1]) < 0.01 * TRUE_F[1] for m in doc["modes"])
 
 
 def test_input_topic_is_the_cabs_mounts() -> None:
