@@ -13,15 +13,14 @@ default states. factor_ci95 = exp(x +- 1.96 sd(x)).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 
+from vib_twin.calibration.fit import LnFactorFit
 from vib_twin.calibration.groups import ParameterGroup
 from vib_twin.calibration.measured_modes import (
     DEFAULT_FREQUENCY_SIGMA,
@@ -31,12 +30,7 @@ from vib_twin.calibration.measured_modes import (
     pole_hz,
 )
 from vib_twin.config import ParameterValue
-from vib_twin.errors import ConfigError
 from vib_twin.models.modes import Mode
-
-Z95 = 1.959963984540054
-STEP = 1e-4  # central-difference step in ln(factor): truncation error ~ STEP^2 relative
-RANK_TOLERANCE = 1e-6  # singular values of the relative sensitivities below this x the largest
 
 ModesOf = Callable[[Mapping[str, ParameterValue]], list[Mode]]
 
@@ -62,7 +56,9 @@ class ModalData:
         return np.array(y), np.array(sigma), stated
 
 
-class ModalFit:
+class ModalFit(LnFactorFit):
+    more_what = "modes"
+
     def __init__(
         self,
         modes_of: ModesOf,
@@ -71,18 +67,12 @@ class ModalFit:
         data: ModalData,
         source: Path,
     ) -> None:
-        self.modes_of, self.values, self.groups, self.data = modes_of, dict(values), groups, data
+        super().__init__(dict(values), groups)
+        self.modes_of, self.data = modes_of, data
         model = modes_of(values)
         check_paired(source, data.modes, model)
         self.initial_pairs = pair_modes(data.modes, model)
         self.y, self.sigma, self.stated = data.targets()
-        self.fitted_values: dict[str, ParameterValue] = dict(values)
-
-    def values_at(self, x: np.ndarray) -> dict[str, ParameterValue]:
-        values = dict(self.values)
-        for group, xj in zip(self.groups, x, strict=True):
-            values[group.key] = group.scaled(values, math.exp(float(xj)))
-        return values
 
     def predicted(self, x: np.ndarray) -> np.ndarray:
         """The model's value of each measured quantity at ln-factors ``x``."""
@@ -100,55 +90,14 @@ class ModalFit:
     def residual(self, x: np.ndarray) -> np.ndarray:
         return np.asarray((self.predicted(x) - self.y) / self.sigma)
 
-    def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """dr/dx by central differences."""
-        columns = []
-        for j in range(len(x)):
-            dx = np.zeros_like(x)
-            dx[j] = STEP
-            columns.append((self.residual(x + dx) - self.residual(x - dx)) / (2 * STEP))
-        return np.column_stack(columns)
-
     def relative_sensitivity(self, x: np.ndarray) -> np.ndarray:
         """d ln y / d ln p: rows by the model's values, columns already per ln factor."""
         return np.asarray(self.jacobian(x) * (self.sigma / self.predicted(x))[:, None])
 
-    def check_identifiable(self) -> None:
-        """ConfigError naming the groups the data cannot tell apart (a null direction of
-        the relative sensitivity matrix at the start)."""
-        s = self.relative_sensitivity(np.zeros(len(self.groups)))
-        _, singular, vt = np.linalg.svd(s, full_matrices=True)
-        rank = int(np.sum(singular > RANK_TOLERANCE * singular.max())) if singular.size else 0
-        n = len(self.groups)
-        if rank == n:
-            return
-        null = vt[rank:]
-        mixed = [g.text for j, g in enumerate(self.groups) if np.max(np.abs(null[:, j])) > 0.05]
-        raise ConfigError(
-            f"--param: {n} parameters from {len(self.y)} measured values (rank {rank} of "
-            f"their relative sensitivities): cannot tell apart {', '.join(mixed)}; "
-            "fit fewer groups (e.g. one factor for several elements) or measure more modes"
-        )
-
     def run(self) -> dict[str, Any]:
         self.check_identifiable()
-        n = len(self.groups)
-        low = np.array([_ln(g.factor_bounds[0]) for g in self.groups])
-        high = np.array([_ln(g.factor_bounds[1]) for g in self.groups])
-        x0 = np.clip(np.zeros(n), low + 1e-12, high - 1e-12)
-        before = self.predicted(np.zeros(n))
-        solution = scipy.optimize.least_squares(
-            self.residual,
-            x0,
-            bounds=(low, high),
-            jac="3-point",
-            xtol=1e-15,
-            ftol=1e-15,
-            gtol=1e-15,
-            max_nfev=200 * (n + 1),
-        )
-        x = np.asarray(solution.x)
-        self.fitted_values = self.values_at(x)
+        before = self.predicted(np.zeros(len(self.groups)))
+        x = self.solve()
         return self._result(x, before)
 
     def _result(self, x: np.ndarray, before: np.ndarray) -> dict[str, Any]:
@@ -158,23 +107,7 @@ class ModalFit:
         chi2 = float(r @ r)
         scale = max(1.0, chi2 / (m - n)) if not self.stated and m > n else 1.0
         covariance = np.linalg.pinv(j.T @ j) * scale
-        sd = np.sqrt(np.diag(covariance))
-        correlation = covariance / np.outer(sd, sd)
-        singular = np.linalg.svd(self.relative_sensitivity(x), compute_uv=False)
         after = self.predicted(x)
-        parameters = []
-        for g, xj, sj in zip(self.groups, x, sd, strict=True):
-            factor, lo, hi = math.exp(xj), math.exp(xj - Z95 * sj), math.exp(xj + Z95 * sj)
-            parameters.append(
-                {
-                    "name": g.text,
-                    "initial": g.shown(1.0),
-                    "value": g.shown(factor),
-                    "ci95": [g.shown(lo), g.shown(hi)],
-                    "factor": factor,
-                    "factor_ci95": [lo, hi],
-                }
-            )
         rows, k = [], 0
         for mode in self.data.modes:
             rows.append(
@@ -194,10 +127,7 @@ class ModalFit:
             else f"default {100 * DEFAULT_FREQUENCY_SIGMA:g} % of f where not stated"
             + (", scaled by max(1, reduced chi^2)" if m > n else " (no residual dof to scale by)")
         )
-        return {
-            "parameters": parameters,
-            "correlation": correlation.tolist(),
-            "condition_number": float(singular.max() / singular.min()),
+        return self.parameters(x, covariance, self.relative_sensitivity(x)) | {
             "fit": {
                 "modes": rows,
                 "chi2": chi2,
@@ -207,8 +137,3 @@ class ModalFit:
                 "frequency": "|s| / 2 pi of the model's poles",
             },
         }
-
-
-def _ln(bound: float) -> float:
-    """ln of a factor bound; a lower bound of 0 (a mass that may vanish) is -inf."""
-    return -math.inf if bound <= 0.0 else math.log(bound)
