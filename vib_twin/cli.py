@@ -297,7 +297,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
             ]
             band = default_band(hz)
         topics = imu_topics(bag, args.topics)
-        channels = read_channels(bag, topics, tuple(band), INPUT_TOPICS.get(str(name)))
+        channels = read_channels(
+            bag, topics, tuple(band), INPUT_TOPICS.get(str(name)), decimated=args.window is None
+        )
     window = None if args.window is None else (args.window, args.step)
     result = identify_channels(channels, tuple(band), window)
     results = result if isinstance(result, list) else [result]

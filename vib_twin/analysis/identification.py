@@ -351,6 +351,22 @@ def identify(
     return Identification(modes, method, fs, i, band, poles)
 
 
+def identify_window(
+    y: FloatArray,
+    fs: float,
+    band: tuple[float, float],
+    channels: Sequence[str],
+    u: FloatArray | None = None,
+) -> Identification:
+    """One window of samples at the recorded rate ``fs``: decimated for ``band`` (each window
+    alone: zero-phase decimation of the whole record would depend on samples after the window),
+    then :func:`identify`. The one path of ``identify --window --step`` and ``modal_tracker``,
+    so a replay into the node gives the command's numbers."""
+    q = decimation_factor(fs, band[1])
+    ud = None if u is None else decimate(u, q)
+    return identify(decimate(y, q), fs / q, band, channels, ud)
+
+
 def windows(samples: int, fs: float, window_s: float, step_s: float) -> list[slice]:
     """Windows of ``window_s`` every ``step_s`` from the record's start, each whole."""
     n, step = int(round(window_s * fs)), int(round(step_s * fs))

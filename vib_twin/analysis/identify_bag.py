@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vib_twin.analysis.cab_seat import sample_rate
 from vib_twin.analysis.identification import (
@@ -23,6 +24,7 @@ from vib_twin.analysis.identification import (
     decimate,
     decimation_factor,
     identify,
+    identify_window,
     windows,
 )
 from vib_twin.bag.reader import IMU, JOINT_STATE, Bag
@@ -60,10 +62,21 @@ def imu_topics(bag: Bag, topics: Sequence[str] | None) -> list[str]:
     return found
 
 
+def varying(block: FloatArray) -> NDArray[np.bool_]:
+    """The channels (columns) of an IMU's samples that are not constant."""
+    spread = block.std(axis=0)
+    return np.asarray(spread > 1e-9 * max(1.0, float(np.abs(block).max(initial=0.0))))
+
+
 def read_channels(
-    bag: Bag, topics: Sequence[str], band: tuple[float, float], input_topic: str | None
+    bag: Bag,
+    topics: Sequence[str],
+    band: tuple[float, float],
+    input_topic: str | None,
+    decimated: bool = True,
 ) -> Channels:
-    """The IMU channels (and the input) of ``bag``, decimated for ``band``."""
+    """The IMU channels (and the input) of ``bag``, decimated for ``band`` (or, not
+    ``decimated``, at the recorded rate: windows are decimated one by one)."""
     ys: list[FloatArray] = []
     names: list[str] = []
     stamps0 = None
@@ -79,7 +92,7 @@ def read_channels(
                     f"--band {band[0]:g} {band[1]:g}: FMAX must be below the Nyquist frequency "
                     f"{fs / 2:g} Hz of {topic} ({fs:g} Hz)"
                 )
-            q = decimation_factor(fs, band[1])
+            q = decimation_factor(fs, band[1]) if decimated else 1
         elif not np.array_equal(series.stamp_ns, stamps0):
             raise IdentificationError(
                 f"bag {bag.path}: {topic} is not stamped as {topics[0]}; identify needs "
@@ -87,8 +100,7 @@ def read_channels(
             )
         block = np.hstack([series.linear_acceleration, series.angular_velocity])
         labels = [f"{topic} {a}" for a in AXES] + [f"{topic} gyro {a}" for a in AXES]
-        spread = block.std(axis=0)
-        keep = spread > 1e-9 * max(1.0, float(np.abs(block).max(initial=0.0)))
+        keep = varying(block)
         ys.append(decimate(block[:, keep], q))
         names += [n for n, k in zip(labels, keep, strict=True) if k]
     u = None
@@ -117,9 +129,9 @@ def identify_channels(
 ) -> Identification | list[Identification]:
     if window is None:
         return identify(ch.y, ch.rate_hz, band, ch.names, ch.u)
-    spans = windows(ch.y.shape[0], ch.rate_hz, *window)
+    spans = windows(ch.y.shape[0], ch.rate_hz, *window)  # ch at the recorded rate
     return [
-        identify(ch.y[w], ch.rate_hz, band, ch.names, None if ch.u is None else ch.u[w])
+        identify_window(ch.y[w], ch.rate_hz, band, ch.names, None if ch.u is None else ch.u[w])
         for w in spans
     ]
 
