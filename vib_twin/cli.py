@@ -161,11 +161,18 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from vib_twin.calibration.command import calibrate
+    from vib_twin.calibration.command import calibrate, calibrate_bags
     from vib_twin.systems import get_system
 
     system = get_system(args.system)
-    doc, text = calibrate(system, _values(system, args, {}), args.modes, args.param, args.out)
+    values = _values(system, args, {})
+    if args.bag:
+        doc, text = calibrate_bags(
+            system, values, args.bag, args.param, args.out, args.bootstrap,
+            args.backend, args.jobs, args.scheduler,
+        )  # fmt: skip
+    else:
+        doc, text = calibrate(system, values, args.modes, args.param, args.out)
     print(as_json(doc) if args.json else text)
     return 0
 
@@ -433,9 +440,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_modes)
 
-    p = sub.add_parser("calibrate", help="fit schema parameters to measured modes")
+    p = sub.add_parser("calibrate", help="fit schema parameters to measured modes or bags")
     common(p)
-    p.add_argument("--modes", type=_path, required=True, help="identify --json output or YAML")
+    data = p.add_mutually_exclusive_group(required=True)
+    data.add_argument("--modes", type=_path, help="identify --json output or YAML")
+    data.add_argument(
+        "--bag", type=_path, action="append", help="a measured record (inputs and outputs)"
+    )
     p.add_argument(
         "--param",
         action="append",
@@ -444,6 +455,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=_path, help="params file of the calibrated parameter set")
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--bootstrap", type=int, default=200, metavar="N", help="--bag: block-bootstrap replicates"
+    )
+    p.add_argument("--backend", choices=["process", "dask", "serial"], default="serial")
+    p.add_argument("--jobs", type=int, help="workers of --backend process|dask (default: cores)")
+    p.add_argument("--scheduler", help="dask: scheduler address, e.g. tcp://host:8786")
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("simulate", help="run a scenario offline straight into a bag")

@@ -1,8 +1,10 @@
-"""``vib-twin calibrate SYSTEM --modes FILE --param P ...``: the fit, its words, its --out file."""
+"""``vib-twin calibrate SYSTEM (--modes FILE | --bag BAG ...) --param P ...``: the fit, its
+words, its --out file."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import importlib
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -24,7 +26,6 @@ def calibrate(
     from vib_twin.calibration.groups import parse_groups
     from vib_twin.calibration.measured_modes import read_modes
     from vib_twin.calibration.modal_fit import ModalData, ModalFit
-    from vib_twin.calibration.params_out import params_document, write_params
     from vib_twin.output_path import check_file
 
     groups = parse_groups(params, system.schema.specs, values)
@@ -34,16 +35,106 @@ def calibrate(
     fit = ModalFit(system.modes, values, groups, data, modes_file)
     doc = {"system": system.name.value} | fit.run()
     if out is not None:
-        header = (
-            f"# {system.node_name} parameters calibrated by vib-twin calibrate from "
-            f"{modes_file} ({', '.join(params)}); every other parameter as it was set\n"
-        )
-        write_params(
-            out,
-            header,
-            params_document(system.node_name, system.companion_nodes, fit.fitted_values),
-        )
+        _write_out(system, out, str(modes_file), params, fit.fitted_values)
     return doc, text_of(doc)
+
+
+def _write_out(
+    system: TwinSystem,
+    out: Path,
+    source: str,
+    params: Sequence[str],
+    values: Mapping[str, ParameterValue],
+) -> None:
+    from vib_twin.calibration.params_out import params_document, write_params
+
+    header = (
+        f"# {system.node_name} parameters calibrated by vib-twin calibrate from "
+        f"{source} ({', '.join(params)}); every other parameter as it was set\n"
+    )
+    write_params(out, header, params_document(system.node_name, system.companion_nodes, values))
+
+
+# per twin: the module and function reading a bag's record, (bag, values) -> RecordModel
+RECORD_READERS = {
+    "cab_seat": ("vib_twin.calibration.cab_record", "read_cab_record"),
+    "isolation_table": ("vib_twin.calibration.table_record", "read_table_record"),
+    "reflexion_joint": ("vib_twin.calibration.joint_record", "read_joint_record"),
+}
+
+
+def calibrate_bags(
+    system: TwinSystem,
+    values: Mapping[str, ParameterValue],
+    bags: Sequence[Path],
+    params: Sequence[str],
+    out: Path | None,
+    bootstrap: int,
+    backend: str,
+    jobs: int | None,
+    scheduler: str | None,
+) -> tuple[dict[str, Any], str]:
+    """The time-history fit of ``params`` to the bags (their inputs drive the model, the
+    residual is on their outputs), started from ``values`` (the command's parameter set:
+    defaults, --config, --set), not from what a simulated bag recorded (the hidden truth
+    there; a field bag records nothing)."""
+    from vib_twin.bag.errors import BagError
+    from vib_twin.bag.reader import Bag
+    from vib_twin.calibration.groups import parse_groups
+    from vib_twin.calibration.time_fit import TimeFit
+    from vib_twin.errors import ConfigError
+    from vib_twin.output_path import check_file
+
+    groups = parse_groups(params, system.schema.specs, values)
+    if bootstrap < 0:
+        raise ConfigError(f"--bootstrap {bootstrap}: give a number of replicates >= 0")
+    evaluate = backend_evaluate(backend, jobs, scheduler)
+    if out is not None:
+        check_file(out, "--out")
+    module, name = RECORD_READERS[system.name.value]
+    read: Callable[..., Any] = getattr(importlib.import_module(module), name)
+    records = []
+    for path in bags:
+        with Bag(path) as bag:
+            recorded = (bag.config or {}).get("system")
+            if recorded is not None and recorded != system.name.value:
+                raise BagError(
+                    f"--bag {path}: recorded by {recorded}, not {system.name.value}; "
+                    f"calibrate {recorded} from it, or give a bag of {system.name.value}"
+                )
+            records.append(read(bag, values))
+    fit = TimeFit(dict(values), groups, records, evaluate)
+    doc = {"system": system.name.value, "bags": [str(b) for b in bags]} | fit.run(bootstrap)
+    if out is not None:
+        _write_out(system, out, ", ".join(str(b) for b in bags), params, fit.fitted_values)
+    return doc, time_text_of(doc)
+
+
+def backend_evaluate(backend: str, jobs: int | None, scheduler: str | None) -> Any:
+    """Model runs on a sweep backend: ``evaluate(function, tasks) -> results``."""
+    import os
+
+    from vib_twin.calibration.time_fit import serial
+    from vib_twin.errors import ConfigError
+    from vib_twin.sweep import SWEEP_BACKENDS, SweepBackend
+
+    try:
+        kind = SweepBackend(backend)
+    except ValueError:
+        raise ConfigError(
+            f"--backend {backend!r}; valid: {', '.join(b.value for b in SweepBackend)}"
+        ) from None
+    workers = (os.cpu_count() or 1) if jobs is None else jobs
+    if workers < 1:
+        raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
+    if scheduler and kind is not SweepBackend.DASK:
+        raise ConfigError("--scheduler is for --backend dask")
+    run: Any = SWEEP_BACKENDS[kind]
+
+    def evaluate(function: Callable[[Any], Any], tasks: list[Any]) -> list[Any]:
+        return list(run(function, tasks, workers, scheduler))
+
+    return serial if kind is SweepBackend.SERIAL else evaluate
 
 
 def _shown(value: Any) -> str:
@@ -72,5 +163,33 @@ def text_of(doc: Mapping[str, Any]) -> str:
     lines.append(
         f"  chi^2 {fit['chi2']:.3g} on {fit['dof']} dof; condition number "
         f"{doc['condition_number']:.3g} (relative sensitivities)"
+    )
+    return "\n".join(lines)
+
+
+def time_text_of(doc: Mapping[str, Any]) -> str:
+    fit = doc["fit"]
+    lines = [
+        f"{doc['system']}: fit to {fit['records']} measured record(s), {fit['samples']} "
+        f"samples (least squares on ln factors; 95 % intervals from the sensitivities"
+        + (", and a block bootstrap)" if "bootstrap" in fit else ")")
+    ]
+    boot = {p["name"]: p for p in fit.get("bootstrap", {}).get("parameters", [])}
+    for p in doc["parameters"]:
+        lo, hi = p["factor_ci95"]
+        line = (
+            f"  {p['name']}: {_shown(p['initial'])} -> {_shown(p['value'])}  "
+            f"factor {p['factor']:.4f} [{lo:.4f}, {hi:.4f}]"
+        )
+        if p["name"] in boot:
+            blo, bhi = boot[p["name"]]["factor_ci95"]
+            line += f"  bootstrap [{blo:.4f}, {bhi:.4f}]"
+        lines.append(line)
+    lines.append("  normalised r.m.s. error per output (before -> after):")
+    for name, after in fit["nrmse"].items():
+        lines.append(f"    {name:40s} {fit['nrmse_initial'][name]:.4f} -> {after:.4f}")
+    lines.append(
+        f"  condition number {doc['condition_number']:.3g} (relative sensitivities); "
+        f"{fit['model_runs']} model runs"
     )
     return "\n".join(lines)

@@ -62,6 +62,9 @@ class LnFactorFit:
     def check_identifiable(self, sensitivity: np.ndarray | None = None) -> None:
         """ConfigError naming the groups the data cannot tell apart."""
         s = self.relative_sensitivity(self.start()) if sensitivity is None else sensitivity
+        rows = s.shape[0]
+        if s.shape[0] > s.shape[1]:  # many samples: R of s = QR has its singular vectors
+            s = np.asarray(np.linalg.qr(s, mode="r"))
         _, singular, vt = np.linalg.svd(s, full_matrices=True)
         rank = int(np.sum(singular > RANK_TOLERANCE * singular.max())) if singular.size else 0
         n = len(self.groups)
@@ -70,7 +73,7 @@ class LnFactorFit:
         null = vt[rank:]
         mixed = [g.text for j, g in enumerate(self.groups) if np.max(np.abs(null[:, j])) > 0.05]
         raise ConfigError(
-            f"--param: {n} parameters from {s.shape[0]} {self.measured_what} (rank {rank} of "
+            f"--param: {n} parameters from {rows} {self.measured_what} (rank {rank} of "
             f"their relative sensitivities): cannot tell apart {', '.join(mixed)}; "
             f"fit fewer groups (e.g. one factor for several elements) or measure more "
             f"{self.more_what}"
@@ -105,6 +108,8 @@ class LnFactorFit:
         sd = np.sqrt(np.maximum(np.diag(covariance), 0.0))
         with np.errstate(invalid="ignore", divide="ignore"):
             correlation = covariance / np.outer(sd, sd)
+        if sensitivity.shape[0] > sensitivity.shape[1]:
+            sensitivity = np.asarray(np.linalg.qr(sensitivity, mode="r"))
         singular = np.linalg.svd(sensitivity, compute_uv=False)
         rows = []
         for g, xj, sj in zip(self.groups, x, sd, strict=True):
