@@ -16,10 +16,15 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+# vib_twin before numpy: its one BLAS thread per process (vib_twin/__init__.py) holds only
+# if numpy is not yet loaded; two threads per xdist worker on two busy cores made the
+# small SVDs of identify 5x slower
+from vib_twin import cli
+
+# isort: split
 import numpy as np
 import pytest
 
-from vib_twin import cli
 from vib_twin.models.linear import DiscreteBaseExcitedSystem
 from vib_twin.ros_domain import release_domain, reserve_free_domain
 from vib_twin.systems.base import load_values

@@ -2,7 +2,7 @@
 model's own poles.
 
 The bag: the cab driven by independent broadband base motion at its four mounts
-(scenario ``broadband_mounts``, 1-50 Hz, 30 s) with white IMU noise at the twin's stated
+(scenario ``broadband_mounts``, 1-50 Hz, 20 s) with white IMU noise at the twin's stated
 variances (``noise_seed``). The truth is independent of the identification: the poles s of
 (M, C, K) from a state-space eigen-solution here, f = |s| / 2 pi, zeta = -Re s / |s|, and the
 complex mode shapes carried to the IMU channels through the project's sensor functions
@@ -78,15 +78,18 @@ def _truth() -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
 TRUE_F, TRUE_Z, TRUE_SHAPES = _truth()
 
 
+DURATION = 20.0  # s: sigma of f scales as 1/sqrt(T); the bounds below are in sigma
+FIELD_S = 8.0
+
+
 @pytest.fixture(scope="module")
-def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    root = tmp_path_factory.mktemp("identify")
-    out = {"whole": root / "whole", "split": root / "split"}
-    for name, extra in (("whole", []), ("split", ["--max-duration", "1"])):
-        vib_twin(
-            "simulate", "cab_seat", "--scenario", "broadband_mounts",
-            "--set", "noise_seed=11", "--out", str(out[name]), *extra,
-        )  # fmt: skip
+def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("identify") / "whole"
+    vib_twin(
+        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", str(DURATION),
+        "--set", "noise_seed=11", "--out", str(out), "--topics", "/cab/imu", "/seat/imu",
+        "/cab/mounts", "/vib_twin/config",
+    )  # fmt: skip
     return out
 
 
@@ -94,26 +97,34 @@ def _run(*args: str) -> Any:
     return json.loads(vib_twin("identify", *args, "--json").stdout)
 
 
+def _field(root: Path, *extra: str) -> Path:
+    """8 s of the cab and mount topics, no /vib_twin/config: a field bag."""
+    vib_twin(
+        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", str(FIELD_S),
+        "--topics", "/cab/imu", "/cab/mounts", "--out", str(root), "--set", "noise_seed=2",
+        *extra,
+    )  # fmt: skip
+    return root
+
+
 @pytest.fixture(scope="module")
 def field_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """8 s of the cab and mount topics, no /vib_twin/config: a field bag."""
-    bag = tmp_path_factory.mktemp("field") / "field"
-    vib_twin(
-        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", "8",
-        "--topics", "/cab/imu", "/cab/mounts", "--out", str(bag), "--set", "noise_seed=2",
-    )  # fmt: skip
-    return bag
+    return _field(tmp_path_factory.mktemp("field") / "field")
 
 
 @pytest.fixture(scope="module")
-def identified(bags: dict[str, Path]) -> Any:
-    return _run(str(bags["whole"]), "--band", *map(str, BAND))
+def identified(bag: Path) -> Any:
+    return _run(str(bag), "--band", *map(str, BAND))
 
 
-def _weights(bag: Path) -> dict[str, float]:
-    """1 / r.m.s. of each channel: a MAC over mixed units (m/s^2, rad/s)."""
+@pytest.fixture(scope="module")
+def channels(bag: Path) -> Any:
     with Bag(bag) as b:
-        ch = read_channels(b, ["/cab/imu", "/seat/imu"], BAND, None)
+        return read_channels(b, ["/cab/imu", "/seat/imu"], BAND, None)
+
+
+def _weights(ch: Any) -> dict[str, float]:
+    """1 / r.m.s. of each channel: a MAC over mixed units (m/s^2, rad/s)."""
     return {n: 1 / float(np.std(ch.y[:, j])) for j, n in enumerate(ch.names)}
 
 
@@ -122,16 +133,21 @@ def _pair(f: float) -> int:
 
 
 def test_input_output_modes_match_the_models_poles_within_their_sigma(
-    bags: dict[str, Path], identified: Any
+    identified: Any, channels: Any
 ) -> None:
     doc = identified
     assert doc["method"].startswith("covariance SSI, input-output")
+    for mode in doc["modes"]:  # the issue's keys, every mode inside the asked band
+        assert {"frequency_hz", "damping_ratio", "frequency_std_hz", "damping_std", "shape"} <= set(
+            mode
+        )
+        assert BAND[0] <= mode["frequency_hz"] <= BAND[1]
     found = {_pair(m["frequency_hz"]): m for m in doc["modes"]}
     assert len(found) == len(doc["modes"])  # no mode twice, none spurious
     # roll, pitch, heave (f 17-36 Hz, zeta 0.02-0.05) are well excited; the seat mode
-    # (zeta 0.70) is too damped for 30 s (B7: found at 120 s)
+    # (zeta 0.70) is too damped for a short record (B7: found at 120 s)
     assert {1, 2, 3} <= set(found)
-    w = _weights(bags["whole"])
+    w = _weights(channels)
     for index, mode in found.items():
         f0, z0 = TRUE_F[index], TRUE_Z[index]
         sf, sz = mode["frequency_std_hz"], mode["damping_std"]
@@ -150,11 +166,10 @@ def test_input_output_modes_match_the_models_poles_within_their_sigma(
         assert mac > 0.9, (index, mac)
 
 
-def test_output_only_path_finds_the_well_excited_modes(bags: dict[str, Path]) -> None:
+def test_output_only_path_finds_the_well_excited_modes(channels: Any) -> None:
     """The same bag without its input: the mounts' forces are not white, so output-only
     carries a bias of about one sigma (B7: up to 0.4 %); within 4 sigma + 1 %."""
-    with Bag(bags["whole"]) as b:
-        ch = read_channels(b, ["/cab/imu", "/seat/imu"], BAND, None)
+    ch = channels
     result = identification.identify(ch.y, ch.rate_hz, BAND, ch.names, None)
     assert result.method.startswith("covariance SSI, output-only")
     found = {_pair(m.frequency_hz): m for m in result.modes}
@@ -165,19 +180,32 @@ def test_output_only_path_finds_the_well_excited_modes(bags: dict[str, Path]) ->
         assert abs(m.damping_ratio - TRUE_Z[index]) < 4 * m.damping_std + 0.01, (index, m)
 
 
-def test_a_split_bag_identifies_as_its_whole(bags: dict[str, Path], identified: Any) -> None:
-    """30 files of 1 s: the same samples, the same decimation over the whole topic."""
-    split = _run(str(bags["split"]), "--band", *map(str, BAND))
-    assert len(split["modes"]) == len(identified["modes"])
-    for a, b in zip(split["modes"], identified["modes"], strict=True):
-        for key in ("frequency_hz", "damping_ratio", "frequency_std_hz", "damping_std"):
-            assert a[key] == pytest.approx(b[key], rel=1e-9), key
+def test_a_split_bag_reads_as_its_whole(field_bag: Path, tmp_path: Path) -> None:
+    """The same run in 8 files of 1 s: the same samples, the same decimation over the whole
+    topic (so the same identification: it is a function of these arrays alone)."""
+    split = _field(tmp_path / "split", "--max-duration", "1")
+    got = []
+    for path in (field_bag, split):
+        with Bag(path) as b:
+            assert (len(b.files) == 1) == (path == field_bag)
+            got.append(read_channels(b, ["/cab/imu"], BAND, INPUT_TOPICS["cab_seat"]))
+    whole, parts = got
+    assert parts.names == whole.names and parts.rate_hz == whole.rate_hz
+    np.testing.assert_array_equal(parts.y, whole.y)
+    assert whole.u is not None and parts.u is not None
+    np.testing.assert_array_equal(parts.u, whole.u)
 
 
-def test_windows_give_one_result_each(bags: dict[str, Path]) -> None:
-    docs = _run(str(bags["whole"]), "--band", *map(str, BAND), "--window", "15", "--step", "15")
-    assert isinstance(docs, list) and len(docs) == 2  # 0-15, 15-30 s
-    for doc in docs:  # the roll mode, the best excited, in each half
+def test_windows_give_one_result_each(field_bag: Path) -> None:
+    """Two 4 s windows of the 8 s field bag; a band from 10 Hz keeps the block rows (half a
+    period of its bottom) few enough for 4 s. The roll mode, the best excited, in each."""
+    docs = _run(
+        str(field_bag), "--system", "cab_seat", "--band", "10", "46", "--window", "4",
+        "--step", "4",
+    )  # fmt: skip
+    assert isinstance(docs, list) and len(docs) == 2  # 0-4, 4-8 s
+    for doc in docs:
+        assert doc["method"].startswith("covariance SSI, input-output")
         assert any(abs(m["frequency_hz"] - TRUE_F[1]) < 0.01 * TRUE_F[1] for m in doc["modes"])
 
 
@@ -207,7 +235,7 @@ def test_a_field_bag_without_config_needs_system(field_bag: Path, tmp_path: Path
     assert r.returncode == 2 and "--system" in r.stderr
     no_imu = tmp_path / "no_imu"
     vib_twin(
-        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", "2",
+        "simulate", "cab_seat", "--scenario", "broadband_mounts", "--duration", "0.5",
         "--topics", "/cab/mounts", "--out", str(no_imu),
     )  # fmt: skip
     r = vib_twin("identify", str(no_imu), "--system", "cab_seat", check=False)
