@@ -169,10 +169,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.bag:
         doc, text = calibrate_bags(
             system, values, args.bag, args.param, args.out, args.bootstrap,
-            args.backend, args.jobs, args.scheduler,
+            args.backend, args.jobs, args.scheduler, args.validate or (),
         )  # fmt: skip
     else:
-        doc, text = calibrate(system, values, args.modes, args.param, args.out)
+        doc, text = calibrate(system, values, args.modes, args.param, args.out, args.validate or ())
     print(as_json(doc) if args.json else text)
     return 0
 
@@ -272,7 +272,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from vib_twin.analysis.identify_bag import (
-        INPUT_TOPICS,
+        EXCITATIONS,
         default_band,
         identify_channels,
         imu_topics,
@@ -305,7 +305,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
             band = default_band(hz)
         topics = imu_topics(bag, args.topics)
         channels = read_channels(
-            bag, topics, tuple(band), INPUT_TOPICS.get(str(name)), decimated=args.window is None
+            bag, topics, tuple(band), EXCITATIONS.get(str(name)), decimated=args.window is None
         )
     window = None if args.window is None else (args.window, args.step)
     result = identify_channels(channels, tuple(band), window)
@@ -461,6 +461,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=["process", "dask", "serial"], default="serial")
     p.add_argument("--jobs", type=int, help="workers of --backend process|dask (default: cores)")
     p.add_argument("--scheduler", help="dask: scheduler address, e.g. tcp://host:8786")
+    p.add_argument(
+        "--validate",
+        type=_path,
+        nargs="+",
+        metavar="BAG",
+        help="held-out bags: per-output NRMSE, identified modes, pass/fail before and after",
+    )
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("simulate", help="run a scenario offline straight into a bag")

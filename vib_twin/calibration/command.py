@@ -20,23 +20,31 @@ def calibrate(
     modes_file: Path,
     params: Sequence[str],
     out: Path | None,
+    validate_bags: Sequence[Path] = (),
 ) -> tuple[dict[str, Any], str]:
     """The fit's document and its text; ``out`` (checked before the fit) gets the params
-    file of every parameter, the fitted ones merged in."""
+    file of every parameter, the fitted ones merged in; ``validate_bags``: held-out records
+    the twin is run against before and after (:mod:`vib_twin.calibration.validate`)."""
     from vib_twin.calibration.groups import parse_groups
     from vib_twin.calibration.measured_modes import read_modes
     from vib_twin.calibration.modal_fit import ModalData, ModalFit
+    from vib_twin.calibration.validate import read_held_out, validate, validation_text
     from vib_twin.output_path import check_file
 
     groups = parse_groups(params, system.schema.specs, values)
     data = ModalData(tuple(read_modes(modes_file)))
     if out is not None:
         check_file(out, "--out")
+    held = read_held_out(system.name.value, values, validate_bags, record_reader(system.name.value))
     fit = ModalFit(system.modes, values, groups, data, modes_file)
     doc = {"system": system.name.value} | fit.run()
+    text = text_of(doc)
+    if held:
+        doc["validation"] = validate(held, values, fit.fitted_values, system.modes)
+        text += "\n" + validation_text(doc["validation"])
     if out is not None:
         _write_out(system, out, str(modes_file), params, fit.fitted_values)
-    return doc, text_of(doc)
+    return doc, text
 
 
 def _write_out(
@@ -63,6 +71,12 @@ RECORD_READERS = {
 }
 
 
+def record_reader(system: str) -> Callable[..., Any]:
+    """The twin's reader of a bag's record, (bag, values) -> RecordModel."""
+    module, name = RECORD_READERS[system]
+    return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+
+
 def calibrate_bags(
     system: TwinSystem,
     values: Mapping[str, ParameterValue],
@@ -73,6 +87,7 @@ def calibrate_bags(
     backend: str,
     jobs: int | None,
     scheduler: str | None,
+    validate_bags: Sequence[Path] = (),
 ) -> tuple[dict[str, Any], str]:
     """The time-history fit of ``params`` to the bags (their inputs drive the model, the
     residual is on their outputs), started from ``values`` (the command's parameter set:
@@ -82,6 +97,7 @@ def calibrate_bags(
     from vib_twin.bag.reader import Bag
     from vib_twin.calibration.groups import parse_groups
     from vib_twin.calibration.time_fit import TimeFit
+    from vib_twin.calibration.validate import read_held_out, validate, validation_text
     from vib_twin.errors import ConfigError
     from vib_twin.output_path import check_file
 
@@ -103,11 +119,17 @@ def calibrate_bags(
                     f"calibrate {recorded} from it, or give a bag of {system.name.value}"
                 )
             records.append(read(bag, values))
+    held = read_held_out(system.name.value, values, validate_bags, read)
     fit = TimeFit(dict(values), groups, records, evaluate)
     doc = {"system": system.name.value, "bags": [str(b) for b in bags]} | fit.run(bootstrap)
+    text = time_text_of(doc)
+    if held:
+        calibration = doc["fit"]["nrmse"]
+        doc["validation"] = validate(held, values, fit.fitted_values, system.modes, calibration)
+        text += "\n" + validation_text(doc["validation"])
     if out is not None:
         _write_out(system, out, ", ".join(str(b) for b in bags), params, fit.fitted_values)
-    return doc, time_text_of(doc)
+    return doc, text
 
 
 def backend_evaluate(backend: str, jobs: int | None, scheduler: str | None) -> Any:
