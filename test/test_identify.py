@@ -21,11 +21,12 @@ import scipy.linalg
 from conftest import vib_twin
 
 from vib_twin.analysis import identification
-from vib_twin.analysis.identify_bag import INPUT_TOPICS, read_channels
+from vib_twin.analysis.identify_bag import EXCITATIONS, INPUT_TOPICS, read_channels
 from vib_twin.bag.reader import Bag
 from vib_twin.models.cab_seat import body_angular_velocity, imu_specific_force
 from vib_twin.systems import get_system, load_values
 from vib_twin.systems.cab_seat import CabSeatTwin
+from vib_twin.systems.isolation_table import IsolationTableTwin
 
 BAND = (3.0, 46.0)
 # The identification's own bias at this rate and record, beyond its scatter: decimation's
@@ -188,7 +189,7 @@ def test_a_split_bag_reads_as_its_whole(field_bag: Path, tmp_path: Path) -> None
     for path in (field_bag, split):
         with Bag(path) as b:
             assert (len(b.files) == 1) == (path == field_bag)
-            got.append(read_channels(b, ["/cab/imu"], BAND, INPUT_TOPICS["cab_seat"]))
+            got.append(read_channels(b, ["/cab/imu"], BAND, EXCITATIONS["cab_seat"]))
     whole, parts = got
     assert parts.names == whole.names and parts.rate_hz == whole.rate_hz
     np.testing.assert_array_equal(parts.y, whole.y)
@@ -211,6 +212,56 @@ def test_windows_give_one_result_each(field_bag: Path) -> None:
 
 def test_input_topic_is_the_cabs_mounts() -> None:
     assert INPUT_TOPICS["cab_seat"] == "/cab/mounts"
+    assert INPUT_TOPICS["isolation_table"] == "/xy_stage/joint_states"
+
+
+def _table_poles(positions: list[list[float]]) -> tuple[np.ndarray, np.ndarray]:
+    """f = |s| / 2 pi and zeta of the stopped table's poles (by |s|), one row per stage
+    position: the stage's masses move the table's modes by up to 0.3 % over its travel."""
+    twin = IsolationTableTwin(
+        load_values(get_system("isolation_table"), None, {"scenario": "raster_scan"})
+    )
+    model = twin.model(twin.planned_trajectory())
+    fs, zs = [], []
+    for q in positions:
+        m, c, k = model.stopped_matrices(np.array(q))
+        n = m.shape[0]
+        a = np.block(
+            [[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]]
+        )
+        lam = np.linalg.eigvals(a)
+        lam = lam[lam.imag > 0]
+        lam = lam[np.argsort(np.abs(lam))]
+        fs.append(np.abs(lam) / (2 * np.pi))
+        zs.append(-lam.real / np.abs(lam))
+    return np.array(fs), np.array(zs)
+
+
+def test_the_table_is_identified_input_output_from_its_stage_move(tmp_path: Path) -> None:
+    """A raster scan (21 s) with the table IMU's stated noise: the stage setpoints'
+    accelerations are the input. Each mode found lies within 4 sigma (+ the identification's
+    bias) of the model's poles over the stage's travel (x -0.6..0.6 m, y -0.1..0.1 m); the
+    x/y translations (3.15 / 3.37 Hz, zeta 0.10) are the ones a horizontal move excites."""
+    bag = tmp_path / "table"
+    vib_twin(
+        "simulate", "isolation_table", "--scenario", "raster_scan", "--set", "noise_seed=3",
+        "--topics", "/table/imu", "/xy_stage/joint_states", "/vib_twin/config",
+        "--out", str(bag),
+    )  # fmt: skip
+    doc = _run(str(bag))
+    assert doc["method"].startswith("covariance SSI, input-output"), doc["method"]
+    f, z = _table_poles([[x, y] for x in (-0.6, 0.0, 0.6) for y in (-0.1, 0.0, 0.1)])
+    lo_f, hi_f, lo_z, hi_z = f.min(axis=0), f.max(axis=0), z.min(axis=0), z.max(axis=0)
+    assert doc["modes"]
+    for mode in doc["modes"]:
+        j = int(np.argmin(np.abs(f[0] - mode["frequency_hz"])))
+        assert j in (0, 1), mode  # a translation, not a rocking mode (zeta 0.19)
+        sf, sz = mode["frequency_std_hz"], mode["damping_std"]
+        assert 0 < sf < 0.01 * f[0, j] and 0 < sz < 0.2 * z[0, j], mode
+        off_f = max(lo_f[j] - mode["frequency_hz"], mode["frequency_hz"] - hi_f[j], 0.0)
+        off_z = max(lo_z[j] - mode["damping_ratio"], mode["damping_ratio"] - hi_z[j], 0.0)
+        assert off_f < 4 * sf + F_BIAS * f[0, j], (mode, lo_f[j], hi_f[j])
+        assert off_z < 4 * sz + Z_BIAS, (mode, lo_z[j], hi_z[j])
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,10 @@ topic: a split bag gives the same samples as its unsplit original), so what is h
 topic at the recorded rate and the decimated record. Channels are named "TOPIC AXIS":
 linear acceleration ``x y z``, angular velocity ``gyro x``, ``gyro y``, ``gyro z``; a channel
 that is constant (an axis the motion does not reach, noise-free) is left out. The input, where
-the twin records its excitation: the cab's /cab/mounts base displacements.
+the twin records its excitation (:data:`EXCITATIONS`): the cab's /cab/mounts base
+displacements; the table's stage setpoints (/xy_stage/joint_states) as accelerations, the
+moving masses' inertial forces m q'' (their positions are ramps of up to 1.4 m whose
+standardisation the drift dominates: 3x the scatter of the table's modes in the B7 check).
 """
 
 from __future__ import annotations
@@ -29,8 +32,20 @@ from vib_twin.analysis.identification import (
 )
 from vib_twin.bag.reader import IMU, JOINT_STATE, Bag
 
-# the topic holding each twin's measured excitation (JointState positions)
-INPUT_TOPICS = {"cab_seat": "/cab/mounts"}
+
+@dataclass(frozen=True)
+class Excitation:
+    """Where a twin records its excitation (a JointState topic) and what of it is the input."""
+
+    topic: str
+    derivative: int  # 0: the joints' positions; 2: their accelerations
+
+
+EXCITATIONS = {
+    "cab_seat": Excitation("/cab/mounts", 0),
+    "isolation_table": Excitation("/xy_stage/joint_states", 2),
+}
+INPUT_TOPICS = {name: e.topic for name, e in EXCITATIONS.items()}
 AXES = ("x", "y", "z")
 
 
@@ -72,7 +87,7 @@ def read_channels(
     bag: Bag,
     topics: Sequence[str],
     band: tuple[float, float],
-    input_topic: str | None,
+    excitation: Excitation | None,
     decimated: bool = True,
 ) -> Channels:
     """The IMU channels (and the input) of ``bag``, decimated for ``band`` (or, not
@@ -104,19 +119,35 @@ def read_channels(
         ys.append(decimate(block[:, keep], q))
         names += [n for n, k in zip(labels, keep, strict=True) if k]
     u = None
-    if input_topic is not None and bag.topics.get(input_topic, ("", 0))[1]:
-        if bag.topics[input_topic][0] != JOINT_STATE:
-            raise IdentificationError(f"bag {bag.path}: {input_topic} is not {JOINT_STATE}")
-        joints = bag.joint_states(input_topic)
-        if stamps0 is None or not np.array_equal(joints.stamp_ns, stamps0):
-            raise IdentificationError(
-                f"bag {bag.path}: {input_topic} is not stamped as {topics[0]}; identify needs "
-                "the input sampled with the outputs"
-            )
-        u = decimate(joints.position, q)
+    if excitation is not None and bag.topics.get(excitation.topic, ("", 0))[1]:
+        u = decimate(_input(bag, excitation, stamps0, topics[0]), q)
     if not names:
         raise IdentificationError(f"bag {bag.path}: every channel of {list(topics)} is constant")
     return Channels(np.hstack(ys), names, u, fs / q, fs)
+
+
+def _input(
+    bag: Bag, excitation: Excitation, stamps: NDArray[np.int64] | None, first: str
+) -> FloatArray:
+    """The excitation's samples at the recorded rate: positions, or their second derivative
+    (central differences; of the recorded velocities where the topic has them)."""
+    topic = excitation.topic
+    if bag.topics[topic][0] != JOINT_STATE:
+        raise IdentificationError(f"bag {bag.path}: {topic} is not {JOINT_STATE}")
+    joints = bag.joint_states(topic)
+    if stamps is None or not np.array_equal(joints.stamp_ns, stamps):
+        raise IdentificationError(
+            f"bag {bag.path}: {topic} is not stamped as {first}; identify needs the input "
+            "sampled with the outputs"
+        )
+    x = np.asarray(joints.position, dtype=float)
+    if excitation.derivative == 0:
+        return x
+    t = (joints.stamp_ns - joints.stamp_ns[0]) * 1e-9
+    v = np.asarray(joints.velocity, dtype=float)
+    if v.shape != x.shape:  # positions alone: differentiate twice
+        v = np.gradient(x, t, axis=0)
+    return np.asarray(np.gradient(v, t, axis=0))
 
 
 def default_band(frequencies_hz: Sequence[float]) -> tuple[float, float]:
