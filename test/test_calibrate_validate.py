@@ -3,11 +3,12 @@ held-out record (issue 16).
 
 The joint's free response, the cheapest record to fit (0.05 s at 10 kHz): a calibration bag
 and a held-out bag of the same hidden seals, each with its own noise seed (10 um / 10 urad of
-position noise). The criterion (vib_twin.calibration.validate): every channel's NRMSE within
-the stated noise floor + 0.05, every identified mode within max(0.5 %, its 95 % interval).
-A perfect model's NRMSE is the floor itself, up to the r.m.s. estimate's scatter
-(1 / sqrt(2 N) ~ 3 % of it over 501 samples); the paper's start drifts out of phase with the
-ringing (its ball-X pole sqrt(1 / 1.06) - 1 = -2.9 % off) and fails.
+position noise). The criterion (vib_twin.calibration.validate): every channel's NRMSE at the
+stated noise floor (its mean square within 3 sqrt(2 / N) of the floor's, plus 1 % of the
+signal in quadrature), every identified mode within max(0.5 %, its 95 % interval). A perfect
+model's NRMSE is the floor itself, up to the r.m.s. estimate's scatter (1 / sqrt(2 N) ~ 3 % of
+it over 501 samples); the paper's start drifts out of phase with the ringing (its ball-X pole
+sqrt(1 / 1.06) - 1 = -2.9 % off) and fails.
 """
 
 from __future__ import annotations

@@ -9,7 +9,13 @@ identified in the record against the model's, and pass/fail.
   joint positions, ``imu.*_variance`` of IMU fields, where ``noise_seed`` >= 0 added them; 0
   where it added none); a bag that states none (a field bag) takes the calibration's own NRMSE
   of the channel when it was fitted from bags, else 0 (said in ``floor_source``).
-* A channel passes when NRMSE <= floor + :data:`NRMSE_MARGIN`.
+* A channel passes when what it leaves beyond the noise is small: NRMSE^2 <= floor^2 (1 + 3
+  sqrt(2 / N)) + :data:`NRMSE_ALLOWANCE`^2, N its samples. The noise's mean square over N
+  samples scatters by sqrt(2 / N) of itself, so a perfect model fails 0.1 % of the time; the
+  allowance, 1 % of the signal's r.m.s. in quadrature, is what a noise-free record may leave
+  (integration, the parameters' own scatter). Measured: the cab's 3 s held-out bag (N 3000)
+  leaves 1.11 x the floor at the default seat stiffness (8 % off) and fails, 0.99 x
+  calibrated; an absolute margin of 0.05 would have passed both.
 * Modes: covariance SSI (output-only, :mod:`vib_twin.analysis.identification`) on the record's
   measured channels, in a band around the model's oscillatory modes the record resolves (at
   least :data:`RESOLVED_PERIODS` periods in it, below 0.4 of its rate); each identified mode
@@ -34,7 +40,8 @@ from vib_twin.calibration.records import RecordModel
 from vib_twin.config import ParameterValue
 from vib_twin.models.modes import Mode, ModeKind
 
-NRMSE_MARGIN = 0.05
+NRMSE_ALLOWANCE = 0.01
+NOISE_SIGMAS = 3.0
 FREQUENCY_TOLERANCE = 0.005
 RESOLVED_PERIODS = 10
 Z95 = 1.959963984540054
@@ -43,8 +50,9 @@ NYQUIST_SHARE = 0.4
 ModesOf = Callable[[Mapping[str, ParameterValue]], list[Mode]]
 
 CRITERION = (
-    f"per channel NRMSE <= noise floor + {NRMSE_MARGIN:g}; per identified mode |frequency "
-    f"error| <= max({100 * FREQUENCY_TOLERANCE:g} %, its 95 % interval)"
+    f"per channel NRMSE^2 <= floor^2 (1 + {NOISE_SIGMAS:g} sqrt(2 / samples)) + "
+    f"{NRMSE_ALLOWANCE:g}^2; per identified mode |frequency error| <= "
+    f"max({100 * FREQUENCY_TOLERANCE:g} %, its 95 % interval)"
 )
 
 
@@ -166,14 +174,16 @@ def _one(
     e_after = nrmse(item.record.predict(after), measured)
     spread = np.sqrt(np.mean((measured - measured.mean(axis=0)) ** 2, axis=0))
     channels: dict[str, dict[str, Any]] = {}
+    spread_of_power = math.sqrt(2.0 / measured.shape[0])
     for j, name in enumerate(item.record.channels):
         floor, source = _floor(name, item.stated, float(spread[j]), calibration_nrmse)
-        limit = floor + NRMSE_MARGIN
+        limit = math.sqrt(floor**2 * (1 + NOISE_SIGMAS * spread_of_power) + NRMSE_ALLOWANCE**2)
         channels[name] = {
             "nrmse_before": float(e_before[j]),
             "nrmse_after": float(e_after[j]),
             "noise_floor": floor,
             "floor_source": source,
+            "limit": limit,
             "pass_before": bool(e_before[j] <= limit),
             "pass": bool(e_after[j] <= limit),
         }
@@ -277,7 +287,7 @@ def validation_text(doc: Mapping[str, Any]) -> str:
         for name, c in bag["channels"].items():
             lines.append(
                 f"      {name:40s} NRMSE before {c['nrmse_before']:.4f}  after "
-                f"{c['nrmse_after']:.4f}  floor {c['noise_floor']:.4f}"
+                f"{c['nrmse_after']:.4f}  floor {c['noise_floor']:.4f}  limit {c['limit']:.4f}"
                 + ("" if c["pass"] else "  FAIL")
             )
         for m in bag["modes"]:
