@@ -16,6 +16,7 @@ NODES = {
     "yaw_controller": "vib_twin.nodes.yaw_controller:main",
     "bag_player": "vib_twin.nodes.bag_player:main",
     "vibration_monitor": "vib_twin.nodes.vibration_monitor:main",
+    "modal_tracker": "vib_twin.nodes.modal_tracker:main",
 }
 
 # Every third-party package vib_twin imports at run time (its benchmark and function-level

@@ -38,6 +38,12 @@ def _monitor_schema() -> Schema:
     return SCHEMA
 
 
+def _tracker_schema() -> Schema:
+    from vib_twin.nodes.modal_tracker import SCHEMA
+
+    return SCHEMA
+
+
 # executable: (its schema, published topics, subscribed topics); a subscription that a
 # parameter names is listed by that parameter
 SCHEMA_NODES: dict[str, tuple[Callable[[], Schema], dict[str, str], dict[str, str]]] = {
@@ -88,6 +94,11 @@ SCHEMA_NODES: dict[str, tuple[Callable[[], Schema], dict[str, str], dict[str, st
         _monitor_schema,
         {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"},
         {"seat_topics": IMU, "table_topics": IMU},
+    ),
+    "modal_tracker": (
+        _tracker_schema,
+        {"/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"},
+        {"each topic of topics": IMU, "input_topic": JOINTS},
     ),
 }
 # executable: (its own options' parser, the sections and what each must name)

@@ -43,6 +43,7 @@ PROGRAMS = frozenset(
         "yaw_controller",
         "bag_player",
         "vibration_monitor",
+        "modal_tracker",
     }
 )
 
