@@ -96,6 +96,7 @@ def calibrate_bags(
     from vib_twin.bag.errors import BagError
     from vib_twin.bag.reader import Bag
     from vib_twin.calibration.groups import parse_groups
+    from vib_twin.calibration.model_runs import check_backend, model_runs
     from vib_twin.calibration.time_fit import TimeFit
     from vib_twin.calibration.validate import read_held_out, validate, validation_text
     from vib_twin.errors import ConfigError
@@ -104,7 +105,7 @@ def calibrate_bags(
     groups = parse_groups(params, system.schema.specs, values)
     if bootstrap < 0:
         raise ConfigError(f"--bootstrap {bootstrap}: give a number of replicates >= 0")
-    evaluate = backend_evaluate(backend, jobs, scheduler)
+    check_backend(backend, jobs, scheduler)  # before the bags are read
     if out is not None:
         check_file(out, "--out")
     module, name = RECORD_READERS[system.name.value]
@@ -120,8 +121,9 @@ def calibrate_bags(
                 )
             records.append(read(bag, values))
     held = read_held_out(system.name.value, values, validate_bags, read)
-    fit = TimeFit(dict(values), groups, records, evaluate)
-    doc = {"system": system.name.value, "bags": [str(b) for b in bags]} | fit.run(bootstrap)
+    with model_runs(records, backend, jobs, scheduler) as runs:
+        fit = TimeFit(dict(values), groups, records, runs)
+        doc = {"system": system.name.value, "bags": [str(b) for b in bags]} | fit.run(bootstrap)
     text = time_text_of(doc)
     if held:
         calibration = doc["fit"]["nrmse"]
@@ -130,33 +132,6 @@ def calibrate_bags(
     if out is not None:
         _write_out(system, out, ", ".join(str(b) for b in bags), params, fit.fitted_values)
     return doc, text
-
-
-def backend_evaluate(backend: str, jobs: int | None, scheduler: str | None) -> Any:
-    """Model runs on a sweep backend: ``evaluate(function, tasks) -> results``."""
-    import os
-
-    from vib_twin.calibration.time_fit import serial
-    from vib_twin.errors import ConfigError
-    from vib_twin.sweep import SWEEP_BACKENDS, SweepBackend
-
-    try:
-        kind = SweepBackend(backend)
-    except ValueError:
-        raise ConfigError(
-            f"--backend {backend!r}; valid: {', '.join(b.value for b in SweepBackend)}"
-        ) from None
-    workers = (os.cpu_count() or 1) if jobs is None else jobs
-    if workers < 1:
-        raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
-    if scheduler and kind is not SweepBackend.DASK:
-        raise ConfigError("--scheduler is for --backend dask")
-    run: Any = SWEEP_BACKENDS[kind]
-
-    def evaluate(function: Callable[[Any], Any], tasks: list[Any]) -> list[Any]:
-        return list(run(function, tasks, workers, scheduler))
-
-    return serial if kind is SweepBackend.SERIAL else evaluate
 
 
 def _shown(value: Any) -> str:

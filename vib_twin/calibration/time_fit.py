@@ -18,46 +18,26 @@ Intervals, two of them:
   smooth and the step a fraction of an interval, so the step is the replicate's optimum to
   the step's square. Percentile intervals of exp(x*).
 
-Evaluations of the model per record and parameter vector (the Jacobian's 2n columns, the
-records) run on a sweep backend (:data:`vib_twin.sweep.SWEEP_BACKENDS`).
+Model runs per record and parameter vector (the Jacobian's 2n columns, the records) go to
+a backend (:mod:`vib_twin.calibration.model_runs`) at once.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from functools import partial
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from vib_twin.calibration.fit import STEP, Z95, LnFactorFit
 from vib_twin.calibration.groups import ParameterGroup
+from vib_twin.calibration.model_runs import Runs, serial_runs
 from vib_twin.calibration.records import RecordModel
 from vib_twin.config import ParameterValue
 
 DEFAULT_SEGMENTS = 20
 DEFAULT_BOOTSTRAP = 200
-
-Evaluate = Callable[[Callable[[Any], np.ndarray], list[Any]], list[np.ndarray]]
-
-
-def serial(function: Callable[[Any], np.ndarray], tasks: list[Any]) -> list[np.ndarray]:
-    return [function(t) for t in tasks]
-
-
-def predicted_rows(
-    records: Sequence[RecordModel], values: dict[str, ParameterValue], index: int
-) -> np.ndarray:
-    """The model's prediction of record ``index`` (a module function: picklable)."""
-    return records[index].predict(values)
-
-
-def evaluate_task(
-    records: Sequence[RecordModel], task: tuple[int, dict[str, ParameterValue]]
-) -> np.ndarray:
-    index, values = task
-    return predicted_rows(records, values, index)
 
 
 class TimeFit(LnFactorFit):
@@ -69,12 +49,12 @@ class TimeFit(LnFactorFit):
         values: dict[str, ParameterValue],
         groups: Sequence[ParameterGroup],
         records: Sequence[RecordModel],
-        evaluate: Evaluate = serial,
+        runs: Runs | None = None,
         segments: int = DEFAULT_SEGMENTS,
     ) -> None:
         super().__init__(values, groups)
         self.records = tuple(records)
-        self.evaluate = evaluate
+        self.runs = serial_runs(self.records) if runs is None else runs
         self.segments = segments
         self.scale = [_channel_scale(r.measured) for r in self.records]
         self.evaluations = 0
@@ -83,7 +63,7 @@ class TimeFit(LnFactorFit):
         """Per parameter vector, the prediction of every record (all on the backend)."""
         tasks = [(i, self.values_at(x)) for x in xs for i in range(len(self.records))]
         self.evaluations += len(tasks)
-        out = self.evaluate(partial(evaluate_task, self.records), tasks)
+        out = self.runs(tasks)
         n = len(self.records)
         return [out[k * n : (k + 1) * n] for k in range(len(xs))]
 
@@ -111,9 +91,12 @@ class TimeFit(LnFactorFit):
         )
 
     def run(self, bootstrap: int = DEFAULT_BOOTSTRAP, seed: int = 0) -> dict[str, Any]:
+        # the start here, in this process: a pool's forked workers inherit the compiled
+        # model kernels instead of compiling them again for every pool
+        start = [r.predict(self.values_at(self.start())) for r in self.records]
+        initial = self._whitened(start)
         j0 = self.jacobian(self.start())
         self.check_identifiable(j0)
-        initial = self.residual(self.start())
         x = self.solve(jac=self.jacobian)
         r = self.residual(x)
         j = self.jacobian(x)
