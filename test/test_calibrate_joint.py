@@ -113,3 +113,15 @@ def test_a_bag_without_joint_positions_is_refused(tmp_path: Path) -> None:
     result = vib_twin("calibrate", "reflexion_joint", "--bag", str(bag), "--param",
                       "seal_modulus", check=False)  # fmt: skip
     _refused(result, "/rig/joint_states")
+
+
+def test_a_recorded_force_other_than_the_scenarios_is_refused(tmp_path: Path) -> None:
+    """The compiled model is driven by the scenario's harmonic force: a field bag's recorded
+    /rig/actuator_wrench (here F_X of forced_fx) must be it (told: forced_fz's F_Z)."""
+    bag = tmp_path / "fx"
+    vib_twin("simulate", "reflexion_joint", "--scenario", "forced_fx", "--duration", "0.005",
+             "--topics", "/rig/joint_states", "/rig/actuator_wrench",
+             "--out", str(bag))  # fmt: skip
+    result = vib_twin("calibrate", "reflexion_joint", "--bag", str(bag), "--param",
+                      "seal_modulus", "--set", "scenario=forced_fz", check=False)  # fmt: skip
+    _refused(result, "/rig/actuator_wrench is not the scenario's harmonic force")
