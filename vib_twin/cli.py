@@ -241,6 +241,7 @@ def _split_ns(max_duration: float | None) -> int | None:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
+    from vib_twin.analysis.run import twin_of
     from vib_twin.bag.reader import Bag
     from vib_twin.systems import get_system
 
@@ -252,12 +253,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             "(welded steel ~3, steel 4-5, composites ~10)"
         )
     with Bag(args.bag) as bag:
-        name = (bag.config or {}).get("system")
-        if name is None:
-            raise VibTwinError(
-                f"bag {args.bag} has no /vib_twin/config topic; cannot tell which twin made it"
-            )
-        system = get_system(str(name))
+        system = get_system(twin_of(bag, args.system))
         options = {} if m is None else {"basquin_exponent": m}
         result = system.analyze(bag, **options)
     if bag.cut_short:  # the numbers are of what was recorded: say so, on stderr and in JSON
@@ -279,6 +275,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         read_channels,
         summary,
     )
+    from vib_twin.analysis.run import twin_of
     from vib_twin.bag.reader import Bag
     from vib_twin.systems import get_system, load_values
 
@@ -289,12 +286,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
             f"--band {args.band[0]:g} {args.band[1]:g} is invalid; valid: 0 < FMIN < FMAX"
         )
     with Bag(args.bag) as bag:
-        name = args.system or (bag.config or {}).get("system")
-        if name is None:
-            raise VibTwinError(
-                f"bag {args.bag} has no /vib_twin/config topic; name its twin with --system"
-            )
-        system = get_system(str(name))
+        name = twin_of(bag, args.system)
+        system = get_system(name)
         band = args.band
         if band is None:
             hz = [
@@ -305,7 +298,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
             band = default_band(hz)
         topics = imu_topics(bag, args.topics)
         channels = read_channels(
-            bag, topics, tuple(band), EXCITATIONS.get(str(name)), decimated=args.window is None
+            bag, topics, tuple(band), EXCITATIONS.get(name), decimated=args.window is None
         )
     window = None if args.window is None else (args.window, args.step)
     result = identify_channels(channels, tuple(band), window)
@@ -507,6 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("analyze", help="spectra, total power and ISO 2631-1 of a bag")
     p.add_argument("bag", type=Path)
+    p.add_argument("--system", choices=SYSTEM_NAMES, help="the twin (a bag without config)")
     p.add_argument("--json", action="store_true")
     p.add_argument(
         "--basquin-exponent",

@@ -52,14 +52,16 @@ def _write(path: Path, text: str) -> None:
         raise OutputWriteError(f"cannot write {path.name} ({os_reason(exc)})") from None
 
 
-def report(bags: Sequence[Path], out: Path) -> ReportOutput:
+def report(bags: Sequence[Path], out: Path, system: str | None = None) -> ReportOutput:
     """One page per bag (plus an index if several) in ``out``: written beside it and moved
-    in once every page and figure is (``staged_directory``): a failure leaves nothing."""
+    in once every page and figure is (``staged_directory``): a failure leaves nothing.
+    ``system``: the twin of field bags (no /vib_twin/config)."""
     if not bags:
         raise AnalysisError("report: give at least one bag")
     out = Path(out)
     check_directory(out, "--out")  # before reading a bag: a refusal costs nothing
-    runs = [load_run(Path(b), slug) for b, slug in zip(bags, unique_slugs(bags), strict=True)]
+    slugs = unique_slugs(bags)
+    runs = [load_run(Path(b), slug, system) for b, slug in zip(bags, slugs, strict=True)]
     several = len(runs) > 1
     pages: list[str] = []
     figures: list[str] = []
@@ -77,13 +79,13 @@ def report(bags: Sequence[Path], out: Path) -> ReportOutput:
     return ReportOutput(tuple(out / p for p in pages), tuple(out / f for f in figures), out / main)
 
 
-def compare(bag_a: Path, bag_b: Path, out: Path) -> ReportOutput:
+def compare(bag_a: Path, bag_b: Path, out: Path, system: str | None = None) -> ReportOutput:
     """``compare.html``: the two runs' plots overlaid and the deltas of the headline numbers."""
     out = Path(out)
     check_directory(out, "--out")
     slug_a, slug_b = unique_slugs([Path(bag_a), Path(bag_b)])
-    a = load_run(Path(bag_a), slug_a)
-    b = load_run(Path(bag_b), slug_b)
+    a = load_run(Path(bag_a), slug_a, system)
+    b = load_run(Path(bag_b), slug_b, system)
     if a.system != b.system:
         raise AnalysisError(
             f"compare: bag {bag_a} is a {a.system} run but bag {bag_b} is {b.system}; "

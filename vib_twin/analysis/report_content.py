@@ -16,6 +16,7 @@ from typing import Any
 
 from vib_twin.analysis.errors import AnalysisError
 from vib_twin.analysis.report_model import ANALYZE_REFUSED, ModeRow, RunContent
+from vib_twin.analysis.run import twin_of
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import Bag
 from vib_twin.errors import VibTwinError
@@ -31,9 +32,14 @@ def run_slug(bag: Path) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "run"
 
 
-def load_config(bag: Bag) -> dict[str, Any]:
-    """The recorded /vib_twin/config, or AnalysisError naming the bag."""
+def load_config(bag: Bag, system: str | None = None) -> dict[str, Any]:
+    """The recorded /vib_twin/config, or AnalysisError naming the bag. A field bag records
+    none: ``system`` (``--system``) names its twin, run with the schema's defaults."""
     config, bag_path = bag.config, bag.path
+    if config is None and system is not None:
+        return {"system": twin_of(bag, system), "parameters": {}, "scenario": "field record"}
+    if config is not None and system is not None:
+        twin_of(bag, system)  # the two must agree
     if config is None:
         part = bag_path.is_file() and (bag_path.parent / "metadata.yaml").is_file()
         raise AnalysisError(
@@ -42,7 +48,7 @@ def load_config(bag: Bag) -> dict[str, Any]:
             + (
                 f" (a split bag records it in its first file: give the bag {bag_path.parent})"
                 if part
-                else ""
+                else " (a field bag: name its twin with --system)"
             )
         )
     for key in ("system", "parameters"):
@@ -108,10 +114,10 @@ def analysis(system: TwinSystem, bag: Bag) -> dict[str, Any]:
         return {ANALYZE_REFUSED: str(exc)}
 
 
-def load_run(path: Path, slug: str | None = None) -> RunContent:
-    """Read, analyse and prepare one bag for its page."""
+def load_run(path: Path, slug: str | None = None, system_name: str | None = None) -> RunContent:
+    """Read, analyse and prepare one bag for its page (``system_name``: a field bag's twin)."""
     with Bag(Path(path)) as bag:
-        config = load_config(bag)
+        config = load_config(bag, system_name)
         system = get_system(str(config["system"]))
         values = recorded_values(system, bag.path, config["parameters"])
         try:
