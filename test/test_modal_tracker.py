@@ -168,7 +168,8 @@ def test_replay_into_the_tracker_gives_identify_windows(
         rec_log.wait_for("recording /diagnostics", timeout=60)
         tracker_log.wait_for("tracking modes of", timeout=60)
         player = subprocess.run(
-            [exe("bag_player"), str(bag), "--rate", "4", "--wait-for-subscribers", "1",
+            [exe("bag_player"), str(bag), "--rate", "8", "--wait-for-subscribers", "1",
+             "--discovery-settle", "0",  # the one subscriber it waits for is the tracker
              "--topics", "/cab/imu", "/seat/imu", "/cab/mounts"],
             env=ros_env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
@@ -194,8 +195,9 @@ def test_replay_into_the_tracker_gives_identify_windows(
         assert int(float(window["samples"])) == 6 * 250
         assert float(window["rejected_messages"]) == float(window["dropped_samples"]) == 0
         # the same statuses as the window's identify result judged offline: the same
-        # function of the same samples (decimated window by window, the same seed), so the
-        # same floats; repr round-trips them
+        # function (identify_window) of the same float64 samples, with the same libraries,
+        # environment (BLAS threads) and bootstrap seed, so the same floats, bit for bit;
+        # repr round-trips them through the message
         want = mode_statuses(_modes(doc), ref_modes)
         assert [m.name for m in modes] == [s.name for s in want]
         assert [int(m.level) for m in modes] == [int(s.level) for s in want]
@@ -203,7 +205,7 @@ def test_replay_into_the_tracker_gives_identify_windows(
             values = _values(got)
             for key in ("frequency_hz", "damping_ratio", "frequency_std_hz", "damping_std",
                         "deviation_hz", "deviation_sigma"):  # fmt: skip
-                assert float(values[key]) == pytest.approx(float(s.values[key]), rel=1e-12), key
+                assert float(values[key]) == s.values[key], key
 
 
 @pytest.mark.parametrize(
