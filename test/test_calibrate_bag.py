@@ -108,13 +108,17 @@ def test_cab_residual_is_the_sensor_noise(cab_fit: dict[str, Any], cab_bag: Path
     )
 
 
-def test_table_isolators_are_recovered_from_a_stage_move(
-    tmp_path_factory: pytest.TempPathFactory,
-) -> None:
+@pytest.fixture(scope="module")
+def table_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bag = tmp_path_factory.mktemp("calibrate_bag") / "table"
     vib_twin("simulate", "isolation_table", "--scenario", "lcd_inspection_diagonal",
              "--duration", "3", "--noise-seed", NOISE_SEED, *hidden_sets(TABLE_HIDDEN),
              "--out", str(bag))  # fmt: skip
+    return bag
+
+
+def test_table_isolators_are_recovered_from_a_stage_move(table_bag: Path) -> None:
+    bag = table_bag
     out = bag.parent / "table_params.yaml"
     doc = json.loads(
         vib_twin(
@@ -142,6 +146,42 @@ def test_table_isolators_are_recovered_from_a_stage_move(
     assert section["isolator_stiffness"] == pytest.approx(doc["parameters"][0]["value"])
 
 
+def without(bag: Path, topic: str, to: Path) -> Path:
+    """A copy of ``bag`` without ``topic``'s messages."""
+    with Bag(bag) as source, BagWriter(to) as writer:
+        for connection, ns, raw in source.raw():
+            if connection.topic != topic:
+                writer.add_topic(connection.topic, connection.msgtype)
+                writer.write(connection.topic, ns, bytes(raw))
+    return to
+
+
+def factors(system: str, bag: Path, *args: str) -> list[tuple[float, float]]:
+    """Each fitted factor and the standard deviation of its ln (the 95 % interval / 3.92)."""
+    result = vib_twin("calibrate", system, "--bag", str(bag), *args, "--bootstrap", "0", "--json")
+    return [
+        (p["factor"], math.log(p["factor_ci95"][1] / p["factor_ci95"][0]) / (2 * 1.96))
+        for p in json.loads(result.stdout)["parameters"]
+    ]
+
+
+def test_a_field_bag_and_the_stage_setpoints_give_the_same_fit(
+    cab_bag: Path, table_bag: Path, tmp_path: Path
+) -> None:
+    """Without /vib_twin/config the start is the command's set, as it is with one (the
+    recorded set is the hidden truth); without the latched trajectory the stage setpoints
+    drive the table, Hermite knots through their positions and velocities (the planned
+    trajectory's cubic: knots one in 10 samples, within a tenth of the fit's sd)."""
+    field = without(cab_bag, "/vib_twin/config", tmp_path / "field")
+    one = ("--param", "seat_stiffness")
+    assert factors("cab_seat", field, *one) == factors("cab_seat", cab_bag, *one)
+    setpoints = without(table_bag, "/xy_stage/trajectory", tmp_path / "setpoints")
+    fitted = factors("isolation_table", setpoints, *params(TABLE_HIDDEN))
+    planned = factors("isolation_table", table_bag, *params(TABLE_HIDDEN))
+    for (f, _), (f0, sd) in zip(fitted, planned, strict=True):
+        assert abs(math.log(f / f0)) < 0.1 * sd, (f, f0, sd)
+
+
 # ------------------------------------------------------------------ bad input
 
 
@@ -156,12 +196,7 @@ def refused(tmp_path: Path, *args: str, says: tuple[str, ...]) -> None:
 
 
 def test_a_bag_without_the_input_topic_is_refused_naming_it(cab_bag: Path, tmp_path: Path) -> None:
-    bag = tmp_path / "no_mounts"
-    with Bag(cab_bag) as source, BagWriter(bag) as writer:
-        for connection, ns, raw in source.raw():
-            if connection.topic != "/cab/mounts":
-                writer.add_topic(connection.topic, connection.msgtype)
-                writer.write(connection.topic, ns, bytes(raw))
+    bag = without(cab_bag, "/cab/mounts", tmp_path / "no_mounts")
     refused(tmp_path, "calibrate", "cab_seat", "--bag", str(bag), "--param", "seat_stiffness",
             says=("has no /cab/mounts", "needs /cab/mounts"))  # fmt: skip
 

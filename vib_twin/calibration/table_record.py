@@ -1,6 +1,9 @@
 """The table's measured record: the stage motion drives the model (the latched
 ``/xy_stage/trajectory`` as the stage node plans it, else the ``/xy_stage/joint_states``
-setpoints, each sample a knot of the cubic-Hermite rule through its position and velocity);
+setpoints, every SETPOINT_STRIDE-th sample a knot of the cubic-Hermite rule through its
+position and velocity, RK4's steps split there: every sample a knot is the same fit to 1e-11
+at twice the time; one in 10 moves the fitted factors by 1e-6 (stiffness) and 7e-5
+(damping) of the planned trajectory's fit, 0.05 of their standard deviation on a 4 s move);
 the moving masses are the scenario's (``--set scenario=``: a bag does not carry them). The
 prediction is what the table IMU measures: the specific force in the table frame and the
 body rates (``table_columns`` of the twin: the same formulas), all six channels.
@@ -36,6 +39,8 @@ from vib_twin.systems.isolation_table import (
 if TYPE_CHECKING:
     from vib_twin.bag.reader import Bag
 
+SETPOINT_STRIDE = 10  # setpoint samples per Hermite knot of the stage motion
+
 CHANNELS = tuple(
     f"{TABLE_IMU_TOPIC} {field}.{axis}"
     for field in ("linear_acceleration", "angular_velocity")
@@ -49,13 +54,14 @@ class TableRecord:
     masses: tuple[MovingMass, ...]
     dt: float
     measured: np.ndarray  # (N, 6) the CHANNELS
+    breaks: np.ndarray | None  # where the stage acceleration jumps (RK4 splits its steps)
     channels: tuple[str, ...] = CHANNELS
 
     def predict(self, values: Mapping[str, ParameterValue]) -> np.ndarray:
         trajectory = self.trajectory
         model = IsolationTableModel(parameters_from(values, self.masses), trajectory.joint_names)
         steps = self.measured.shape[0] - 1
-        x, v, a = model.simulation(trajectory.evaluate, self.dt, steps, trajectory.time).run()
+        x, v, a = model.simulation(trajectory.evaluate, self.dt, steps, self.breaks).run()
         gravity = a[:, :3] + np.array([0.0, 0.0, STANDARD_GRAVITY])
         rotation_t = rpy_matrices(x[:, 3:]).transpose(0, 2, 1)
         specific_force = np.matmul(rotation_t, gravity[:, :, None])[:, :, 0]
@@ -81,6 +87,7 @@ def read_table_record(bag: Bag, values: Mapping[str, ParameterValue]) -> TableRe
     if stage == TRAJECTORY_TOPIC:
         message = next(m for _, m in bag.messages(TRAJECTORY_TOPIC))
         trajectory = trajectory_from_message(message)
+        breaks: np.ndarray | None = trajectory.time
     else:
         series = bag.joint_states(STAGE_JOINT_TOPIC)
         if series.velocity.shape != series.position.shape:
@@ -88,12 +95,15 @@ def read_table_record(bag: Bag, values: Mapping[str, ParameterValue]) -> TableRe
                 f"bag {bag.path}: {STAGE_JOINT_TOPIC} has no velocities; the stage's motion "
                 "needs positions and velocities"
             )
+        n = series.stamp_ns.size
+        knots = np.unique(np.r_[0:n:SETPOINT_STRIDE, n - 1])  # the last sample too
         trajectory = StageTrajectory(
             series.names,
-            np.asarray((series.stamp_ns - t0) * 1e-9, dtype=np.float64),
-            series.position,
-            series.velocity,
-            np.zeros_like(series.position),
+            np.asarray((series.stamp_ns[knots] - t0) * 1e-9, dtype=np.float64),
+            series.position[knots],
+            series.velocity[knots],
+            np.zeros_like(series.position[knots]),
         )
+        breaks = trajectory.time
     measured = np.column_stack([imu.linear_acceleration, imu.angular_velocity])
-    return TableRecord(trajectory, scenario_from(values).masses, dt, measured)
+    return TableRecord(trajectory, scenario_from(values).masses, dt, measured, breaks)

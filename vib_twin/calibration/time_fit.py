@@ -113,7 +113,7 @@ class TimeFit(LnFactorFit):
             "model_runs": self.evaluations,
         }
         if bootstrap > 0:
-            doc["fit"]["bootstrap"] = self._bootstrap(x, j, r, bootstrap, seed)
+            doc["fit"]["bootstrap"] = self._bootstrap(x, j, r, covariance, bootstrap, seed)
         return doc
 
     def _channel_rows(self) -> list[np.ndarray]:
@@ -149,7 +149,13 @@ class TimeFit(LnFactorFit):
         return {name: math.sqrt(s / n) for name, (s, n) in sums.items()}
 
     def _bootstrap(
-        self, x: np.ndarray, j: np.ndarray, r: np.ndarray, replicates: int, seed: int
+        self,
+        x: np.ndarray,
+        j: np.ndarray,
+        r: np.ndarray,
+        covariance: np.ndarray,
+        replicates: int,
+        seed: int,
     ) -> dict[str, Any]:
         rng = np.random.default_rng(seed)
         # per record, its rows' segment (contiguous samples, all channels of a sample)
@@ -195,14 +201,11 @@ class TimeFit(LnFactorFit):
                     "sensitivity_ln_factor_sd": float(sd_s),
                 }
                 for g, a, b, s, sd_s in zip(
-                    self.groups, lo, hi, sd, np.sqrt(np.diag(self._last_cov(j, r))), strict=True
+                    self.groups, lo, hi, sd, np.sqrt(np.diag(covariance)), strict=True
                 )
             ],
             "z95": Z95,
         }
-
-    def _last_cov(self, j: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return self._sandwich(j, r)
 
 
 def _channel_scale(measured: np.ndarray) -> np.ndarray:
