@@ -10,6 +10,13 @@ for the window, then one per mode (frequency, damping, their sigma, and against 
 ``reference`` modes file, as ``identify --json`` writes it, their deviations in Hz and in
 sigma: OK within ``n_warn`` sigma, WARN, ERROR beyond ``n_error``; a reference mode not
 identified is WARN). A malformed or non-finite message is ignored with a throttled warning.
+
+Messages are taken from the subscription handles (:class:`vib_twin.nodes.take.Inbox`) and a
+sample counts once every topic has its stamp; a stamp one topic never delivers (it sent a
+later one, or went quiet) is dropped and the window holding it reports the gap. Each window
+is identified in a worker thread (numpy's LAPACK calls release the GIL), so intake goes on;
+if identification falls more than MAX_PENDING windows behind, the oldest waiting window is
+skipped and counted (``skipped_windows``), never a message.
 """
 
 from __future__ import annotations
@@ -148,7 +155,9 @@ def track(window: Window, channels: list[str], band: tuple[float, float]) -> Win
             raise IdentificationError("every channel is constant")
         names = [c for c, k in zip(channels, keep, strict=True) if k]
         result = identify_window(window.y[:, keep], fs, band, names, window.u)
-    except (IdentificationError, AnalysisError) as exc:
+    except (IdentificationError, AnalysisError, ValueError, np.linalg.LinAlgError) as exc:
+        # (a window of data no identification fits, e.g. an SVD that does not converge on
+        # a degenerate record: that window's status says so, the node goes on)
         return WindowResult(window, None, str(exc))
     return WindowResult(window, result, "")
 
@@ -218,8 +227,11 @@ class ModalTrackerNode(LiveNode):
 
     # ------------------------------------------------------------------ intake
 
+    def stream_name(self, stream: int) -> str:
+        return self.topics[stream] if stream < len(self.topics) else self.input_topic
+
     def on_message(self, stream: int, msg: Any) -> None:
-        name = self.topics[stream] if stream < len(self.topics) else self.input_topic
+        name = self.stream_name(stream)
         try:
             ns = stamp_ns(msg.header.stamp)
             if stream < len(self.topics):
@@ -261,8 +273,9 @@ class ModalTrackerNode(LiveNode):
                 ):
                     return
                 self.dropped += 1
+                absent = ", ".join(self.stream_name(s) for s in missing)
                 log(self).warning(
-                    f"sample at {ns} ns never completed on every topic; dropped",
+                    f"sample at {ns} ns never came on {absent}; dropped",
                     throttle_duration_sec=1.0,
                 )
             else:
