@@ -69,8 +69,8 @@ def check_recovered(doc: dict[str, Any], hidden: dict[str, float]) -> None:
         for lo, hi in (p["factor_ci95"], boot[p["name"]]["factor_ci95"]):
             sd = (math.log(hi) - math.log(lo)) / (2 * 1.96)
             assert abs(x - x_true) < 3 * sd, (p["name"], x, x_true, sd)
-        # the two intervals say the same: a bootstrap sd over 20 segments is itself ~16 %
-        # uncertain, so within a factor 1.6
+        # the two intervals say the same: a bootstrap sd over 50 segments is itself ~10 %
+        # uncertain, so within a factor 1.6 (5 of its sd)
         ratio = boot[p["name"]]["ln_factor_sd"] / boot[p["name"]]["sensitivity_ln_factor_sd"]
         assert 1 / 1.6 < ratio < 1.6, (p["name"], ratio)
 
@@ -230,6 +230,10 @@ def test_bad_options_are_refused(cab_bag: Path, tmp_path: Path) -> None:
             "--param", "seat_stiffness", says=("not allowed with",))  # fmt: skip
     refused(tmp_path, "calibrate", "isolation_table", "--bag", bag, "--param",
             "isolator_stiffness", says=("recorded by cab_seat",))  # fmt: skip
+    # a parameter the outputs do not depend on (the stated noise variance): rank 1 of 2
+    refused(tmp_path, "calibrate", "cab_seat", "--bag", bag, "--param", "seat_stiffness",
+            "--param", "imu.linear_acceleration_variance",
+            says=("rank 1", "cannot tell apart imu.linear_acceleration_variance"))  # fmt: skip
     refused(tmp_path, "calibrate", "cab_seat", "--bag", bag, "--param", "seat_stiffness",
             "--jobs", "0", "--backend", "process", says=("--jobs",))  # fmt: skip
 

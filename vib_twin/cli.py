@@ -449,7 +449,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_path, help="params file of the calibrated parameter set")
     p.add_argument("--json", action="store_true")
     p.add_argument(
-        "--bootstrap", type=int, default=200, metavar="N", help="--bag: block-bootstrap replicates"
+        "--bootstrap", type=int, default=1000, metavar="N", help="--bag: block-bootstrap replicates"
     )
     p.add_argument("--backend", choices=["process", "dask", "serial"], default="serial")
     p.add_argument("--jobs", type=int, help="workers of --backend process|dask (default: cores)")
