@@ -157,28 +157,28 @@ def test_replay_into_the_tracker_gives_identify_windows(
         [exe("bag_recorder"), "-o", str(diagnostics), "/diagnostics"],
         env=ros_env, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    # all three at once: the tracker subscribes once the recorder listens on /diagnostics,
+    # and the player plays once the tracker subscribed
     tracker = subprocess.Popen(
         [exe("modal_tracker"), "--ros-args", "-p", "topics:=[/cab/imu, /seat/imu]",
          "-p", "input_topic:=/cab/mounts", "-p", "window_s:=6.0", "-p", "step_s:=3.0",
-         "-p", f"band:=[{BAND[0]}.0, {BAND[1]}.0]", "-p", f"reference:={reference}"],
+         "-p", f"band:=[{BAND[0]}.0, {BAND[1]}.0]", "-p", f"reference:={reference}",
+         "-p", "wait_for_subscribers:=1", "-p", "wait_timeout:=60.0"],
         env=ros_env, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    rec_log, tracker_log = StderrLines(rec), StderrLines(tracker)
+    player = subprocess.Popen(
+        [exe("bag_player"), str(bag), "--rate", "8", "--wait-for-subscribers", "1",
+         "--wait-timeout", "60", "--discovery-settle", "0",
+         "--topics", "/cab/imu", "/seat/imu", "/cab/mounts"],
+        env=ros_env, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    tracker_log, player_log, _ = StderrLines(tracker), StderrLines(player), StderrLines(rec)
     try:
-        rec_log.wait_for("recording /diagnostics", timeout=60)
-        tracker_log.wait_for("tracking modes of", timeout=60)
-        player = subprocess.run(
-            [exe("bag_player"), str(bag), "--rate", "8", "--wait-for-subscribers", "1",
-             "--discovery-settle", "0",  # the one subscriber it waits for is the tracker
-             "--topics", "/cab/imu", "/seat/imu", "/cab/mounts"],
-            env=ros_env, capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
-        assert player.returncode == 0, player.stderr
+        assert player.wait(timeout=120) == 0, player_log.text()
         tracker_log.wait_for("window 1 (", timeout=120)  # 0-6 and 3-9 s
         time.sleep(0.3)  # for the recorder to take it off the wire
     finally:
-        stop(tracker)
-        stop(rec)
+        stop(player, tracker, rec)
     assert tracker.returncode == 0, tracker_log.text()
     arrays = read_bag(diagnostics)["/diagnostics"]
     expected = json.loads(

@@ -51,10 +51,10 @@ from vib_twin.analysis.monitor import Level
 from vib_twin.calibration.measured_modes import MeasuredMode
 from vib_twin.config import ParameterKind, ParameterSpec, Schema, as_float
 from vib_twin.errors import ConfigError, VibTwinError
-from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, serve
+from vib_twin.nodes.common import LiveNode, StopFlag, log, run_node, serve, wait_for_subscribers
 from vib_twin.nodes.node_help import NodeInterface, NodeTopic
 from vib_twin.nodes.take import Inbox
-from vib_twin.ros_interface import INPUT_QOS, stamp, stamp_ns
+from vib_twin.ros_interface import INPUT_QOS, checked_acceleration, stamp, stamp_ns
 
 DIAGNOSTICS_TOPIC = "/diagnostics"
 DIAGNOSTICS_QOS = QoSProfile(depth=10)  # rclpy's default profile, as vibration_monitor's
@@ -97,6 +97,15 @@ SCHEMA = Schema(
             description="modes file (identify --json, with sigma) the modes are judged "
             "against ('none': none)",
         ),
+        ParameterSpec(
+            "wait_for_subscribers",
+            ParameterKind.INT,
+            0,
+            description="subscribe only once /diagnostics has this many subscribers",
+            minimum=0,
+            maximum=1000,
+        ),
+        ParameterSpec("wait_timeout", ParameterKind.FLOAT, 10.0, "s", minimum=1e-3, maximum=3600.0),
         ParameterSpec(
             "n_warn", ParameterKind.FLOAT, DEFAULT_N_WARN, "sigma", minimum=0.1, maximum=100.0
         ),
@@ -190,17 +199,7 @@ class ModalTrackerNode(LiveNode):
             for name in [f"{t} {a}" for a in AXES] + [f"{t} gyro {a}" for a in AXES]
         ]
         self.streams = len(topics) + (self.input_topic != "none")
-        subs = [
-            self.create_subscription(Imu, t, partial(self.on_message, i), INPUT_QOS)
-            for i, t in enumerate(topics)
-        ]
-        if self.input_topic != "none":
-            subs.append(
-                self.create_subscription(
-                    JointState, self.input_topic, partial(self.on_message, len(topics)), INPUT_QOS
-                )
-            )
-        self.inbox = Inbox(self, subs)
+        self.inbox = Inbox(self)
         self.publisher = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         # the stamps of ``pending`` as a heap (each stream in order; streams interleave)
         # stamp -> (wall time first seen, stream -> row)
@@ -236,7 +235,8 @@ class ModalTrackerNode(LiveNode):
             ns = stamp_ns(msg.header.stamp)
             if stream < len(self.topics):
                 a, w = msg.linear_acceleration, msg.angular_velocity
-                row = tuple(float(v) for v in (a.x, a.y, a.z, w.x, w.y, w.z))
+                acc = checked_acceleration((float(a.x), float(a.y), float(a.z)))
+                row = acc + (float(w.x), float(w.y), float(w.z))
             else:
                 row = tuple(float(v) for v in msg.position)
             if not row or not all(math.isfinite(v) for v in row):
@@ -283,11 +283,11 @@ class ModalTrackerNode(LiveNode):
             del self.pending[heapq.heappop(self.order)]
 
     def append(self, ns: int, row: dict[int, tuple[float, ...]]) -> None:
-        widths = {len(row[i]) for i in range(len(self.topics), self.streams)}
-        if self.inputs and widths != {len(self.inputs[0])}:
+        if self.inputs and len(row[len(self.topics)]) != len(self.inputs[0]):
             self.rejected += 1
             log(self).warning(
-                f"{self.input_topic}: {widths} positions, not {len(self.inputs[0])}; ignored",
+                f"{self.input_topic}: {len(row[len(self.topics)])} positions at {ns} ns, not "
+                f"{len(self.inputs[0])} as before; sample ignored",
                 throttle_duration_sec=1.0,
             )
             return
@@ -396,7 +396,29 @@ class ModalTrackerNode(LiveNode):
         self.publisher.publish(msg)
         log(self).info(f"window {w.number} ({values['window_start_s']:.3f} s): {message}")
 
+    def listen(self) -> None:
+        """Subscribe to the streams (after /diagnostics has its subscribers, if asked: a
+        player waiting for our subscriptions then knows a recorder of ours listens too)."""
+        for i, t in enumerate(self.topics):
+            self.inbox.add(self.create_subscription(Imu, t, partial(self.on_message, i), INPUT_QOS))
+        if self.input_topic != "none":
+            index = len(self.topics)
+            self.inbox.add(
+                self.create_subscription(
+                    JointState, self.input_topic, partial(self.on_message, index), INPUT_QOS
+                )
+            )
+
     def run(self, executor: Any, stop: StopFlag) -> int:
+        wait_for_subscribers(
+            self,
+            [DIAGNOSTICS_TOPIC],
+            int(as_float(self.values, "wait_for_subscribers")),
+            as_float(self.values, "wait_timeout"),
+            executor,
+            stop,
+        )
+        self.listen()
         topics = self.topics + ([self.input_topic] if self.input_topic != "none" else [])
         log(self).info(f"tracking modes of {', '.join(topics)}")
 
