@@ -20,9 +20,13 @@ KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
 JUDGED_ON_BASELINE = {
     name for group in GROUPS for name, _, _, check in group.specs if check in BASELINE_CHECKS
 }
-# the only figures whose limit is not the machine (no baseline): loss and memory
+# the only figures whose limit is not the machine (no baseline): loss, memory (unless judged
+# on a baseline: a long record's beside a short one's) and an interval's coverage
 NO_MACHINE_LIMIT = {
-    name for name in FIGURE_NAMES if name.endswith("_lost_messages") or name.endswith("_memory_mb")
+    name
+    for name in FIGURE_NAMES
+    if name.endswith(("_lost_messages", "_coverage_percent"))
+    or (name.endswith("_memory_mb") and name not in JUDGED_ON_BASELINE)
 }
 
 
@@ -71,6 +75,11 @@ def test_ratios_and_verdicts_are_consistent(tiny_report: dict[str, Any]) -> None
         if f["check"] == Check.RATIO_AT_LEAST.value:
             assert baseline > 0, f
             assert f["met"] == (ratio >= target), f
+        elif f["check"] == Check.RATIO_AT_MOST.value:
+            assert baseline > 0, f
+            assert f["met"] == (ratio <= target), f
+        elif f["check"] == Check.VALUE_BETWEEN.value:
+            assert f["met"] == (target <= value <= f["upper"]), f
         elif f["check"] == Check.WITHIN_TWICE_FLOOR.value:
             assert f["met"] == (value <= 2 * baseline + target), f
         elif f["check"] == Check.VALUE_BELOW.value:
@@ -95,6 +104,12 @@ def test_verdict_is_computed_never_given() -> None:
     assert not figure("x", 1.0, "u", 2.0, Check.RATIO_AT_LEAST, baseline=1.0).met
     assert figure("x", 299.0, "MB", 300.0, Check.VALUE_BELOW).met
     assert not figure("x", 300.0, "MB", 300.0, Check.VALUE_BELOW).met
+    assert figure("x", 1.2, "MB", 1.2, Check.RATIO_AT_MOST, baseline=1.0).met
+    assert not figure("x", 1.3, "MB", 1.2, Check.RATIO_AT_MOST, baseline=1.0).met
+    assert figure("x", 99.0, "%", 90.0, Check.VALUE_BETWEEN, upper=99.0).met
+    assert not figure("x", 100.0, "%", 90.0, Check.VALUE_BETWEEN, upper=99.0).met
+    assert not figure("x", 89.0, "%", 90.0, Check.VALUE_BETWEEN, upper=99.0).met
+    assert not figure("x", 95.0, "%", 90.0, Check.VALUE_BETWEEN).met  # no upper end given
     assert not is_met(Check.VALUE_AT_LEAST, math.nan, None, 1.0)
     assert not is_met(Check.RATIO_AT_LEAST, 1.0, None, 0.5)
     # late share against the floor: at most 2 x floor + target (percentage points)

@@ -19,6 +19,7 @@ GROUP_KEYS = (
     "lockstep",
     "analyze",
     "sweep",
+    "calibration",
     "live_jitter",
 )
 

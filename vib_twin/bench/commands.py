@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vib_twin.bench import bagfigs, live, offline, sweeps
+from vib_twin.bench import bagfigs, calibration, live, offline, sweeps
 from vib_twin.bench.figures import Check, Figure, failed
 from vib_twin.bench.jitter import figure_specs as live_jitter_specs
 from vib_twin.bench.jitter import jitter_figures
@@ -107,6 +107,16 @@ GROUPS: tuple[Group, ...] = (
         (("sweep_process_pool_speedup", "x", 0.8, Check.RATIO_AT_LEAST),),
     ),
     Group(
+        "calibration",  # calibrate and identify (issue 16): calibration.py
+        calibration.calibration_figures,
+        (
+            ("calibrate_interval_coverage_percent", "%", 90.0, Check.VALUE_BETWEEN),
+            ("calibrate_vs_solve_ivp_fit", "record s / wall s", 20.0, Check.RATIO_AT_LEAST),
+            ("calibrate_cab_30s_wall_s", "s", 30.0, Check.VALUE_BELOW),
+            ("identify_long_bag_peak_memory_mb", "MB", 1.2, Check.RATIO_AT_MOST),
+        ),
+    ),
+    Group(
         "live jitter",  # every 1 kHz sim node, 60 s (quick 10 s), recorded: jitter.py
         jitter_figures,
         live_jitter_specs(),
@@ -155,6 +165,8 @@ def _number(x: float | None) -> str:
 
 
 def _target(f: Figure) -> str:
+    if f.check == Check.VALUE_BETWEEN.value:
+        return f"in [{_number(f.target)}, {_number(f.upper)}]"
     if f.check == Check.WITHIN_TWICE_FLOOR.value:
         return f"<= 2 x floor + {_number(f.target)}"
     return f"{f.check.replace('value', '').replace('ratio', 'ratio ')} {_number(f.target)}"

@@ -16,14 +16,17 @@ class Check(StrEnum):
     """
 
     RATIO_AT_LEAST = "ratio>="  # ours / baseline >= target
+    RATIO_AT_MOST = "ratio<="  # ours / baseline <= target (a long record's memory / a short's)
     VALUE_AT_LEAST = "value>="  # a rate: value >= target
     VALUE_BELOW = "value<"  # a budget: value < target
+    VALUE_BETWEEN = "value in"  # a share: target <= value <= upper (an interval's coverage)
     # a live timing figure (late share, period jitter) against the machine's floor measured
     # beside it: value <= 2 x baseline + target (target in the value's unit)
     WITHIN_TWICE_FLOOR = "value<=2*baseline+"
 
 
-BASELINE_CHECKS = (Check.RATIO_AT_LEAST, Check.WITHIN_TWICE_FLOOR)  # judged on the baseline
+# judged on the baseline
+BASELINE_CHECKS = (Check.RATIO_AT_LEAST, Check.RATIO_AT_MOST, Check.WITHIN_TWICE_FLOOR)
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,7 @@ class Figure:
     check: str
     baseline_label: str
     note: str
+    upper: float | None = None  # VALUE_BETWEEN's upper end (target the lower)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -49,16 +53,21 @@ def is_met(
     ratio: float | None,
     target: float,
     baseline: float | None = None,
+    upper: float | None = None,
 ) -> bool:
     """The verdict, computed (never stated): a NaN or missing ratio or floor is not met."""
     if check is Check.RATIO_AT_LEAST:
         return ratio is not None and math.isfinite(ratio) and ratio >= target
+    if check is Check.RATIO_AT_MOST:
+        return ratio is not None and math.isfinite(ratio) and ratio <= target
     if not math.isfinite(value):
         return False
     if check is Check.WITHIN_TWICE_FLOOR:
         return baseline is not None and math.isfinite(baseline) and value <= 2 * baseline + target
     if check is Check.VALUE_AT_LEAST:
         return value >= target
+    if check is Check.VALUE_BETWEEN:
+        return upper is not None and target <= value <= upper
     return value < target
 
 
@@ -72,6 +81,7 @@ def figure(
     baseline: float | None = None,
     baseline_label: str = "",
     note: str = "",
+    upper: float | None = None,
 ) -> Figure:
     """A figure; ``ratio`` is value / baseline whenever a baseline was measured (NaN, null
     in the JSON, when the baseline is 0: a floor that was never late)."""
@@ -86,15 +96,23 @@ def figure(
         ratio=ratio,
         target=float(target),
         met=is_met(
-            check, float(value), ratio, float(target), None if baseline is None else float(baseline)
+            check,
+            float(value),
+            ratio,
+            float(target),
+            None if baseline is None else float(baseline),
+            None if upper is None else float(upper),
         ),
         check=check.value,
         baseline_label=baseline_label,
         note=note,
+        upper=None if upper is None else float(upper),
     )
 
 
-def failed(name: str, unit: str, target: float, check: Check, error: str) -> Figure:
+def failed(
+    name: str, unit: str, target: float, check: Check, error: str, upper: float | None = None
+) -> Figure:
     """A figure whose measurement failed: NaN, not met, the error in the note."""
     return figure(
         name,
@@ -104,4 +122,5 @@ def failed(name: str, unit: str, target: float, check: Check, error: str) -> Fig
         check,
         baseline=math.nan if check in BASELINE_CHECKS else None,
         note=f"FAILED: {error}",
+        upper=upper,
     )

@@ -33,6 +33,11 @@ class Sizes:
     sweep_duration_s: float  # simulated seconds per point
     sweep_rounds: int  # serial and pool timings, interleaved: the best of each
     live_jitter_duration_s: float  # each 1 kHz sim node at real-time factor 1, recorded
+    calibrate_coverage_seeds: int  # noisy cab bags fitted for the intervals' coverage
+    calibrate_coverage_s: float  # seconds of each (1 kHz broadband mount motion)
+    calibrate_ivp_fit_s: float  # record of the fit beside least_squares on solve_ivp
+    calibrate_wall_record_s: float  # record of the timed `vib-twin calibrate` (issue: 30 s)
+    identify_long_s: float  # the long record of identify's memory (the short one: / 10)
 
 
 FULL = Sizes(
@@ -55,6 +60,11 @@ FULL = Sizes(
     sweep_duration_s=40.0,
     sweep_rounds=3,
     live_jitter_duration_s=60.0,
+    calibrate_coverage_seeds=50,
+    calibrate_coverage_s=5.0,
+    calibrate_ivp_fit_s=2.0,
+    calibrate_wall_record_s=30.0,
+    identify_long_s=600.0,
 )
 QUICK = replace(
     FULL,
@@ -71,6 +81,11 @@ QUICK = replace(
     sweep_points=32,
     sweep_duration_s=20.0,
     live_jitter_duration_s=10.0,
+    calibrate_coverage_seeds=10,
+    calibrate_coverage_s=3.0,
+    calibrate_ivp_fit_s=1.0,
+    calibrate_wall_record_s=10.0,
+    identify_long_s=60.0,
 )
 TINY = replace(
     QUICK,
@@ -93,6 +108,11 @@ TINY = replace(
     sweep_duration_s=1.0,
     sweep_rounds=1,
     live_jitter_duration_s=1.0,
+    calibrate_coverage_seeds=3,
+    calibrate_coverage_s=1.0,
+    calibrate_ivp_fit_s=0.1,
+    calibrate_wall_record_s=1.0,
+    identify_long_s=30.0,
 )
 
 
