@@ -82,7 +82,16 @@ def _identified(bag: Path) -> list[IdentifiedMode]:
     return _modes(json.loads(vib_twin("identify", str(bag), "--band", *BAND, "--json").stdout))
 
 
-def test_a_softened_mount_is_an_error_on_the_modes_it_moves(records: dict[str, Path]) -> None:
+def _model_poles(tmp_path: Path, *sets: str) -> list[float]:
+    """|s| / 2 pi of the model's oscillatory poles above the band's bottom (10 Hz)."""
+    path = tmp_path / "model_modes.json"
+    path.write_text(vib_twin("modes", "cab_seat", *sets, "--json").stdout)
+    return sorted(m.frequency_hz for m in read_reference(path) if m.frequency_hz > float(BAND[0]))
+
+
+def test_a_softened_mount_is_an_error_on_the_modes_it_moves(
+    records: dict[str, Path], tmp_path: Path
+) -> None:
     reference = read_reference(records["reference.json"])
     assert len(reference) == 3  # roll, pitch, heave
     nominal = mode_statuses(_identified(records["nominal"]), reference)
@@ -92,10 +101,14 @@ def test_a_softened_mount_is_an_error_on_the_modes_it_moves(records: dict[str, P
     # 0.8 x the stiffness moves each cab mode by about sqrt(0.8) - 1 = -10.6 %, far beyond
     # the tenths of a per cent the bootstrap sigma of 12 s states
     assert [s.level for s in soft] == [Level.ERROR] * 3, [s.message for s in soft]
-    for s, ref in zip(soft, reference, strict=True):
-        shift = float(s.values["deviation_hz"]) / ref.frequency_hz
-        assert -0.13 < shift < -0.08, s.message  # sqrt(0.8) within the seat's coupling
-        assert float(s.values["deviation_sigma"]) < -3
+    # the shift is the model's own: |s| of its poles, softened against nominal, within 5
+    # combined sigma and twice the identification's bias bound (test_identify: 0.05 % of f)
+    nominal_poles = _model_poles(tmp_path)
+    soft_poles = _model_poles(tmp_path, "--set", f"mount_stiffness=[{SOFT},{SOFT},{SOFT},{SOFT}]")
+    for s, ref, f0, f1 in zip(soft, reference, nominal_poles, soft_poles, strict=True):
+        shift, want = float(s.values["deviation_hz"]), (f1 / f0 - 1.0) * ref.frequency_hz
+        sigma = shift / float(s.values["deviation_sigma"])
+        assert abs(shift - want) <= 5 * sigma + 2 * 5e-4 * ref.frequency_hz, s.message
         assert float(s.values["mac"]) > 0.9  # paired by shape: the same mode, moved
     assert soft[0].name.startswith("modal_tracker: mode 1 (")
 
