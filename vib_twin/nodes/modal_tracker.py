@@ -77,8 +77,24 @@ SCHEMA = Schema(
             description="JointState of the measured excitation, e.g. /cab/mounts "
             "('none': output-only)",
         ),
-        ParameterSpec("window_s", ParameterKind.FLOAT, 30.0, "s", minimum=0.1, maximum=3600.0),
-        ParameterSpec("step_s", ParameterKind.FLOAT, 10.0, "s", minimum=1e-3, maximum=3600.0),
+        ParameterSpec(
+            "window_s",
+            ParameterKind.FLOAT,
+            30.0,
+            "s",
+            "each identification's record (identify --window)",
+            minimum=0.1,
+            maximum=3600.0,
+        ),
+        ParameterSpec(
+            "step_s",
+            ParameterKind.FLOAT,
+            10.0,
+            "s",
+            "a window every step of stamps (identify --step)",
+            minimum=1e-3,
+            maximum=3600.0,
+        ),
         ParameterSpec(
             "band",
             ParameterKind.FLOAT_ARRAY,
@@ -107,10 +123,22 @@ SCHEMA = Schema(
         ),
         ParameterSpec("wait_timeout", ParameterKind.FLOAT, 10.0, "s", minimum=1e-3, maximum=3600.0),
         ParameterSpec(
-            "n_warn", ParameterKind.FLOAT, DEFAULT_N_WARN, "sigma", minimum=0.1, maximum=100.0
+            "n_warn",
+            ParameterKind.FLOAT,
+            DEFAULT_N_WARN,
+            "sigma",
+            "a deviation beyond this many sigma is WARN (2: outside the 95 % interval)",
+            minimum=0.1,
+            maximum=100.0,
         ),
         ParameterSpec(
-            "n_error", ParameterKind.FLOAT, DEFAULT_N_ERROR, "sigma", minimum=0.1, maximum=100.0
+            "n_error",
+            ParameterKind.FLOAT,
+            DEFAULT_N_ERROR,
+            "sigma",
+            "beyond this many sigma ERROR (>= n_warn)",
+            minimum=0.1,
+            maximum=100.0,
         ),
     ]
 )
