@@ -22,6 +22,7 @@ from conftest import vib_twin
 
 from vib_twin.analysis import identification
 from vib_twin.analysis.identify_bag import EXCITATIONS, INPUT_TOPICS, read_channels
+from vib_twin.analysis.identify_stream import identify_streamed
 from vib_twin.bag.reader import Bag
 from vib_twin.models.cab_seat import body_angular_velocity, imu_specific_force
 from vib_twin.systems import get_system, load_values
@@ -181,7 +182,7 @@ def test_output_only_path_finds_the_well_excited_modes(channels: Any) -> None:
         assert abs(m.damping_ratio - TRUE_Z[index]) < 4 * m.damping_std + 0.01, (index, m)
 
 
-def test_a_split_bag_reads_as_its_whole(field_bag: Path, tmp_path: Path) -> None:
+def test_a_split_bag_reads_and_identifies_as_its_whole(field_bag: Path, tmp_path: Path) -> None:
     """The same run in 8 files of 1 s: the same samples, the same decimation over the whole
     topic (so the same identification: it is a function of these arrays alone)."""
     split = _field(tmp_path / "split", "--max-duration", "1")
@@ -195,6 +196,22 @@ def test_a_split_bag_reads_as_its_whole(field_bag: Path, tmp_path: Path) -> None
     np.testing.assert_array_equal(parts.y, whole.y)
     assert whole.u is not None and parts.u is not None
     np.testing.assert_array_equal(parts.u, whole.u)
+    # identify BAG streams the record (the memory of a block): the split bag's blocks are
+    # the whole one's, so the same numbers to the bit; and the in-memory path's to
+    # rounding (the sums centred last, not first), far below sigma
+    streamed = []
+    for path in (field_bag, split):
+        with Bag(path) as b:
+            streamed.append(
+                identify_streamed(b, ["/cab/imu"], BAND, EXCITATIONS["cab_seat"]).as_dict()
+            )
+    assert streamed[0] == streamed[1]
+    memory = identification.identify(whole.y, whole.rate_hz, BAND, whole.names, whole.u)
+    assert len(memory.modes) == len(streamed[0]["modes"]) > 0
+    for m, d in zip(memory.modes, streamed[0]["modes"], strict=True):
+        assert abs(d["frequency_hz"] - m.frequency_hz) < 1e-3 * m.frequency_std_hz
+        assert abs(d["damping_ratio"] - m.damping_ratio) < 1e-3 * m.damping_std
+        assert d["shape"] == pytest.approx(m.shape, abs=1e-6)
 
 
 def test_windows_give_one_result_each(field_bag: Path) -> None:

@@ -275,6 +275,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         read_channels,
         summary,
     )
+    from vib_twin.analysis.identify_stream import identify_streamed
     from vib_twin.analysis.run import twin_of
     from vib_twin.bag.reader import Bag
     from vib_twin.systems import get_system, load_values
@@ -297,11 +298,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
             ]
             band = default_band(hz)
         topics = imu_topics(bag, args.topics)
-        channels = read_channels(
-            bag, topics, tuple(band), EXCITATIONS.get(name), decimated=args.window is None
-        )
-    window = None if args.window is None else (args.window, args.step)
-    result = identify_channels(channels, tuple(band), window)
+        excitation = EXCITATIONS.get(name)
+        if args.window is None:  # the whole record, streamed: the memory of a block
+            result: Any = identify_streamed(bag, topics, tuple(band), excitation)
+        else:
+            channels = read_channels(bag, topics, tuple(band), excitation, decimated=False)
+            result = identify_channels(channels, tuple(band), (args.window, args.step))
     results = result if isinstance(result, list) else [result]
     if args.json:
         docs = [r.as_dict() for r in results]

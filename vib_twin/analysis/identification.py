@@ -131,8 +131,9 @@ def _unit_rms(x: FloatArray) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class _Sums:
-    """Per segment: Y_f Y_p^T, and with an input Y_f U_f^T, U_f U_f^T, Y_p U_f^T."""
+class HankelSums:
+    """Per segment: Y_f Y_p^T, and with an input Y_f U_f^T, U_f U_f^T, Y_p U_f^T (of the
+    unit-r.m.s. channels; :mod:`vib_twin.analysis.streamed_sums` makes them from a stream)."""
 
     fp: FloatArray  # (segments, il, il)
     fu: FloatArray | None  # (segments, il, im)
@@ -144,7 +145,7 @@ def _stack(x: FloatArray, t: NDArray[np.int64], shifts: range) -> FloatArray:
     return np.hstack([x[t + a] for a in shifts])
 
 
-def _segment_sums(y: FloatArray, u: FloatArray | None, i: int, segments: int) -> _Sums:
+def _segment_sums(y: FloatArray, u: FloatArray | None, i: int, segments: int) -> HankelSums:
     cols = np.arange(i, y.shape[0] - i + 1)
     edges = np.linspace(0, cols.size, segments + 1).astype(int)
     fp, fu, uu, pu = [], [], [], []
@@ -159,11 +160,11 @@ def _segment_sums(y: FloatArray, u: FloatArray | None, i: int, segments: int) ->
             uu.append(uf.T @ uf)
             pu.append(yp.T @ uf)
     if u is None:
-        return _Sums(np.array(fp), None, None, None)
-    return _Sums(np.array(fp), np.array(fu), np.array(uu), np.array(pu))
+        return HankelSums(np.array(fp), None, None, None)
+    return HankelSums(np.array(fp), np.array(fu), np.array(uu), np.array(pu))
 
 
-def _hankel(sums: _Sums, pick: NDArray[np.int64] | slice) -> FloatArray:
+def _hankel(sums: HankelSums, pick: NDArray[np.int64] | slice) -> FloatArray:
     h = sums.fp[pick].sum(axis=0)
     if sums.fu is None or sums.uu is None or sums.pu is None:
         return np.asarray(h)
@@ -289,6 +290,27 @@ def real_shape(shape: ComplexArray) -> FloatArray:
 # --------------------------------------------------------------------------- identify
 
 
+def check_band(band: tuple[float, float], fs: float) -> None:
+    if not 0 < band[0] < band[1] < fs / 2:
+        raise IdentificationError(
+            f"band {band[0]:g}-{band[1]:g} Hz is invalid; valid: 0 < FMIN < FMAX < "
+            f"{fs / 2:g} Hz (Nyquist of the record)"
+        )
+
+
+def check_length(samples: int, fs: float, band: tuple[float, float], outputs: int) -> int:
+    """The block rows for ``band``; IdentificationError if the record is too short for them."""
+    i = block_rows(fs, band, outputs)
+    columns = samples - 2 * i + 1
+    if columns < max(SEGMENTS * 2 * i, 4 * i * outputs):
+        seconds = max(SEGMENTS * 2 * i, 4 * i * outputs) / fs + 2 * i / fs
+        raise IdentificationError(
+            f"the record ({samples / fs:g} s at {fs:g} Hz) is too short for a band from "
+            f"{band[0]:g} Hz ({i} block rows); it needs at least {seconds:.3g} s"
+        )
+    return i
+
+
 def identify(
     y: FloatArray,
     fs: float,
@@ -302,26 +324,30 @@ def identify(
     y = np.asarray(y, dtype=float)
     if y.ndim != 2 or y.shape[1] != len(channels):
         raise IdentificationError(f"{y.shape} outputs for {len(channels)} channels")
-    if not 0 < band[0] < band[1] < fs / 2:
-        raise IdentificationError(
-            f"band {band[0]:g}-{band[1]:g} Hz is invalid; valid: 0 < FMIN < FMAX < "
-            f"{fs / 2:g} Hz (Nyquist of the record)"
-        )
+    check_band(band, fs)
     rms = np.sqrt(np.mean((y - y.mean(axis=0)) ** 2, axis=0))
     if np.any(rms <= 0):
         bad = [c for c, r in zip(channels, rms, strict=True) if r <= 0]
         raise IdentificationError(f"channel {bad[0]} is constant: nothing to identify from it")
     outputs = y.shape[1]
-    i = block_rows(fs, band, outputs)
-    columns = y.shape[0] - 2 * i + 1
-    if columns < max(SEGMENTS * 2 * i, 4 * i * outputs):
-        seconds = max(SEGMENTS * 2 * i, 4 * i * outputs) / fs + 2 * i / fs
-        raise IdentificationError(
-            f"the record ({y.shape[0] / fs:g} s at {fs:g} Hz) is too short for a band from "
-            f"{band[0]:g} Hz ({i} block rows); it needs at least {seconds:.3g} s"
-        )
+    i = check_length(y.shape[0], fs, band, outputs)
     un = None if u is None else _unit_rms(np.asarray(u, dtype=float))
     sums = _segment_sums(_unit_rms(y), un, i, SEGMENTS)
+    return identify_sums(sums, rms, fs, band, channels, i, seed)
+
+
+def identify_sums(
+    sums: HankelSums,
+    rms: FloatArray,
+    fs: float,
+    band: tuple[float, float],
+    channels: Sequence[str],
+    i: int,
+    seed: int = 0,
+) -> Identification:
+    """:func:`identify` from the segments' sums of ``i`` block rows (of channels of r.m.s.
+    ``rms``, the shapes' scale)."""
+    outputs = len(channels)
     orders = list(range(2, min(MAX_ORDER, i * outputs - 2) + 1, 2))
     fits = _orders(_hankel(sums, slice(None)), outputs, fs, orders)
     candidates, poles = _stabilise(fits, band)
@@ -344,7 +370,7 @@ def identify(
                 c.order,
             )
         )
-    kind = "input-output" if u is not None else "output-only"
+    kind = "input-output" if sums.fu is not None else "output-only"
     method = (
         f"covariance SSI, {kind}; block bootstrap over {SEGMENTS} segments, {REPLICATES} replicates"
     )

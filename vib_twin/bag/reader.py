@@ -427,6 +427,27 @@ class Bag:
             decoder.add(bytes(raw))
         return decoders
 
+    def row_blocks(
+        self, topics: Sequence[str], fields: Collection[str] | None = None
+    ) -> Iterator[tuple[str, dict[str, NDArray[Any]]]]:
+        """:meth:`topic_rows` in blocks of at most :data:`CHUNK` messages of one topic, as
+        the bag holds them: (topic, {"stamp_ns": (n,), field: (n, width)}), each topic's
+        blocks in its order. The memory of a block, not of the record."""
+        decoders: dict[str, _TopicRows] = {}
+        for conn, _, raw, _ in self._indexed(topics):
+            decoder = decoders.get(conn.topic)
+            if decoder is None:
+                decoder = decoders[conn.topic] = _TopicRows(
+                    self, conn.topic, conn.msgtype, fields, CHUNK
+                )
+            decoder.add(bytes(raw))
+            if decoder.count >= CHUNK:
+                yield conn.topic, decoder.take()
+        for topic, decoder in decoders.items():
+            block = decoder.take()
+            if block["stamp_ns"].size:
+                yield topic, block
+
     def imus(
         self, topics: Sequence[str], fields: Collection[str] = IMU_FIELDS
     ) -> dict[str, ImuSeries]:
@@ -491,12 +512,20 @@ class _TopicRows:
     filled chunk by chunk: the memory of the wanted values, not of the messages.
     """
 
-    def __init__(self, bag: Bag, topic: str, msgtype: str, fields: Collection[str] | None) -> None:
+    def __init__(
+        self,
+        bag: Bag,
+        topic: str,
+        msgtype: str,
+        fields: Collection[str] | None,
+        capacity: int | None = None,  # rows held at once (:meth:`take` empties them)
+    ) -> None:
         if msgtype not in (IMU, JOINT_STATE):
             raise BagError(f"bag {bag.path}: {topic} is {msgtype}, not {IMU} or {JOINT_STATE}")
         self.bag, self.topic, self.msgtype = bag, topic, msgtype
         self.cls = message_class(msgtype)
-        self.expected = max(bag.count(topic), 1)
+        self.expected = capacity or max(bag.count(topic), 1)
+        self.taken = 0  # messages given out by take() before the rows held
         self.fields = fields
         self.layout: CdrLayout | None = None
         self.names: tuple[str, ...] = ()
@@ -505,10 +534,18 @@ class _TopicRows:
         self.count = 0
 
     def where(self, index: int) -> str:
-        return self.bag.where(self.topic, index)
+        return self.bag.where(self.topic, self.taken + index)
 
     def _decode(self, raw: bytes, index: int) -> Any:
-        return self.bag.decode(raw, self.cls, self.msgtype, self.topic, index)
+        return self.bag.decode(raw, self.cls, self.msgtype, self.topic, self.taken + index)
+
+    def take(self) -> dict[str, NDArray[Any]]:
+        """The rows held (every pending message decoded), given out and emptied."""
+        self._flush()
+        block = {name: values[: self.count].copy() for name, values in self.columns.items()}
+        self.taken += self.count
+        self.count = 0
+        return block
 
     def add(self, raw: bytes) -> None:
         if self.layout is None:
