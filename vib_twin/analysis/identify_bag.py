@@ -1,8 +1,10 @@
 """A bag's channels for :mod:`vib_twin.analysis.identification`, and ``vib-twin identify``'s run.
 
-The IMU topics are read one at a time and decimated at once (zero-phase, over the whole
+Here the IMU topics are read one at a time and decimated at once (zero-phase, over the whole
 topic: a split bag gives the same samples as its unsplit original), so what is held is one
-topic at the recorded rate and the decimated record. Channels are named "TOPIC AXIS":
+topic at the recorded rate and the decimated record: ``--window`` and tests. A whole record
+is streamed instead (:mod:`vib_twin.analysis.identify_stream`, the memory of a block).
+Channels are named "TOPIC AXIS" (:func:`channel_labels`):
 linear acceleration ``x y z``, angular velocity ``gyro x``, ``gyro y``, ``gyro z``; a channel
 that is constant (an axis the motion does not reach, noise-free) is left out. The input, where
 the twin records its excitation (:data:`EXCITATIONS`): the cab's /cab/mounts base
@@ -56,6 +58,11 @@ class Channels:
     u: FloatArray | None  # (N, m) decimated, or None: output-only
     rate_hz: float  # decimated
     recorded_hz: float
+
+
+def channel_labels(topic: str) -> list[str]:
+    """An IMU topic's channels in the order identify stacks them: acceleration, then rate."""
+    return [f"{topic} {a}" for a in AXES] + [f"{topic} gyro {a}" for a in AXES]
 
 
 def imu_topics(bag: Bag, topics: Sequence[str] | None) -> list[str]:
@@ -114,7 +121,7 @@ def read_channels(
                 "synchronous IMU topics (give them one at a time with --topics)"
             )
         block = np.hstack([series.linear_acceleration, series.angular_velocity])
-        labels = [f"{topic} {a}" for a in AXES] + [f"{topic} gyro {a}" for a in AXES]
+        labels = channel_labels(topic)
         keep = varying(block)
         ys.append(decimate(block[:, keep], q))
         names += [n for n, k in zip(labels, keep, strict=True) if k]

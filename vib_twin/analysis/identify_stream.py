@@ -26,7 +26,7 @@ from vib_twin.analysis.identification import (
     decimation_factor,
     identify_sums,
 )
-from vib_twin.analysis.identify_bag import AXES, Excitation
+from vib_twin.analysis.identify_bag import Excitation, channel_labels
 from vib_twin.analysis.streamed_sums import BlockDecimator, StreamedSums
 from vib_twin.bag.reader import JOINT_STATE, Bag
 
@@ -209,7 +209,7 @@ def _start(
     rate = fs / q
     check_band(band, rate)
     outputs = 6 * len(topics)
-    names = [f"{t} {a}" for t in topics for a in (*AXES, *(f"gyro {a}" for a in AXES))]
+    names = [n for t in topics for n in channel_labels(t)]
     inputs = 0
     gradients = []
     if source is not None:
