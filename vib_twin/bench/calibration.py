@@ -39,8 +39,8 @@ HIDDEN = {  # the "real" cab: every value off its default (12900, 677, 3.6935e6,
 PARAMS = tuple(HIDDEN)  # --param: the scalars, and one factor common to the four mounts
 IDENTIFY_BAND = ("10", "45")  # roll, pitch, heave: the band a short record resolves
 BOOTSTRAP = 200  # replicates of calibrate's block bootstrap (its default)
-# least_squares' forward-difference step in ln factor for the plain fit: its default (1.5e-8)
-# is below solve_ivp's error at rtol 1e-6, which then makes the Jacobian
+# least_squares' forward-difference step in ln factor for the plain fit: at its default
+# (1.5e-8) solve_ivp's error at rtol 1e-6 is the Jacobian, and the fit stalls at the start
 DIFF_STEP = 1e-3
 
 
@@ -128,7 +128,9 @@ def coverage_figure(sizes: Sizes, work: Path) -> Figure:
         f"{hits['bootstrap']}/{total}; {sizes.calibrate_coverage_seeds} noise seeds x "
         f"{len(PARAMS)} parameters ({', '.join(PARAMS)}), each a TimeFit of "
         f"{sizes.calibrate_coverage_s:g} s of {SCENARIO} at 1 kHz from the defaults; "
-        f"largest error {worst:.2f} sd; a share's sd at 95 % is {spread:.1f} points here",
+        f"largest error {worst:.2f} sd; a share's sd at 95 % is {spread:.1f} points here "
+        f"(more: a seed's four intervals are correlated); the base motion is the scenario's "
+        f"(its phases fixed), the noise new per seed: coverage over the sensor noise",
     )
 
 
@@ -320,8 +322,14 @@ def identify_memory_figure(sizes: Sizes, work: Path) -> Figure:
             )
             for label, bag in bags.items()
         }
+        deadline = time.monotonic() + 3600.0
+        # every child polled each turn (not all()'s first falsy one): each reaped as it ends
+        while not all([child.poll() for child in started.values()]):
+            if time.monotonic() > deadline:
+                raise BenchError("identify still running after 3600 s")
+            time.sleep(0.01)
         for label, child in started.items():
-            done = child.wait(3600.0)
+            done = child.wait(0.0)
             if done.returncode != 0:
                 raise BenchError(f"identify ({label}) exited {done.returncode}: {child.tail()}")
             peak = re.search(rf"{PEAK_LINE} (\d+)", done.stderr)
