@@ -303,10 +303,11 @@ def calibrate_wall_figure(sizes: Sizes, work: Path) -> Figure:
 
 def identify_memory_figure(sizes: Sizes, work: Path) -> Figure:
     """Peak RSS of ``vib-twin identify BAG --band 10 45 --json`` on a long record beside the
-    same on one 10x shorter (both through :mod:`vib_twin.bench.peak_rss`, run side by side:
-    memory, not time, is measured)."""
-    long_s = sizes.identify_long_s
-    short_s = long_s / 10.0
+    same on a shorter one (both through :mod:`vib_twin.bench.peak_rss`, run side by side:
+    memory, not time, is measured). Below ~60 s the peak still grows with the record (the
+    imports' and the fixed sums' allocations settle), so the short record is 60 s where the
+    figure is judged."""
+    long_s, short_s = sizes.identify_long_s, sizes.identify_short_s
     bags = {
         "long": cab_bag(work / "identify_long", long_s, 4),
         "short": cab_bag(work / "identify_short", short_s, 4),
@@ -346,7 +347,7 @@ def identify_memory_figure(sizes: Sizes, work: Path) -> Figure:
         1.2,
         Check.RATIO_AT_MOST,
         baseline=peaks["short"],
-        baseline_label=f"the same command on a {short_s:g} s record (10x shorter)",
+        baseline_label=f"the same command on a {short_s:g} s record",
         note=f"peak RSS (wait4 ru_maxrss via vib_twin.bench.peak_rss) of vib-twin identify "
         f"--band {' '.join(IDENTIFY_BAND)} --json on a {long_s:g} s broadband cab bag "
         f"({size_mb:.0f} MB; {walls['long']:.1f} s wall) vs {short_s:g} s "

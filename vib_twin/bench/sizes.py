@@ -37,7 +37,8 @@ class Sizes:
     calibrate_coverage_s: float  # seconds of each (1 kHz broadband mount motion)
     calibrate_ivp_fit_s: float  # record of the fit beside least_squares on solve_ivp
     calibrate_wall_record_s: float  # record of the timed `vib-twin calibrate` (issue: 30 s)
-    identify_long_s: float  # the long record of identify's memory (the short one: / 10)
+    identify_long_s: float  # the long record of identify's memory
+    identify_short_s: float  # beside it: past the imports' and sums' fixed growth (~60 s)
 
 
 FULL = Sizes(
@@ -65,6 +66,7 @@ FULL = Sizes(
     calibrate_ivp_fit_s=2.0,
     calibrate_wall_record_s=30.0,
     identify_long_s=600.0,
+    identify_short_s=60.0,
 )
 QUICK = replace(
     FULL,
@@ -85,7 +87,7 @@ QUICK = replace(
     calibrate_coverage_s=3.0,
     calibrate_ivp_fit_s=1.0,
     calibrate_wall_record_s=10.0,
-    identify_long_s=60.0,
+    identify_long_s=120.0,
 )
 TINY = replace(
     QUICK,
@@ -113,6 +115,7 @@ TINY = replace(
     calibrate_ivp_fit_s=0.1,
     calibrate_wall_record_s=1.0,
     identify_long_s=30.0,
+    identify_short_s=3.0,
 )
 
 
