@@ -131,7 +131,7 @@ def _draw_panel(ax: Any, panels: Sequence[Panel], run_labels: Sequence[str], ove
         ax.set_xscale("log")
     if first.logy:
         ax.set_yscale("log")
-    if first.kind == PanelKind.LINE:
+    if first.kind in (PanelKind.LINE, PanelKind.SCATTER):
         ax.autoscale(enable=True, axis="both", tight=first.logx or None)
     if first.kind == PanelKind.HIST:
         lo, hi = ax.get_xlim()
@@ -190,6 +190,10 @@ def _draw_lines(ax: Any, panel: Panel, k: int, run: str, n_runs: int) -> None:
                 ls=style,
                 label=line.label + suffix,
             )
+        elif panel.kind == PanelKind.SCATTER:
+            filled = {"mfc": f"C{i}"} if i else {"mfc": "none"}
+            ax.plot(x, y, ls="none", marker="o", ms=3.5, color=f"C{i}", label=line.label + suffix,
+                    **filled)  # fmt: skip
         else:
             xs, ys = envelope(x, y)
             ax.plot(xs, ys, ls=style, lw=1.0, color=f"C{i}", label=line.label + suffix)

@@ -67,7 +67,7 @@ def report(bags: Sequence[Path], out: Path, system: str | None = None) -> Report
     figures: list[str] = []
     with staged_directory(out, "--out") as stage:
         for run in runs:
-            for fig in run.figures:
+            for fig in (*run.figures, *(f for s in run.sections for f in s.figures)):
                 figures.append(png_name(run.slug, fig))
                 render_figure([fig], [run.slug], stage / figures[-1])
             pages.append(f"{run.slug}.html")
@@ -84,8 +84,8 @@ def compare(bag_a: Path, bag_b: Path, out: Path, system: str | None = None) -> R
     out = Path(out)
     check_directory(out, "--out")
     slug_a, slug_b = unique_slugs([Path(bag_a), Path(bag_b)])
-    a = load_run(Path(bag_a), slug_a, system)
-    b = load_run(Path(bag_b), slug_b, system)
+    a = load_run(Path(bag_a), slug_a, system, identification=False)
+    b = load_run(Path(bag_b), slug_b, system, identification=False)
     if a.system != b.system:
         raise AnalysisError(
             f"compare: bag {bag_a} is a {a.system} run but bag {bag_b} is {b.system}; "

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from vib_twin.analysis.errors import AnalysisError
-from vib_twin.analysis.report_model import ANALYZE_REFUSED, ModeRow, RunContent
+from vib_twin.analysis.report_model import ANALYZE_REFUSED, ModeRow, RunContent, Section
 from vib_twin.analysis.run import twin_of
 from vib_twin.bag.errors import BagError
 from vib_twin.bag.reader import Bag
@@ -114,8 +114,11 @@ def analysis(system: TwinSystem, bag: Bag) -> dict[str, Any]:
         return {ANALYZE_REFUSED: str(exc)}
 
 
-def load_run(path: Path, slug: str | None = None, system_name: str | None = None) -> RunContent:
-    """Read, analyse and prepare one bag for its page (``system_name``: a field bag's twin)."""
+def load_run(
+    path: Path, slug: str | None = None, system_name: str | None = None, identification: bool = True
+) -> RunContent:
+    """Read, analyse and prepare one bag for its page (``system_name``: a field bag's twin;
+    ``identification``: with the section of the modes identified from the record)."""
     with Bag(Path(path)) as bag:
         config = load_config(bag, system_name)
         system = get_system(str(config["system"]))
@@ -129,6 +132,11 @@ def load_run(path: Path, slug: str | None = None, system_name: str | None = None
         rows = mode_rows(modes, system.reference_modes())
         result = analysis(system, bag)
         parts = system.report(bag, result, rows)
+        sections: tuple[Section, ...] = ()
+        if identification:
+            from vib_twin.analysis.report_identification import identification_section
+
+            sections = (identification_section(bag, system, values),)
         shown = ("system", "scenario", "parameters", "vib_twin_version")
         extra = {k: v for k, v in config.items() if k not in shown}
         notes = []
@@ -154,4 +162,5 @@ def load_run(path: Path, slug: str | None = None, system_name: str | None = None
             figures=parts.figures,
             tables=parts.tables,
             notes=(*notes, *parts.notes),
+            sections=sections,
         )

@@ -191,6 +191,11 @@ def run_page(run: RunContent, index_link: str | None = None) -> str:
     body.append(mode_table(run.modes))
     body.append("<h2>Plots</h2>")
     body += [figure_html(png_name(run.slug, f), f, figure_notes(f)) for f in run.figures]
+    for s in run.sections:
+        body.append(f'<h2 id="{esc(s.key)}">{esc(s.title)}</h2>')
+        body += [f'<p class="note">{esc(n)}</p>' for n in s.notes]
+        body += extra_tables(s.tables)
+        body += [figure_html(png_name(run.slug, f), f, figure_notes(f)) for f in s.figures]
     body.append("<h2>What ran</h2>")
     body.append(
         f"<p>system <b>{esc(run.system)}</b>, scenario <b>{esc(run.scenario)}</b>; "

@@ -27,6 +27,7 @@ class PanelKind(StrEnum):
     LINE = "line"  # y against x, one curve per Line
     HIST = "hist"  # Line.x: bin edges (n + 1), Line.y: counts (n)
     BAR = "bar"  # one bar per Line (Line.y[0]); Line.label names the bar
+    SCATTER = "scatter"  # points, not joined (a stabilisation diagram)
 
 
 class MarkerKind(StrEnum):
@@ -137,6 +138,18 @@ class Table:
 
 
 @dataclass(frozen=True)
+class Section:
+    """A titled part of a run page after its plots, with its own figures, tables and notes
+    (the identification of the record: ``report_identification``)."""
+
+    key: str  # the heading's id; unique within a run
+    title: str
+    figures: tuple[FigureSpec, ...]
+    tables: tuple[Table, ...] = ()
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class TwinReport:
     """What a twin's report builder (``TwinSystem.report``) puts on a run page."""
 
@@ -162,6 +175,7 @@ class RunContent:
     figures: tuple[FigureSpec, ...]
     tables: tuple[Table, ...] = ()
     notes: tuple[str, ...] = ()
+    sections: tuple[Section, ...] = ()
 
     def headline(self, key: str) -> Headline | None:
         return next((h for h in self.headlines if h.key == key), None)
