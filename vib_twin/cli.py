@@ -169,10 +169,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.bag:
         doc, text = calibrate_bags(
             system, values, args.bag, args.param, args.out, args.bootstrap,
-            args.backend, args.jobs, args.scheduler, args.validate or (),
+            args.backend, args.jobs, args.scheduler, args.validate or (), args.report,
         )  # fmt: skip
     else:
-        doc, text = calibrate(system, values, args.modes, args.param, args.out, args.validate or ())
+        doc, text = calibrate(
+            system, values, args.modes, args.param, args.out, args.validate or (), args.report
+        )
     print(as_json(doc) if args.json else text)
     return 0
 
@@ -462,6 +464,12 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         metavar="BAG",
         help="held-out bags: per-output NRMSE, identified modes, pass/fail before and after",
+    )
+    p.add_argument(
+        "--report",
+        type=_path,
+        metavar="DIR",
+        help="--validate: a page of each held-out bag's outputs against the twin before/after",
     )
     p.set_defaults(func=cmd_calibrate)
 

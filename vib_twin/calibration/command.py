@@ -21,10 +21,12 @@ def calibrate(
     params: Sequence[str],
     out: Path | None,
     validate_bags: Sequence[Path] = (),
+    report: Path | None = None,
 ) -> tuple[dict[str, Any], str]:
     """The fit's document and its text; ``out`` (checked before the fit) gets the params
     file of every parameter, the fitted ones merged in; ``validate_bags``: held-out records
-    the twin is run against before and after (:mod:`vib_twin.calibration.validate`)."""
+    the twin is run against before and after (:mod:`vib_twin.calibration.validate`);
+    ``report``: the directory of their page (:mod:`vib_twin.analysis.report_validation`)."""
     from vib_twin.calibration.groups import parse_groups
     from vib_twin.calibration.measured_modes import read_modes
     from vib_twin.calibration.modal_fit import ModalData, ModalFit
@@ -35,6 +37,7 @@ def calibrate(
     data = ModalData(tuple(read_modes(modes_file)))
     if out is not None:
         check_file(out, "--out")
+    check_report(report, validate_bags)
     held = read_held_out(system.name.value, values, validate_bags, record_reader(system.name.value))
     fit = ModalFit(system.modes, values, groups, data, modes_file)
     doc = {"system": system.name.value} | fit.run()
@@ -42,9 +45,41 @@ def calibrate(
     if held:
         doc["validation"] = validate(held, values, fit.fitted_values, system.modes)
         text += "\n" + validation_text(doc["validation"])
+        _write_report(report, held, values, fit.fitted_values, doc, system.name.value)
     if out is not None:
         _write_out(system, out, str(modes_file), params, fit.fitted_values)
     return doc, text
+
+
+def check_report(report: Path | None, validate_bags: Sequence[Path]) -> None:
+    """``--report DIR`` is the page of ``--validate``'s bags: refused without them, or where
+    the directory cannot be written (before the fit: a refusal costs nothing)."""
+    from vib_twin.errors import ConfigError
+    from vib_twin.output_path import check_directory
+
+    if report is None:
+        return
+    if not validate_bags:
+        raise ConfigError(
+            f"--report {report}: the page of --validate's held-out bags; give --validate BAG"
+        )
+    check_directory(report, "--report")
+
+
+def _write_report(
+    report: Path | None,
+    held: Sequence[Any],
+    before: Mapping[str, ParameterValue],
+    after: Mapping[str, ParameterValue],
+    doc: dict[str, Any],
+    system: str,
+) -> None:
+    if report is None:
+        return
+    from vib_twin.analysis.report_validation import validation_report
+
+    page = validation_report(report, held, before, after, doc["validation"], system).main
+    doc["validation"]["report"] = str(page)
 
 
 def _write_out(
@@ -88,6 +123,7 @@ def calibrate_bags(
     jobs: int | None,
     scheduler: str | None,
     validate_bags: Sequence[Path] = (),
+    report: Path | None = None,
 ) -> tuple[dict[str, Any], str]:
     """The time-history fit of ``params`` to the bags (their inputs drive the model, the
     residual is on their outputs), started from ``values`` (the command's parameter set:
@@ -108,6 +144,7 @@ def calibrate_bags(
     check_backend(backend, jobs, scheduler)  # before the bags are read
     if out is not None:
         check_file(out, "--out")
+    check_report(report, validate_bags)
     module, name = RECORD_READERS[system.name.value]
     read: Callable[..., Any] = getattr(importlib.import_module(module), name)
     records = []
@@ -129,6 +166,7 @@ def calibrate_bags(
         calibration = doc["fit"]["nrmse"]
         doc["validation"] = validate(held, values, fit.fitted_values, system.modes, calibration)
         text += "\n" + validation_text(doc["validation"])
+        _write_report(report, held, values, fit.fitted_values, doc, system.name.value)
     if out is not None:
         _write_out(system, out, ", ".join(str(b) for b in bags), params, fit.fitted_values)
     return doc, text
