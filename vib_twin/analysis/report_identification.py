@@ -80,19 +80,14 @@ def _cab_sensor_shapes(values: Mapping[str, Any]) -> list[tuple[complex, dict[st
     """The cab's poles s (upper half plane) and their shapes at the IMU channels, linearised
     about rest: an accelerometer rolled r and pitched p reads (-g p, g r, z''), its gyro
     (r', p', 0); both IMUs ride the cab's roll and pitch (``imu_specific_force``)."""
-    import scipy.linalg
-
     from vib_twin.systems.cab_seat import CAB_IMU_TOPIC, SEAT_IMU_TOPIC, CabSeatTwin
 
     model = CabSeatTwin(values).model
-    m, c, k = model.mass_matrix, model.damping_matrix, model.stiffness_matrix
-    n = m.shape[0]
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]])
-    lam, vec = scipy.linalg.eig(a)
     out = []
     g = STANDARD_GRAVITY
-    for j in np.flatnonzero(lam.imag > 0):
-        s, (z, roll, pitch, seat) = complex(lam[j]), vec[:n, j]
+    for s, (z, roll, pitch, seat) in _state_poles(
+        model.mass_matrix, model.damping_matrix, model.stiffness_matrix
+    ):
         shape: dict[str, complex] = {}
         for topic, vertical in ((CAB_IMU_TOPIC, z), (SEAT_IMU_TOPIC, seat)):
             shape.update({f"{topic} x": -g * pitch, f"{topic} y": g * roll,
@@ -102,8 +97,37 @@ def _cab_sensor_shapes(values: Mapping[str, Any]) -> list[tuple[complex, dict[st
     return out
 
 
+def _table_sensor_shapes(values: Mapping[str, Any]) -> list[tuple[complex, dict[str, complex]]]:
+    """The table's poles with the stage stopped where ``system.modes`` stops it (the move's
+    end) and their shapes at /table/imu, linearised about rest: the specific force
+    R^T (x'' + g e_z) reads (x'' - g pitch, y'' + g roll, z''), the gyro the rotation rates."""
+    from vib_twin.systems.isolation_table import TABLE_IMU_TOPIC, IsolationTableTwin
+
+    twin = IsolationTableTwin(values)
+    trajectory = twin.planned_trajectory()
+    m, c, k = twin.model(trajectory).stopped_matrices(trajectory.position[-1])
+    g, imu = STANDARD_GRAVITY, TABLE_IMU_TOPIC
+    out = []
+    for s, (x, y, z, roll, pitch, yaw) in _state_poles(m, c, k):
+        shape = {f"{imu} x": s * s * x - g * pitch, f"{imu} y": s * s * y + g * roll,
+                 f"{imu} z": s * s * z, f"{imu} gyro x": s * roll, f"{imu} gyro y": s * pitch,
+                 f"{imu} gyro z": s * yaw}  # fmt: skip
+        out.append((s, shape))
+    return out
+
+
+def _state_poles(m: FloatArray, c: FloatArray, k: FloatArray) -> list[tuple[complex, ComplexArray]]:
+    """The poles s in the upper half plane of M q'' + C q' + K q = 0 and their q shapes."""
+    import scipy.linalg
+
+    n = m.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(m, k), -np.linalg.solve(m, c)]])
+    lam, vec = scipy.linalg.eig(a)
+    return [(complex(lam[j]), vec[:n, j]) for j in np.flatnonzero(lam.imag > 0)]
+
+
 SENSOR_SHAPES: dict[str, Callable[[Mapping[str, Any]], list[tuple[complex, dict[str, complex]]]]]
-SENSOR_SHAPES = {"cab_seat": _cab_sensor_shapes}
+SENSOR_SHAPES = {"cab_seat": _cab_sensor_shapes, "isolation_table": _table_sensor_shapes}
 
 
 def model_poles(system: TwinSystem, values: Mapping[str, Any]) -> list[ModelPole]:
