@@ -145,6 +145,10 @@ def test_a_modes_file_that_pairs_with_nothing_is_one_line(tmp_path: Path) -> Non
     assert result.returncode == 2 and not out.exists()
     assert "mode 1 (dominant cab_yaw) pairs with no mode of the model" in result.stderr
     assert len(result.stderr.splitlines()) == 1
+    path.write_text("modes:\n  - {frequency_hz: 900.0}\n")  # 25x the cab's highest mode
+    result = calibrate("--modes", str(path), "--param", "seat_stiffness", check=False)
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
+    assert "mode 1 (900 Hz) pairs with no mode of the model" in result.stderr
     path.write_text("modes: []\n")
     result = calibrate("--modes", str(path), "--param", "mount_stiffness", check=False)
     assert result.returncode == 2 and "non-empty list under 'modes'" in result.stderr

@@ -147,10 +147,16 @@ def pair_modes(measured: Sequence[MeasuredMode], model: Sequence[Mode]) -> list[
     return pairs
 
 
+# A measured mode paired by frequency alone lies within this factor of its model mode: one
+# further off (a stiffness four times the start's) is not the same mode, or no fit from here.
+PAIRING_RATIO = 2.0
+
+
 def in_order(measured: Sequence[float], model: Sequence[float]) -> list[int | None]:
     """Ascending measured frequencies onto ascending model ones in the same order, gaps
     allowed (a band that missed a mode): the assignment of least sum of (ln f / f_model)^2,
-    by dynamic programming; None for all if there are more measured than model modes."""
+    by dynamic programming; None for all if there are more measured than model modes, and
+    None for a mode more than :data:`PAIRING_RATIO` from the one it would take."""
     m, n = len(measured), len(model)
     if m > n:
         return [None] * m
@@ -168,7 +174,11 @@ def in_order(measured: Sequence[float], model: Sequence[float]) -> list[int | No
         else:
             chosen[a - 1] = b - 1
             a, b = a - 1, b - 1
-    return chosen
+    far = math.log(PAIRING_RATIO)
+    return [
+        None if j is None or abs(math.log(f / model[j])) > far else j
+        for f, j in zip(measured, chosen, strict=True)
+    ]
 
 
 def check_paired(path: Path, measured: Sequence[MeasuredMode], model: Sequence[Mode]) -> None:
