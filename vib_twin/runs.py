@@ -67,10 +67,15 @@ class TopicBatch:
 
 
 def one_message(topic: str, stamp_ns: int, message: Any) -> TopicBatch:
-    """A batch of one message object (a latched message), serialized as rclpy does."""
+    """A batch of one message object (a latched message), serialized as rclpy does and
+    padded to a multiple of 4 bytes as the middleware delivers it (a message ending in a
+    string, /vib_twin/config, has 0-3 zero bytes more live), so an offline bag holds the bytes
+    a live recording of the same message does."""
     from rclpy.serialization import serialize_message
 
-    raw = np.frombuffer(serialize_message(message), dtype=np.uint8).reshape(1, -1)
+    data = serialize_message(message)
+    data += bytes(-len(data) % 4)
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(1, -1)
     return TopicBatch(topic, np.array([stamp_ns], dtype=np.int64), raw)
 
 

@@ -27,8 +27,8 @@ import logging
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Mapping, Sequence
-from contextlib import suppress
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager, suppress
 from enum import StrEnum
 from functools import partial
 from typing import Any
@@ -67,21 +67,51 @@ def _process(
 ) -> list[SweepPoint]:
     if scheduler:
         raise ConfigError("--scheduler is for --backend dask; the process pool is local")
-    with sigint_for_main_only():
-        pool = multiprocessing.Pool(max(1, min(jobs, len(points))), _dies_of_sigterm)
-    with pool:  # terminated as the block ends, by a stop or an error too: no point runs on
-        return pool.map(point, points, chunksize=1)
+    with process_pool(max(1, min(jobs, len(points)))) as pool:
+        result: list[SweepPoint] = pool.map(point, points, chunksize=1)
+    return result
+
+
+@contextmanager
+def process_pool(workers: int, context: Any = multiprocessing) -> Iterator[Any]:
+    """A pool of ``workers`` processes (of ``context``: a start method) terminated as the
+    block ends, by a stop or an error too: no point runs on. Its workers never take SIGINT
+    (the main process's) and die of SIGTERM. A signal that comes while the pool starts
+    waits, blocked, until the pool exists: cut half-built, the pool's own thread would
+    restart the workers the exit killed, and they would outlive the command."""
+    pool = None
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            pool = context.Pool(workers, _dies_of_sigterm)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a stop is raised from here
+        yield pool
+    finally:
+        if pool is not None:
+            pool.terminate()
 
 
 def _dies_of_sigterm() -> None:
     """A pool worker ends at once when the pool terminates it (not as the forked main
-    process's handler would have it)."""
+    process's handler would have it), a SIGTERM that came while it started included; it
+    inherits SIGINT blocked, and keeps it so."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
 
 
 def _dask(
     point: Point, points: Sequence[float], jobs: int, scheduler: str | None
 ) -> list[SweepPoint]:
+    with dask_client(jobs, scheduler) as client:
+        result: list[SweepPoint] = client.gather(client.map(point, list(points), pure=False))
+    return result
+
+
+@contextmanager
+def dask_client(workers: int, scheduler: str | None) -> Iterator[Any]:
+    """A Dask client of the scheduler at ``scheduler`` or of a local cluster of ``workers``
+    processes, closed after; on a stop or a failed task the rest go unrun, quietly."""
     from distributed import Client, LocalCluster
 
     cluster: Any = None
@@ -93,7 +123,7 @@ def _dask(
             else:
                 with sigint_for_main_only():
                     cluster = LocalCluster(
-                        n_workers=jobs,
+                        n_workers=workers,
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
@@ -104,8 +134,8 @@ def _dask(
             raise ConfigError(
                 f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc})"
             ) from None
-        result: list[SweepPoint] = client.gather(client.map(point, list(points), pure=False))
-    except BaseException:  # a stop, or a point failed: the rest go unrun, quietly
+        yield client
+    except BaseException:
         for name in ("distributed", "asyncio", "tornado"):
             logging.getLogger(name).setLevel(logging.CRITICAL)
         _close_quietly(client, cluster)
@@ -113,7 +143,6 @@ def _dask(
     client.close()
     if cluster is not None:
         cluster.close()
-    return result
 
 
 def _close_quietly(client: Any, cluster: Any) -> None:

@@ -11,19 +11,16 @@ take SIGINT, a pool worker dies of SIGTERM, a cluster is closed quietly.
 
 from __future__ import annotations
 
-import logging
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
 
 import numpy as np
 
 from vib_twin.calibration.records import RecordModel
 from vib_twin.config import ParameterValue
 from vib_twin.errors import ConfigError
-from vib_twin.stopping import sigint_for_main_only
 
 Task = tuple[int, dict[str, ParameterValue]]  # (record index, whole parameter set)
 Runs = Callable[[list[Task]], list[np.ndarray]]
@@ -80,15 +77,13 @@ def model_runs(
 
 @contextmanager
 def _pool(records: Sequence[RecordModel], workers: int) -> Iterator[Runs]:
-    from vib_twin.sweep import _dies_of_sigterm
+    from vib_twin.sweep import process_pool
 
     global _RECORDS
     _RECORDS = tuple(records)
     context = multiprocessing.get_context("fork")  # the workers inherit _RECORDS
     try:
-        with sigint_for_main_only():
-            pool = context.Pool(workers, _dies_of_sigterm)
-        with pool:  # terminated as the block ends, by a stop or an error too
+        with process_pool(workers, context) as pool:
             yield lambda tasks: pool.map(_run_inherited, tasks, chunksize=1)
     finally:
         _RECORDS = ()
@@ -96,30 +91,9 @@ def _pool(records: Sequence[RecordModel], workers: int) -> Iterator[Runs]:
 
 @contextmanager
 def _dask(records: Sequence[RecordModel], workers: int, scheduler: str | None) -> Iterator[Runs]:
-    from distributed import Client, LocalCluster
+    from vib_twin.sweep import dask_client
 
-    from vib_twin.sweep import _close_quietly
-
-    cluster: Any = None
-    client: Any = None
-    try:
-        try:
-            if scheduler:
-                client = Client(scheduler, timeout="5s")
-            else:
-                with sigint_for_main_only():
-                    cluster = LocalCluster(
-                        n_workers=workers,
-                        threads_per_worker=1,
-                        processes=True,
-                        dashboard_address=None,
-                        silence_logs=logging.CRITICAL,
-                    )
-                client = Client(cluster)
-        except OSError as exc:
-            raise ConfigError(
-                f"--scheduler {scheduler!r}: cannot reach the Dask scheduler ({exc})"
-            ) from None
+    with dask_client(workers, scheduler) as client:
         shared = client.scatter(list(records), broadcast=True)
 
         def runs(tasks: list[Task]) -> list[np.ndarray]:
@@ -127,14 +101,6 @@ def _dask(records: Sequence[RecordModel], workers: int, scheduler: str | None) -
             return list(client.gather(futures))
 
         yield runs
-    except BaseException:
-        for name in ("distributed", "asyncio", "tornado"):
-            logging.getLogger(name).setLevel(logging.CRITICAL)
-        _close_quietly(client, cluster)
-        raise
-    client.close()
-    if cluster is not None:
-        cluster.close()
 
 
 def _run_scattered(records: list[RecordModel], task: Task) -> np.ndarray:
