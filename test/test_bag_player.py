@@ -39,7 +39,7 @@ TYPES = {
 
 
 @pytest.fixture(scope="module")
-def bag(tmp_path_factory: pytest.TempPathFactory, ros_env: dict[str, str]) -> Path:
+def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("play") / "source"
     vib_twin("simulate", "cab_seat", "--scenario", SCENARIO, "--duration", "2", "--out", str(out))
     return out
@@ -108,7 +108,16 @@ def test_plays_every_message_with_recorded_bytes_and_clock_at_rate_2(
     rec = popen([exe("bag_recorder"), "-o", str(out), *BAG_TOPICS], ros_env)
     try:
         player = subprocess.run(
-            [exe("bag_player"), str(bag), "--wait-for-subscribers", "1", "--rate", "2"],
+            [
+                exe("bag_player"),
+                str(bag),
+                "--wait-for-subscribers",
+                "1",
+                "--rate",
+                "2",
+                "--discovery-settle",
+                "0",
+            ],  # fmt: skip
             env=ros_env,
             capture_output=True,
             text=True,
@@ -145,6 +154,7 @@ def test_loop_from_offset_with_selected_remapped_topics_and_ctrl_c(
     player = popen(
         [exe("bag_player"), str(bag), "--loop", "--start-offset", "1", "--rate", "4"]
         + ["--topics", "/seat/imu", "/cab/imu", "/clock", "--wait-for-subscribers", "1"]
+        + ["--discovery-settle", "0"]
         + ["--remap", "/seat/imu:=/replay/seat_imu", "/cab/joint_states:=/unused"],
         ros_env,
     )
@@ -289,7 +299,16 @@ def test_pause_service_holds_stream_and_clock_then_resumes_complete(
     client = popen([sys.executable, "-c", PAUSE_CLIENT], ros_env)
     player = popen(
         # two subscribers: the recorder and the client (pauses 0.5 s into the bag)
-        [exe("bag_player"), str(bag), "--topics", "/seat/imu", "--wait-for-subscribers", "2"],
+        [
+            exe("bag_player"),
+            str(bag),
+            "--topics",
+            "/seat/imu",
+            "--wait-for-subscribers",
+            "2",
+            "--discovery-settle",
+            "0",
+        ],  # fmt: skip
         ros_env,
     )
     try:
@@ -429,7 +448,7 @@ def _forget_a_file(bag: Path) -> None:
     ],
 )
 def test_stale_metadata_is_refused_as_analyze_refuses_it(
-    damage: Any, fragment: str, bag: Path, tmp_path: Path, ros_env: dict[str, str]
+    damage: Any, fragment: str, bag: Path, tmp_path: Path, refusing_node_env: dict[str, str]
 ) -> None:
     stale = tmp_path / "source"
     shutil.copytree(bag, stale)
@@ -438,7 +457,7 @@ def test_stale_metadata_is_refused_as_analyze_refuses_it(
     assert analyzed.returncode == 2 and fragment in analyzed.stderr, analyzed.stderr
     result = subprocess.run(
         [exe("bag_player"), str(stale), "--discovery-settle", "0"],
-        env=ros_env, capture_output=True, text=True, timeout=60,
+        env=refusing_node_env, capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert result.returncode == 2, result.stderr
     lines = [line for line in result.stderr.splitlines() if line.strip()]
@@ -466,12 +485,19 @@ def test_stale_metadata_is_refused_as_analyze_refuses_it(
     ],
 )
 def test_bad_input_gives_one_line_and_status_2(
-    args: list[str], fragments: list[str], bag: Path, tmp_path: Path, ros_env: dict[str, str]
+    args: list[str],
+    fragments: list[str],
+    bag: Path,
+    tmp_path: Path,
+    refusing_node_env: dict[str, str],
 ) -> None:
+    """Refused before the player plays (the last case waits, alone in its private domain, for
+    subscribers that never come: load only delays it), so not a live test."""
     argv = [a.format(bag=bag, missing=tmp_path / "no_such_bag") for a in args]
     result = subprocess.run(
-        [exe("bag_player"), *argv], env=ros_env, capture_output=True, text=True, timeout=30
-    )
+        [exe("bag_player"), *argv], env=refusing_node_env, capture_output=True, text=True,
+        timeout=30,
+    )  # fmt: skip
     assert result.returncode == 2, result.stderr
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:"), result.stderr

@@ -87,7 +87,8 @@ def replayed(
     )  # fmt: skip
     try:
         player = subprocess.run(
-            [exe("bag_player"), str(field_bag), "--wait-for-subscribers", "1"],
+            [exe("bag_player"), str(field_bag), "--wait-for-subscribers", "1",
+             "--discovery-settle", "0"],
             env=ros_env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert player.returncode == 0, player.stderr

@@ -291,10 +291,10 @@ def test_free_running_mode_stops_cleanly_instead_of_publishing_nan(
             assert all(math.isfinite(v) for v in [*m.position, *m.velocity]), topic
 
 
-def test_rig_refuses_a_scenario_it_cannot_run(ros_env: dict[str, str]) -> None:
+def test_rig_refuses_a_scenario_it_cannot_run(refusing_node_env: dict[str, str]) -> None:
     result = subprocess.run(
         [exe("joint_rig_sim"), "--ros-args", "-p", "scenario:=free_response"],
-        env=ros_env, capture_output=True, text=True, timeout=30,
+        env=refusing_node_env, capture_output=True, text=True, timeout=30,
     )  # fmt: skip
     assert result.returncode == 2
     assert "scenario = 'free_response' is a free run" in result.stderr

@@ -35,7 +35,7 @@ def test_replay_into_the_monitor_gives_the_analysis_numbers(
         rec_log.wait_for("recording /diagnostics", timeout=60)
         player = subprocess.run(
             [exe("bag_player"), str(bag), "--rate", "4", "--topics", "/seat/imu",
-             "--wait-for-subscribers", "1"],
+             "--wait-for-subscribers", "1", "--discovery-settle", "0"],
             env=ros_env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert player.returncode == 0, player.stderr
