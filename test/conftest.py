@@ -34,6 +34,24 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 
 
+# The first pass's longest files (by their share of a CI run's durations), handed out first:
+# pytest-xdist gives each worker the next file in collection order, so a long file left to
+# the end would keep one core busy while the other idles.
+LONGEST_FIRST = (
+    "test_bench.py",
+    "test_report_short.py",
+    "test_full_disk.py",
+    "test_run_limits.py",
+    "test_install.py",
+    "test_report.py",
+    "test_bag_advice.py",
+    "test_interrupts.py",
+    "test_node_params.py",
+    "test_node_help.py",
+    "test_lint.py",
+)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Mark ``live`` every test that runs ROS 2 nodes over DDS (it takes ``ros_env``).
 
@@ -44,6 +62,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if "ros_env" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.live)
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept
 
 
 @pytest.fixture(scope="session")

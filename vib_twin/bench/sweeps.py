@@ -21,7 +21,7 @@ import numpy as np
 
 from vib_twin.bench.figures import Check, Figure, figure
 from vib_twin.bench.procs import BenchError
-from vib_twin.bench.sizes import Sizes
+from vib_twin.bench.sizes import Level, Sizes
 from vib_twin.sweep import run_sweep
 from vib_twin.systems import get_system, load_values
 
@@ -92,11 +92,17 @@ def sweep_figure(sizes: Sizes) -> Figure:
             cpu_args = [_iterations_for(walls["serial"] / len(points))] * len(points)
         timed("cpu_serial", _serial_wall(cpu_bound, cpu_args))
         timed("cpu_process", _pool_wall(cpu_bound, cpu_args, workers))
-    started = time.perf_counter()
-    dask = run_sweep("cab_seat", values, "mount_stiffness", points, "dask")
-    dask_wall = time.perf_counter() - started
-    if [p.metrics for p in dask] != [p.metrics for p in serial_result]:
-        raise BenchError("the dask sweep's results differ from the serial sweep")
+    dask_note = "--backend dask: not run at --tiny (test_sweep_backends runs it)"
+    if sizes.level is not Level.TINY:  # a cluster's start is most of a tiny run's time
+        started = time.perf_counter()
+        dask = run_sweep("cab_seat", values, "mount_stiffness", points, "dask")
+        dask_wall = time.perf_counter() - started
+        if [p.metrics for p in dask] != [p.metrics for p in serial_result]:
+            raise BenchError("the dask sweep's results differ from the serial sweep")
+        dask_note = (
+            f"--backend dask on a local cluster of {cores} workers (cluster start included): "
+            f"{len(points) / dask_wall:.2f} points/s, results identical"
+        )
     speedup = walls["serial"] / walls["process"]
     machine = walls["cpu_serial"] / walls["cpu_process"]
     n = len(points)
@@ -114,7 +120,5 @@ def sweep_figure(sizes: Sizes) -> Figure:
         f"{walls['process']:.3f} s ({n / walls['process']:.1f} points/s); results "
         f"identical to the serial sweep. Baseline: {n} tasks of {cpu_args[0]} iterations of "
         f"an integer loop (as long as a serial point), serial {walls['cpu_serial']:.3f} s, "
-        f"same pool {walls['cpu_process']:.3f} s. --backend dask on a local cluster of "
-        f"{cores} workers (cluster start included): {n / dask_wall:.2f} points/s, results "
-        "identical",
+        f"same pool {walls['cpu_process']:.3f} s. {dask_note}",
     )
