@@ -65,8 +65,6 @@ def _serial(
 def _process(
     point: Point, points: Sequence[float], jobs: int, scheduler: str | None
 ) -> list[SweepPoint]:
-    if scheduler:
-        raise ConfigError("--scheduler is for --backend dask; the process pool is local")
     with process_pool(max(1, min(jobs, len(points)))) as pool:
         result: list[SweepPoint] = pool.map(point, points, chunksize=1)
     return result
@@ -156,6 +154,25 @@ def _close_quietly(client: Any, cluster: Any) -> None:
         cluster.shutdown_on_close = False
 
 
+def check_backend(
+    backend: str, jobs: int | None, scheduler: str | None
+) -> tuple[SweepBackend, int]:
+    """(backend, workers) of ``--backend``, ``--jobs`` (default: the cores) and
+    ``--scheduler``; ConfigError naming the option for a bad one."""
+    try:
+        kind = SweepBackend(backend)
+    except ValueError:
+        raise ConfigError(
+            f"--backend {backend!r}; valid: {', '.join(b.value for b in SweepBackend)}"
+        ) from None
+    workers = (os.cpu_count() or 1) if jobs is None else jobs
+    if workers < 1:
+        raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
+    if scheduler and kind is not SweepBackend.DASK:
+        raise ConfigError("--scheduler is for --backend dask; the process pool is local")
+    return kind, workers
+
+
 SWEEP_BACKENDS = {
     SweepBackend.SERIAL: _serial,
     SweepBackend.PROCESS: _process,
@@ -173,15 +190,7 @@ def run_sweep(
     scheduler: str | None = None,
 ) -> list[SweepPoint]:
     """The sweep's points in order; bad input fails before any worker starts."""
-    try:
-        kind = SweepBackend(backend)
-    except ValueError:
-        raise ConfigError(
-            f"--backend {backend!r}; valid: {', '.join(b.value for b in SweepBackend)}"
-        ) from None
-    workers = (os.cpu_count() or 1) if jobs is None else jobs
-    if workers < 1:
-        raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
+    kind, workers = check_backend(backend, jobs, scheduler)
     if not points:
         raise ConfigError("--values: give at least one value to sweep")
     twin = get_system(system)

@@ -132,11 +132,12 @@ def calibrate_bags(
     from vib_twin.bag.errors import BagError
     from vib_twin.bag.reader import Bag
     from vib_twin.calibration.groups import parse_groups
-    from vib_twin.calibration.model_runs import check_backend, model_runs
+    from vib_twin.calibration.model_runs import model_runs
     from vib_twin.calibration.time_fit import TimeFit
     from vib_twin.calibration.validate import read_held_out, validate, validation_text
     from vib_twin.errors import ConfigError
     from vib_twin.output_path import check_file
+    from vib_twin.sweep import check_backend
 
     groups = parse_groups(params, system.schema.specs, values)
     if bootstrap < 0:

@@ -12,6 +12,7 @@ direction of those sensitivities at the start) is refused naming its groups.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -27,7 +28,7 @@ STEP = 1e-4  # central-difference step in ln(factor): truncation error ~ STEP^2 
 RANK_TOLERANCE = 1e-6  # singular values of the relative sensitivities below this x the largest
 
 
-class LnFactorFit:
+class LnFactorFit(ABC):
     """Subclasses give :meth:`residual` (standardised) and may give
     :meth:`relative_sensitivity` (d ln y / d ln p; the Jacobian itself by default)."""
 
@@ -44,8 +45,9 @@ class LnFactorFit:
             values[group.key] = group.scaled(values, math.exp(float(xj)))
         return values
 
+    @abstractmethod
     def residual(self, x: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The standardised residual at ln factors ``x``."""
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """dr/dx by central differences."""

@@ -12,7 +12,6 @@ take SIGINT, a pool worker dies of SIGTERM, a cluster is closed quietly.
 from __future__ import annotations
 
 import multiprocessing
-import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
@@ -20,7 +19,6 @@ import numpy as np
 
 from vib_twin.calibration.records import RecordModel
 from vib_twin.config import ParameterValue
-from vib_twin.errors import ConfigError
 
 Task = tuple[int, dict[str, ParameterValue]]  # (record index, whole parameter set)
 Runs = Callable[[list[Task]], list[np.ndarray]]
@@ -41,33 +39,17 @@ def serial_runs(records: Sequence[RecordModel]) -> Runs:
     return lambda tasks: [run_task(records, t) for t in tasks]
 
 
-def check_backend(backend: str, jobs: int | None, scheduler: str | None) -> tuple[str, int]:
-    """(backend, workers); ConfigError naming the option for a bad one."""
-    from vib_twin.sweep import SweepBackend
-
-    try:
-        kind = SweepBackend(backend)
-    except ValueError:
-        raise ConfigError(
-            f"--backend {backend!r}; valid: {', '.join(b.value for b in SweepBackend)}"
-        ) from None
-    workers = (os.cpu_count() or 1) if jobs is None else jobs
-    if workers < 1:
-        raise ConfigError(f"--jobs {jobs!r}; it must be >= 1")
-    if scheduler and kind is not SweepBackend.DASK:
-        raise ConfigError("--scheduler is for --backend dask; the process pool is local")
-    return kind.value, workers
-
-
 @contextmanager
 def model_runs(
     records: Sequence[RecordModel], backend: str, jobs: int | None, scheduler: str | None
 ) -> Iterator[Runs]:
     """``runs(tasks) -> predictions`` on the backend, open for the block."""
+    from vib_twin.sweep import SweepBackend, check_backend
+
     kind, workers = check_backend(backend, jobs, scheduler)
-    if kind == "serial":
+    if kind is SweepBackend.SERIAL:
         yield serial_runs(records)
-    elif kind == "process":
+    elif kind is SweepBackend.PROCESS:
         with _pool(records, workers) as runs:
             yield runs
     else:
